@@ -1,0 +1,1 @@
+"""ftc-controller: the fault-tolerant formation controller (pure core + fixed-rate service)."""

@@ -1,0 +1,19 @@
+"""The `ftc-controller` command line: one module per command, composed here."""
+
+from __future__ import annotations
+
+import typer
+
+from controller.cli import run
+
+app = typer.Typer(
+    name="ftc-controller",
+    help="Fault-tolerant leader-follower formation controller for differential-drive robots.",
+    no_args_is_help=True,
+    add_completion=False,
+)
+app.add_typer(run.app)
+
+
+def main() -> None:
+    app()

@@ -1,0 +1,248 @@
+"""The one place where bytes become messages and messages become bytes.
+
+Wire format: a msgpack map per message with `v` (protocol version) and `type`, then the fields of
+the message's dataclass under their own names; nested dataclasses are nested maps, tuples are
+arrays, enums their string values, absent optionals nil. `decode` validates everything and raises
+only `DecodeError`. This module knows nothing of Zenoh or of who sends what.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+import types
+import typing
+from collections.abc import Callable, Collection
+from typing import Any, TypeVar, cast
+
+import msgpack
+
+from protocol.errors import DecodeError, InvalidMessage, RejectReason
+from protocol.messages import MESSAGE_TYPES, Message
+
+PROTOCOL_VERSION = 1
+MAX_PAYLOAD_BYTES = 64 * 1024
+
+M = TypeVar("M", bound=Message)
+_Decoder = Callable[[object, str], object]
+_Encoder = Callable[[Any], object]
+
+_BY_TYPE: dict[str, type[Message]] = {cls.TYPE: cls for cls in MESSAGE_TYPES}
+
+
+def _join(path: str, name: str) -> str:
+    return f"{path}.{name}" if path else name
+
+
+def _type_name(value: object) -> str:
+    return "nil" if value is None else type(value).__name__
+
+
+def _wrong(path: str, expected: str, value: object) -> DecodeError:
+    return DecodeError(
+        RejectReason.WRONG_TYPE, f"expected {expected}, got {_type_name(value)}", path
+    )
+
+
+def _decode_bool(value: object, path: str) -> object:
+    if not isinstance(value, bool):
+        raise _wrong(path, "bool", value)
+    return value
+
+
+def _decode_int(value: object, path: str) -> object:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise _wrong(path, "int", value)
+    return value
+
+
+def _decode_float(value: object, path: str) -> object:
+    # Integers are accepted for floats: a C driver may well pack 1.0 as 1.
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _wrong(path, "float", value)
+    result = float(value)
+    if not math.isfinite(result):
+        raise DecodeError(RejectReason.NON_FINITE, f"must be finite, got {result!r}", path)
+    return result
+
+
+def _decode_str(value: object, path: str) -> object:
+    if not isinstance(value, str):
+        raise _wrong(path, "str", value)
+    return value
+
+
+def _enum_decoder(cls: type[enum.Enum]) -> _Decoder:
+    allowed = ", ".join(str(m.value) for m in cls)
+
+    def decode(value: object, path: str) -> object:
+        if not isinstance(value, str):
+            raise _wrong(path, "str", value)
+        try:
+            return cls(value)
+        except ValueError:
+            raise DecodeError(
+                RejectReason.OUT_OF_RANGE, f"{value!r} is not one of {allowed}", path
+            ) from None
+
+    return decode
+
+
+def _optional_decoder(inner: _Decoder) -> _Decoder:
+    def decode(value: object, path: str) -> object:
+        return None if value is None else inner(value, path)
+
+    return decode
+
+
+def _tuple_decoder(inner: _Decoder) -> _Decoder:
+    def decode(value: object, path: str) -> object:
+        if not isinstance(value, list):
+            raise _wrong(path, "array", value)
+        return tuple(inner(item, f"{path}[{i}]") for i, item in enumerate(value))
+
+    return decode
+
+
+def _dataclass_decoder(cls: type[Any]) -> _Decoder:
+    hints = typing.get_type_hints(cls)
+    fields = [
+        (f.name, _decoder_for(hints[f.name]), f.default is not dataclasses.MISSING)
+        for f in dataclasses.fields(cls)
+    ]
+
+    def decode(value: object, path: str) -> object:
+        if not isinstance(value, dict):
+            raise _wrong(path, "map", value)
+        for key in value:
+            if not isinstance(key, str):
+                raise _wrong(path, "map with string keys", key)
+        kwargs: dict[str, object] = {}
+        for name, field_decoder, optional in fields:
+            if name in value:
+                kwargs[name] = field_decoder(value[name], _join(path, name))
+            elif not optional:
+                raise DecodeError(RejectReason.MISSING_FIELD, "required", _join(path, name))
+        try:
+            return cls(**kwargs)
+        except InvalidMessage as exc:
+            raise DecodeError(exc.reason, exc.detail, _join(path, exc.field)) from None
+
+    return decode
+
+
+_DECODERS: dict[object, _Decoder] = {}
+
+
+def _decoder_for(hint: object) -> _Decoder:
+    cached = _DECODERS.get(hint)
+    if cached is not None:
+        return cached
+    decoder: _Decoder
+    args = typing.get_args(hint)
+    if hint is bool:
+        decoder = _decode_bool
+    elif hint is int:
+        decoder = _decode_int
+    elif hint is float:
+        decoder = _decode_float
+    elif hint is str:
+        decoder = _decode_str
+    elif isinstance(hint, type) and issubclass(hint, enum.Enum):
+        decoder = _enum_decoder(hint)
+    elif isinstance(hint, type) and dataclasses.is_dataclass(hint):
+        decoder = _dataclass_decoder(hint)
+    elif isinstance(hint, types.UnionType) and len(args) == 2 and type(None) in args:
+        decoder = _optional_decoder(_decoder_for(next(a for a in args if a is not type(None))))
+    elif typing.get_origin(hint) is tuple and len(args) == 2 and args[1] is Ellipsis:
+        decoder = _tuple_decoder(_decoder_for(args[0]))
+    else:  # pragma: no cover - a message type using an unsupported annotation is a bug
+        raise TypeError(f"codec cannot handle the annotation {hint!r}")
+    _DECODERS[hint] = decoder
+    return decoder
+
+
+def plain(value: Any) -> object:
+    """Any message or part of one as plain msgpack-able values (maps, lists, scalars)."""
+    if isinstance(value, enum.Enum):
+        return value.value
+    if isinstance(value, bool | int | str) or value is None:
+        return value
+    if isinstance(value, float):
+        return value
+    if isinstance(value, tuple):
+        return [plain(item) for item in value]
+    if dataclasses.is_dataclass(value):
+        return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    raise TypeError(f"codec cannot encode {type(value).__name__}")  # pragma: no cover
+
+
+def to_wire(msg: Message) -> dict[str, object]:
+    """The msgpack map of `msg`, as plain Python values (also what `--json` outputs print)."""
+    body = cast(dict[str, object], plain(msg))
+    return {"v": PROTOCOL_VERSION, "type": msg.TYPE, **body}
+
+
+def encode(msg: Message) -> bytes:
+    """Serialise one message. Never fails for a constructed message (they are valid by type)."""
+    return cast(bytes, msgpack.packb(to_wire(msg), use_bin_type=True))
+
+
+def _unpack(data: bytes | bytearray | memoryview) -> dict[str, object]:
+    if len(data) > MAX_PAYLOAD_BYTES:
+        raise DecodeError(
+            RejectReason.OVERSIZE, f"{len(data)} bytes is over the {MAX_PAYLOAD_BYTES} limit"
+        )
+    try:
+        obj = msgpack.unpackb(bytes(data), raw=False, strict_map_key=False, use_list=True)
+    except Exception as exc:  # msgpack raises a zoo of types; every one means "not msgpack"
+        raise DecodeError(RejectReason.NOT_MSGPACK, f"{type(exc).__name__}: {exc}") from None
+    if not isinstance(obj, dict):
+        raise DecodeError(RejectReason.WRONG_TYPE, f"top level is {_type_name(obj)}, not a map")
+    version = obj.get("v")
+    if isinstance(version, bool) or not isinstance(version, int):
+        raise DecodeError(RejectReason.MISSING_FIELD, "protocol version missing", "v")
+    if version != PROTOCOL_VERSION:
+        raise DecodeError(
+            RejectReason.WRONG_VERSION, f"got {version}, this side speaks {PROTOCOL_VERSION}", "v"
+        )
+    return cast(dict[str, object], obj)
+
+
+def decode_any(
+    data: bytes | bytearray | memoryview, *, robots: Collection[str] | None = None
+) -> Message:
+    """Decode a message of any type. Raises `DecodeError` and nothing else.
+
+    `robots`, when given, is the set of known robot ids: a message whose `robot` field names
+    another robot is refused with `RejectReason.UNKNOWN_ROBOT`.
+    """
+    obj = _unpack(data)
+    type_name = obj.get("type")
+    if not isinstance(type_name, str):
+        raise DecodeError(RejectReason.MISSING_FIELD, "message type missing", "type")
+    cls = _BY_TYPE.get(type_name)
+    if cls is None:
+        raise DecodeError(RejectReason.UNKNOWN_TYPE, f"{type_name!r} is not a v1 type", "type")
+    msg = cast(Message, _decoder_for(cls)(obj, ""))
+    if robots is not None:
+        robot = getattr(msg, "robot", None)
+        if isinstance(robot, str) and robot not in robots:
+            raise DecodeError(RejectReason.UNKNOWN_ROBOT, f"{robot!r} is not known here", "robot")
+    return msg
+
+
+def decode(
+    data: bytes | bytearray | memoryview,
+    expect: type[M],
+    *,
+    robots: Collection[str] | None = None,
+) -> M:
+    """Decode a message that must be of type `expect`. Raises `DecodeError` and nothing else."""
+    msg = decode_any(data, robots=robots)
+    if not isinstance(msg, expect):
+        raise DecodeError(
+            RejectReason.UNEXPECTED_TYPE, f"expected {expect.TYPE}, got {msg.TYPE}", "type"
+        )
+    return msg

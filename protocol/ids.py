@@ -1,0 +1,36 @@
+"""Names that appear inside Zenoh key expressions: fleet names and robot ids.
+
+A name is one key chunk: it must never contain the separators or wildcards of Zenoh's key
+expression grammar (`/`, `*`, `$`, `#`, `?`), nor whitespace. We allow a conservative set.
+"""
+
+from __future__ import annotations
+
+import re
+
+NAME_MAX_LEN = 32
+_NAME_RE = re.compile(rf"[A-Za-z0-9_.\-]{{1,{NAME_MAX_LEN}}}")
+
+DEFAULT_FLEET = "default"
+
+
+def name_problem(name: object) -> str | None:
+    """Return why `name` is not a valid fleet name or robot id, or None when it is valid."""
+    if not isinstance(name, str):
+        return f"must be a string, got {type(name).__name__}"
+    if not _NAME_RE.fullmatch(name):
+        return (
+            f"{name!r} must be 1-{NAME_MAX_LEN} characters of letters, digits, '_', '-' or '.' "
+            "(no '/', '*', '$', '#', '?' or whitespace)"
+        )
+    if name in (".", ".."):
+        return f"{name!r} is reserved"
+    return None
+
+
+def check_name(name: str, what: str = "name") -> str:
+    """Return `name` unchanged, or raise ValueError saying why it cannot be a key chunk."""
+    problem = name_problem(name)
+    if problem is not None:
+        raise ValueError(f"invalid {what}: {problem}")
+    return name

@@ -1,0 +1,79 @@
+"""The message types of protocol v1. Every type here is a frozen dataclass that validates itself."""
+
+from protocol.messages.fault import (
+    ActiveFault,
+    FaultKind,
+    FaultOp,
+    FaultReply,
+    FaultRequest,
+    FaultSpec,
+    WheelSide,
+)
+from protocol.messages.goal import GoalOp, GoalReply, GoalRequest, Waypoint
+from protocol.messages.robot import Command, Pose, RobotState, RobotTruth, StateFlag, Twist
+from protocol.messages.status import (
+    Event,
+    LoopStats,
+    Mode,
+    PlantStatus,
+    RejectCount,
+    RobotStatus,
+    Status,
+    Strategy,
+)
+
+Message = (
+    RobotState
+    | Command
+    | RobotTruth
+    | FaultRequest
+    | FaultReply
+    | GoalRequest
+    | GoalReply
+    | Status
+    | Event
+    | PlantStatus
+)
+
+MESSAGE_TYPES: tuple[type[Message], ...] = (
+    RobotState,
+    Command,
+    RobotTruth,
+    FaultRequest,
+    FaultReply,
+    GoalRequest,
+    GoalReply,
+    Status,
+    Event,
+    PlantStatus,
+)
+
+__all__ = [
+    "MESSAGE_TYPES",
+    "ActiveFault",
+    "Command",
+    "Event",
+    "FaultKind",
+    "FaultOp",
+    "FaultReply",
+    "FaultRequest",
+    "FaultSpec",
+    "GoalOp",
+    "GoalReply",
+    "GoalRequest",
+    "LoopStats",
+    "Message",
+    "Mode",
+    "PlantStatus",
+    "Pose",
+    "RejectCount",
+    "RobotState",
+    "RobotStatus",
+    "RobotTruth",
+    "StateFlag",
+    "Status",
+    "Strategy",
+    "Twist",
+    "Waypoint",
+    "WheelSide",
+]

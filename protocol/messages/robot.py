@@ -1,0 +1,116 @@
+"""Messages between a robot (or the plant standing in for it) and the controller.
+
+Pure data: no I/O, no encoding. Every instance is valid, because construction validates.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import ClassVar
+
+from protocol.messages import _checks as check
+
+
+class StateFlag(enum.IntFlag):
+    """Bits of `RobotState.flags`. Unknown bits are reserved: senders send 0, receivers ignore."""
+
+    NONE = 0
+    CMD_TIMEOUT = 1  # no fresh Command within the robot's timeout: it is braking to a stop
+
+
+@dataclass(frozen=True, slots=True)
+class Pose:
+    """Planar pose in the world frame: x, y in m; theta in rad (any finite value, not wrapped)."""
+
+    x: float
+    y: float
+    theta: float
+
+    def __post_init__(self) -> None:
+        check.finite("x", self.x, -check.POSITION_LIMIT_M, check.POSITION_LIMIT_M)
+        check.finite("y", self.y, -check.POSITION_LIMIT_M, check.POSITION_LIMIT_M)
+        check.finite("theta", self.theta, -check.ANGLE_LIMIT_RAD, check.ANGLE_LIMIT_RAD)
+
+
+@dataclass(frozen=True, slots=True)
+class Twist:
+    """Body-frame velocity: v forward in m/s, w counter-clockwise in rad/s."""
+
+    v: float
+    w: float
+
+    def __post_init__(self) -> None:
+        check.finite("v", self.v, -check.SPEED_LIMIT_MPS, check.SPEED_LIMIT_MPS)
+        check.finite("w", self.w, -check.TURN_RATE_LIMIT_RADPS, check.TURN_RATE_LIMIT_RADPS)
+
+
+@dataclass(frozen=True, slots=True)
+class RobotState:
+    """What a robot measured at the end of control step `tick` (plant -> controller)."""
+
+    TYPE: ClassVar[str] = "robot_state"
+
+    robot: str
+    session: int  # random 64-bit id of this plant incarnation
+    seq: int  # per robot and session, +1 per message produced (gaps mean lost messages)
+    tick: int  # plant control-step index
+    t: float  # plant time, s
+    pose: Pose
+    twist: Twist  # measured
+    cmd_seq: int  # seq of the Command in effect during the last step; -1 if none
+    flags: int = 0  # StateFlag bits
+
+    def __post_init__(self) -> None:
+        check.name("robot", self.robot)
+        check.integer("session", self.session, 0, check.UINT64_MAX)
+        check.integer("seq", self.seq, 0, check.INT64_MAX)
+        check.integer("tick", self.tick, 0, check.INT64_MAX)
+        check.finite("t", self.t, 0.0, check.TIME_LIMIT_S)
+        check.integer("cmd_seq", self.cmd_seq, -1, check.INT64_MAX)
+        check.integer("flags", self.flags, 0, check.UINT64_MAX)
+
+    @property
+    def state_flags(self) -> StateFlag:
+        """The known flag bits; reserved bits are dropped here, as the versioning rule says."""
+        return StateFlag(self.flags & int(StateFlag.CMD_TIMEOUT))
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """Velocity set-point for one robot (controller -> plant)."""
+
+    TYPE: ClassVar[str] = "command"
+
+    robot: str
+    session: int  # random 64-bit id of this controller incarnation
+    seq: int  # per robot and session, +1 per command
+    tick: int  # the RobotState tick this command answers (-1 when it answers none)
+    # Nested, like RobotState.twist: a top-level `v` would collide with the protocol version.
+    twist: Twist
+
+    def __post_init__(self) -> None:
+        check.name("robot", self.robot)
+        check.integer("session", self.session, 0, check.UINT64_MAX)
+        check.integer("seq", self.seq, 0, check.INT64_MAX)
+        check.integer("tick", self.tick, -1, check.INT64_MAX)
+
+
+@dataclass(frozen=True, slots=True)
+class RobotTruth:
+    """Noise-free pose and velocity of a simulated robot, for analysis only (plant -> tools)."""
+
+    TYPE: ClassVar[str] = "robot_truth"
+
+    robot: str
+    session: int
+    tick: int
+    t: float
+    pose: Pose
+    twist: Twist
+
+    def __post_init__(self) -> None:
+        check.name("robot", self.robot)
+        check.integer("session", self.session, 0, check.UINT64_MAX)
+        check.integer("tick", self.tick, 0, check.INT64_MAX)
+        check.finite("t", self.t, 0.0, check.TIME_LIMIT_S)

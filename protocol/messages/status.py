@@ -1,0 +1,182 @@
+"""What the controller and the plant report about themselves: status snapshots and mode events."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import ClassVar
+
+from protocol.errors import RejectReason
+from protocol.messages import _checks as check
+
+
+class Mode(enum.StrEnum):
+    """The controller's mode for one robot. The transition table lives in controller.core.modes."""
+
+    NOMINAL = "nominal"
+    DETECTED = "detected"
+    COMPENSATED = "compensated"
+    SATURATED = "saturated"
+    FAILED = "failed"
+    STALE = "stale"
+
+
+class Strategy(enum.StrEnum):
+    TABLE = "table"  # the paper's method: gain from the interpolated coefficient table
+    OFF = "off"  # no compensation, for comparison
+
+
+@dataclass(frozen=True, slots=True)
+class RobotStatus:
+    robot: str
+    mode: Mode
+    ref: str | None  # the robot whose pose this one's reference is built from; None: a goal
+    gamma_est: float  # windowed estimate of the translation loss, [0, 1]
+    gain: float  # scalar gain x in force
+    residual: float  # normalised residual of the last excited tick (dimensionless)
+    error_m: float  # distance to the desired position, m
+    settled: bool  # error below 2 % of its value at the last disturbance, and staying there
+    v: float  # last commanded forward speed, m/s
+    w: float  # last commanded turn rate, rad/s
+
+    def __post_init__(self) -> None:
+        check.name("robot", self.robot)
+        if self.ref is not None:
+            check.name("ref", self.ref)
+        check.finite("gamma_est", self.gamma_est, 0.0, 1.0)
+        check.finite("gain", self.gain, 0.0, 1.0e6)
+        check.finite("residual", self.residual, 0.0)
+        check.finite("error_m", self.error_m, 0.0)
+        check.finite("v", self.v, -check.SPEED_LIMIT_MPS, check.SPEED_LIMIT_MPS)
+        check.finite("w", self.w, -check.TURN_RATE_LIMIT_RADPS, check.TURN_RATE_LIMIT_RADPS)
+
+
+@dataclass(frozen=True, slots=True)
+class LoopStats:
+    """Timing of a fixed-rate loop over its recent window (times in microseconds)."""
+
+    rate_hz: float
+    ticks: int
+    overruns: int  # deadlines missed and skipped
+    period_err_p50_us: float  # |actual start - deadline|
+    period_err_p99_us: float
+    period_err_max_us: float
+    compute_p50_us: float  # time inside one tick's work
+    compute_p99_us: float
+    compute_max_us: float
+
+    def __post_init__(self) -> None:
+        check.finite("rate_hz", self.rate_hz, 0.0, 1.0e6)
+        check.integer("ticks", self.ticks, 0, check.INT64_MAX)
+        check.integer("overruns", self.overruns, 0, check.INT64_MAX)
+        for name in (
+            "period_err_p50_us",
+            "period_err_p99_us",
+            "period_err_max_us",
+            "compute_p50_us",
+            "compute_p99_us",
+            "compute_max_us",
+        ):
+            check.finite(name, getattr(self, name), 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class RejectCount:
+    reason: RejectReason
+    count: int
+
+    def __post_init__(self) -> None:
+        check.integer("count", self.count, 0, check.INT64_MAX)
+
+
+@dataclass(frozen=True, slots=True)
+class Status:
+    """Controller snapshot, published at 10 Hz on `controller/status`."""
+
+    TYPE: ClassVar[str] = "status"
+
+    session: int  # controller incarnation
+    tick: int
+    t: float  # controller time since start, s (plant time in lockstep)
+    plant_session: int | None  # the plant incarnation being controlled, None before any state
+    strategy: Strategy
+    target_settling_s: float
+    robots: tuple[RobotStatus, ...]
+    loop: LoopStats
+    rejected: tuple[RejectCount, ...]  # messages dropped, by reason (only non-zero counts)
+
+    def __post_init__(self) -> None:
+        check.integer("session", self.session, 0, check.UINT64_MAX)
+        check.integer("tick", self.tick, 0, check.INT64_MAX)
+        check.finite("t", self.t, 0.0, check.TIME_LIMIT_S)
+        if self.plant_session is not None:
+            check.integer("plant_session", self.plant_session, 0, check.UINT64_MAX)
+        check.finite("target_settling_s", self.target_settling_s, 0.0)
+        check.unique("robots", [r.robot for r in self.robots])
+        check.unique("rejected", [r.reason.value for r in self.rejected])
+
+    def robot(self, robot: str) -> RobotStatus:
+        """The status row of `robot`; KeyError when the controller does not know it."""
+        for row in self.robots:
+            if row.robot == robot:
+                return row
+        raise KeyError(robot)
+
+    def rejected_count(self, reason: RejectReason) -> int:
+        return next((r.count for r in self.rejected if r.reason is reason), 0)
+
+
+@dataclass(frozen=True, slots=True)
+class Event:
+    """One mode transition of one robot, published reliably on `controller/event`."""
+
+    TYPE: ClassVar[str] = "event"
+
+    session: int  # controller incarnation
+    seq: int  # per controller session, +1 per event
+    tick: int
+    t: float
+    robot: str
+    from_mode: Mode
+    to_mode: Mode
+    reason: str
+    gamma_est: float  # the estimate at the transition
+    gain: float  # the gain x in force after the transition
+
+    def __post_init__(self) -> None:
+        check.integer("session", self.session, 0, check.UINT64_MAX)
+        check.integer("seq", self.seq, 0, check.INT64_MAX)
+        check.integer("tick", self.tick, 0, check.INT64_MAX)
+        check.finite("t", self.t, 0.0, check.TIME_LIMIT_S)
+        check.name("robot", self.robot)
+        check.text("reason", self.reason)
+        check.finite("gamma_est", self.gamma_est, 0.0, 1.0)
+        check.finite("gain", self.gain, 0.0, 1.0e6)
+
+
+@dataclass(frozen=True, slots=True)
+class PlantStatus:
+    """Plant snapshot, published at 2 Hz on `plant/status`."""
+
+    TYPE: ClassVar[str] = "plant_status"
+
+    session: int
+    tick: int
+    t: float
+    lockstep: bool
+    late_steps: int  # real-time steps that started after their deadline
+    lockstep_timeouts: int  # lockstep ticks advanced without every robot's command
+    active_faults: int
+    rejected: tuple[RejectCount, ...]
+
+    def __post_init__(self) -> None:
+        check.integer("session", self.session, 0, check.UINT64_MAX)
+        check.integer("tick", self.tick, 0, check.INT64_MAX)
+        check.finite("t", self.t, 0.0, check.TIME_LIMIT_S)
+        check.integer("late_steps", self.late_steps, 0, check.INT64_MAX)
+        check.integer("lockstep_timeouts", self.lockstep_timeouts, 0, check.INT64_MAX)
+        check.integer("active_faults", self.active_faults, 0, check.INT64_MAX)
+        check.unique("rejected", [r.reason.value for r in self.rejected])
+
+    def rejected_count(self, reason: RejectReason) -> int:
+        return next((r.count for r in self.rejected if r.reason is reason), 0)
