@@ -85,7 +85,7 @@ class Command:
     robot: str
     session: int  # random 64-bit id of this controller incarnation
     seq: int  # per robot and session, +1 per command
-    tick: int  # the RobotState tick this command answers (-1 when it answers none)
+    tick: int  # newest RobotState tick the controller had for this command (-1: none yet)
     # Nested, like RobotState.twist: a top-level `v` would collide with the protocol version.
     twist: Twist
 
