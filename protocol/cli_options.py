@@ -16,9 +16,11 @@ from typing import Annotated, Any, TypeVar
 
 import typer
 
-from protocol.errors import ConfigError
+from protocol.errors import ConfigError, DecodeError
 from protocol.ids import DEFAULT_FLEET
-from protocol.session import ZenohSettings
+from protocol.messages import FaultRequest, GoalRequest
+from protocol.query import NoAnswer, ReplyT, ask
+from protocol.session import Role, ZenohSettings, open_session
 
 R = TypeVar("R")
 ZENOH_PANEL = "Zenoh"
@@ -140,3 +142,32 @@ def zenoh_options(func: Callable[..., R]) -> Callable[..., R]:
 
     wrapper.__signature__ = signature.replace(parameters=own + added)  # type: ignore[attr-defined]
     return wrapper
+
+
+# Exit codes shared by every command that talks to a running program.
+EXIT_FAILED = 1  # a local failure (bad file, cannot open the session)
+EXIT_REFUSED = 2  # bad arguments, or the peer refused the request (its reason is printed)
+EXIT_NO_ANSWER = 3  # nobody answered: the program is not running or not reachable
+
+
+def ask_or_exit(
+    link: ZenohSettings,
+    key: str,
+    request: FaultRequest | GoalRequest,
+    reply_type: type[ReplyT],
+    what: str,
+    timeout_s: float = 2.0,
+) -> ReplyT:
+    """Send one request to a running program and return its reply; a refusal is the caller's
+    business. Exits 3 when nobody answers, 1 when the session cannot be opened."""
+    try:
+        with open_session(link, Role.CONNECTOR) as session:
+            return ask(session, key, request, reply_type, timeout_s)
+    except NoAnswer:
+        raise fail(
+            f"no {what} answered on {key} within {timeout_s:g} s: is it running?", EXIT_NO_ANSWER
+        ) from None
+    except DecodeError as exc:
+        raise fail(f"the {what} sent a reply that does not decode: {exc}", EXIT_FAILED) from None
+    except ConfigError as exc:
+        raise fail(str(exc), EXIT_FAILED) from None

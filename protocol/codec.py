@@ -25,6 +25,7 @@ PROTOCOL_VERSION = 1
 MAX_PAYLOAD_BYTES = 64 * 1024
 
 M = TypeVar("M", bound=Message)
+T = TypeVar("T")
 _Decoder = Callable[[object, str], object]
 _Encoder = Callable[[Any], object]
 
@@ -176,6 +177,14 @@ def plain(value: Any) -> object:
     if dataclasses.is_dataclass(value):
         return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
     raise TypeError(f"codec cannot encode {type(value).__name__}")  # pragma: no cover
+
+
+def from_plain(cls: type[T], obj: object) -> T:
+    """Rebuild a dataclass of message-like fields from `plain` values (recordings, files).
+
+    Raises DecodeError, with the path of the offending field, like `decode`.
+    """
+    return cast(T, _decoder_for(cls)(obj, ""))
 
 
 def to_wire(msg: Message) -> dict[str, object]:

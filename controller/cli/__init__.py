@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from controller.cli import run
+from controller.cli import goal, run, status
 
 app = typer.Typer(
     name="ftc-controller",
@@ -12,7 +12,8 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
 )
-app.add_typer(run.app)
+for module in (run, goal, status):
+    app.add_typer(module.app)
 
 
 def main() -> None:

@@ -1,0 +1,87 @@
+"""`ftc-controller status`: the controller's live status, as a table or JSON."""
+
+from __future__ import annotations
+
+import time
+from typing import Annotated
+
+import typer
+import zenoh
+from rich.console import Console
+from rich.live import Live
+
+from controller.cli._output import as_json, print_status, status_view
+from protocol.cli_options import EXIT_FAILED, EXIT_NO_ANSWER, fail, zenoh_options
+from protocol.codec import decode
+from protocol.errors import ConfigError, DecodeError
+from protocol.messages import Status
+from protocol.session import Role, ZenohSettings, open_session
+
+app = typer.Typer()
+WAIT_S = 2.0
+
+
+def _next_status(
+    sub: zenoh.Subscriber[zenoh.Handler[zenoh.Sample]], wait_s: float
+) -> Status | None:
+    deadline = time.monotonic() + wait_s
+    while time.monotonic() < deadline:
+        sample = sub.try_recv()
+        if sample is None:
+            time.sleep(0.01)
+            continue
+        try:
+            return decode(sample.payload.to_bytes(), Status)
+        except DecodeError:
+            continue  # not a status we can read; keep waiting for one
+    return None
+
+
+@app.command()
+@zenoh_options
+def status(
+    json_out: Annotated[bool, typer.Option("--json", help="Print Status as JSON.")] = False,
+    once: Annotated[bool, typer.Option("--once", help="Print one status and exit.")] = False,
+    watch: Annotated[bool, typer.Option("--watch", help="Keep updating until Ctrl-C.")] = False,
+    *,
+    link: ZenohSettings,
+) -> None:
+    """Show the controller's per-robot modes, estimates and gains, and its loop statistics."""
+    if once and watch:
+        raise fail("--once and --watch exclude each other", 2)
+    key = link.keys.controller_status
+    try:
+        with open_session(link, Role.CONNECTOR) as session:
+            sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+            first = _next_status(sub, WAIT_S)
+            if first is None:
+                raise fail(
+                    f"no controller status on {key} within {WAIT_S:g} s: is it running?",
+                    EXIT_NO_ANSWER,
+                )
+            if watch:
+                _watch(sub, first, json_out)
+            elif json_out:
+                typer.echo(as_json(first))
+            else:
+                print_status(first)
+    except ConfigError as exc:
+        raise fail(str(exc), EXIT_FAILED) from None
+
+
+def _watch(
+    sub: zenoh.Subscriber[zenoh.Handler[zenoh.Sample]], first: Status, json_out: bool
+) -> None:
+    try:
+        if json_out:
+            current: Status | None = first
+            while current is not None:
+                typer.echo(as_json(current))
+                current = _next_status(sub, WAIT_S)
+        else:
+            with Live(status_view(first), console=Console(), refresh_per_second=10) as live:
+                while (current := _next_status(sub, WAIT_S)) is not None:
+                    live.update(status_view(current))
+        raise fail("the controller stopped publishing status", EXIT_NO_ANSWER)
+    except KeyboardInterrupt:
+        return

@@ -1,0 +1,263 @@
+"""The fixed-rate controller service: one core step per tick between the wire and the core.
+
+Per tick: take the newest state of every robot without blocking, collect goal requests, run the
+core once, publish one Command per robot (congestion DROP), the tick's Events (BLOCK: never
+dropped) and the goal replies; Status at 10 Hz; optionally record the tick. Real time runs on
+absolute deadlines (`pacing`); lockstep runs a tick whenever the plant's next tick has arrived.
+This module owns time and the wire; every decision about robots belongs to the core.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass
+from typing import Protocol
+
+import zenoh
+
+from controller.core.api import TickInput, TickOutput
+from controller.service.goals import GoalDesk
+from controller.service.inbox import StateInbox
+from controller.service.pacing import Pacer, SystemClock, TickSlot
+from controller.service.realtime import GcPolicy
+from controller.service.stats import LoopStatistics
+from protocol.codec import encode
+from protocol.keys import Keys
+from protocol.messages import Command, Event, RobotState, Status, Strategy, Twist
+from protocol.query import ENCODING
+from protocol.receive import RejectCounters
+
+log = logging.getLogger(__name__)
+
+
+class Core(Protocol):
+    """What the service needs of the core (controller.core.controller.Controller)."""
+
+    @property
+    def robots(self) -> tuple[str, ...]: ...
+
+    @property
+    def strategy(self) -> Strategy: ...
+
+    @property
+    def target_settling_s(self) -> float: ...
+
+    def step(self, inputs: TickInput) -> TickOutput: ...
+
+
+class TickSink(Protocol):
+    """Where each tick's inputs and outputs go besides the wire (the recorder)."""
+
+    def write_tick(self, inputs: TickInput, outputs: TickOutput) -> None: ...
+
+
+@dataclass(frozen=True, slots=True)
+class ServiceOptions:
+    rate_hz: float = 100.0
+    lockstep: bool = False
+    # Lockstep: once the first state of a new plant tick is in, how long to wait for the others
+    # (a robot whose state is lost, e.g. under a `drop` fault, must not stall the fleet).
+    lockstep_wait_s: float = 0.05
+    duration_s: float | None = None
+    status_hz: float = 10.0
+
+
+@dataclass(frozen=True, slots=True)
+class RunSummary:
+    ticks: int
+    overruns: int
+    rejected: int
+
+
+class ControllerNode:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        keys: Keys,
+        core: Core,
+        session_id: int,
+        options: ServiceOptions,
+        sink: TickSink | None = None,
+    ) -> None:
+        self._z = session
+        self._keys = keys
+        self._core = core
+        self._session_id = session_id
+        self._options = options
+        self._sink = sink
+        self.counters = RejectCounters()
+        self._inbox = StateInbox(session, keys, core.robots, self.counters)
+        self._goals = GoalDesk(session, keys, self.counters)
+        self._cmd_pubs = {
+            robot: session.declare_publisher(
+                keys.cmd(robot),
+                encoding=ENCODING,
+                congestion_control=zenoh.CongestionControl.DROP,
+                priority=zenoh.Priority.REAL_TIME,
+            )
+            for robot in core.robots
+        }
+        self._status_pub = session.declare_publisher(
+            keys.controller_status,
+            encoding=ENCODING,
+            congestion_control=zenoh.CongestionControl.DROP,
+        )
+        self._event_pub = session.declare_publisher(
+            keys.controller_event,
+            encoding=ENCODING,
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            priority=zenoh.Priority.DATA_HIGH,
+        )
+        self._plant_alive = True
+        self._liveliness = session.liveliness().declare_subscriber(
+            keys.alive_plant, zenoh.handlers.RingChannel(16), history=True
+        )
+        # Lockstep wakes on arrival instead of polling; the callback only sets a flag.
+        self._arrived = threading.Event()
+        self._wakeup = (
+            session.declare_subscriber(keys.all_states, lambda _s: self._arrived.set())
+            if options.lockstep
+            else None
+        )
+        self._token = session.liveliness().declare_token(keys.alive_controller)
+        self._stats = LoopStatistics(options.rate_hz)
+        self._gc = GcPolicy()
+        self._last_cmd: dict[str, Command] = {}
+        self._last_output: TickOutput | None = None
+        self._last_t = 0.0
+        self._next_status_ns = 0
+
+    # -- the loop ----------------------------------------------------------------------------
+
+    def run(self, stop: threading.Event) -> RunSummary:
+        """Tick until `stop` is set or the duration is over, then command every robot to zero."""
+        self._gc.freeze()
+        try:
+            if self._options.lockstep:
+                self._run_lockstep(stop)
+            else:
+                self._run_realtime(stop)
+        finally:
+            self._gc.restore()
+            self._stop_robots()
+        return RunSummary(self._stats.ticks, self._stats.overruns, self.counters.total)
+
+    def _run_realtime(self, stop: threading.Event) -> None:
+        clock = SystemClock()
+        period_ns = round(1e9 / self._options.rate_hz)
+        pacer = Pacer(period_ns, clock)
+        end_tick = self._end_tick()
+        while not stop.is_set():
+            slot = pacer.wait()
+            if end_tick is not None and slot.tick >= end_tick:
+                break
+            t = (slot.deadline_ns - pacer.start_ns) / 1e9
+            self._tick(slot.tick, t, slot, self._inbox.drain())
+            done_ns = clock.now_ns()
+            self._gc.collect_in_slack(pacer.deadline_ns(slot.tick + 1) - done_ns)
+
+    def _run_lockstep(self, stop: threading.Event) -> None:
+        answered = -1
+        first_seen: float | None = None
+        started = time.monotonic()
+        while not stop.is_set():
+            if self._options.duration_s is not None:
+                if time.monotonic() - started >= self._options.duration_s:
+                    break
+            self._arrived.wait(timeout=0.05)
+            self._arrived.clear()
+            states = self._inbox.drain()
+            self._poll_liveliness()
+            fresh = [s for s in states if s.tick > answered]
+            if not fresh:
+                first_seen = None
+                continue
+            k = max(s.tick for s in fresh)
+            complete = len(states) == len(self._core.robots) and all(s.tick >= k for s in states)
+            now = time.monotonic()
+            first_seen = now if first_seen is None else first_seen
+            if not complete and now - first_seen < self._options.lockstep_wait_s:
+                continue
+            t = max(s.t for s in fresh if s.tick == k)
+            self._tick(k, t, None, states)
+            answered, first_seen = k, None
+
+    def _end_tick(self) -> int | None:
+        if self._options.duration_s is None:
+            return None
+        return max(1, round(self._options.duration_s * self._options.rate_hz))
+
+    def _tick(
+        self, tick: int, t: float, slot: TickSlot | None, states: tuple[RobotState, ...]
+    ) -> None:
+        begin = time.perf_counter_ns()
+        self._poll_liveliness()
+        requests = self._goals.collect(tick, self._core.target_settling_s)
+        inputs = TickInput(
+            tick=tick, t=t, states=states, plant_alive=self._plant_alive, requests=requests
+        )
+        out = self._core.step(inputs)
+        for cmd in out.commands:
+            self._cmd_pubs[cmd.robot].put(encode(cmd))
+            self._last_cmd[cmd.robot] = cmd
+        for event in out.events:
+            self._publish_event(event)
+        self._goals.answer(out.replies)
+        if self._sink is not None:
+            self._sink.write_tick(inputs, out)
+        self._last_output, self._last_t = out, t
+        compute_ns = time.perf_counter_ns() - begin
+        if slot is not None:
+            self._stats.record(slot.lateness_ns, compute_ns, slot.skipped)
+        else:
+            self._stats.record(0, compute_ns)
+        now_ns = time.monotonic_ns()
+        if now_ns >= self._next_status_ns:
+            self._next_status_ns = now_ns + round(1e9 / self._options.status_hz)
+            self._status_pub.put(encode(self.status()))
+
+    def _publish_event(self, event: Event) -> None:
+        log.info(
+            "tick %d t=%.3f %s: %s -> %s (%s) gamma=%.3f gain=%.3f",
+            event.tick,
+            event.t,
+            event.robot,
+            event.from_mode.value,
+            event.to_mode.value,
+            event.reason,
+            event.gamma_est,
+            event.gain,
+        )
+        self._event_pub.put(encode(event))
+
+    def _poll_liveliness(self) -> None:
+        # Only a DELETE with no newer PUT marks the plant dead: a driver that never declared the
+        # token still runs, on the staleness timeout alone.
+        while (sample := self._liveliness.try_recv()) is not None:
+            self._plant_alive = sample.kind == zenoh.SampleKind.PUT
+
+    def status(self) -> Status:
+        out = self._last_output
+        return Status(
+            session=self._session_id,
+            tick=out.tick if out else 0,
+            t=self._last_t,
+            plant_session=self._inbox.plant_session,
+            strategy=self._core.strategy,
+            target_settling_s=self._core.target_settling_s,
+            robots=out.robots if out else (),
+            loop=self._stats.snapshot(),
+            rejected=self.counters.snapshot(),
+        )
+
+    def _stop_robots(self) -> None:
+        """One zero command to every robot, so none keeps driving on a dead controller's word."""
+        for robot in self._core.robots:
+            last = self._last_cmd.get(robot)
+            seq = last.seq + 1 if last else 0
+            tick = last.tick if last else -1
+            zero = Command(robot, self._session_id, seq, tick, Twist(0.0, 0.0))
+            self._cmd_pubs[robot].put(encode(zero))
+        self._status_pub.put(encode(self.status()))

@@ -1,0 +1,109 @@
+"""Recording of a controller run: every tick's core inputs and outputs as a msgpack stream.
+
+File layout: a sequence of msgpack maps. The first is the header (`kind: "header"`), holding what
+is needed to rebuild the core exactly (`setup`); then one map per tick (`kind: "tick"`) with `in`
+and `out`, the plain forms of `TickInput` and `TickOutput`. The file is flushed at least once a
+second, so a run killed with SIGKILL is readable up to its last flush (a torn last record is
+ignored by the reader). Knows nothing of Zenoh or of what the core computes.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any, cast
+
+import msgpack
+
+from controller.core.api import TickInput, TickOutput
+from protocol.codec import plain
+from protocol.errors import FtcError
+
+FORMAT = "ftc-recording"
+FORMAT_VERSION = 1
+_FLUSH_EVERY_S = 0.5
+
+
+class RecordingError(FtcError):
+    """The file is not an ftc recording, or is damaged before its first tick."""
+
+
+class Recorder:
+    """Appends ticks to a recording; use as a context manager so the file is closed."""
+
+    def __init__(self, path: Path, setup: dict[str, Any]) -> None:
+        self.path = path
+        self._file: IO[bytes] = path.open("wb")
+        self._packer = msgpack.Packer(use_bin_type=True)
+        self._next_flush = time.monotonic() + _FLUSH_EVERY_S
+        header = {"kind": "header", "format": FORMAT, "version": FORMAT_VERSION, "setup": setup}
+        self._file.write(self._packer.pack(header))
+        self._file.flush()
+
+    def write_tick(self, inputs: TickInput, outputs: TickOutput) -> None:
+        record = {"kind": "tick", "in": plain(inputs), "out": plain(outputs)}
+        self._file.write(self._packer.pack(record))
+        now = time.monotonic()
+        if now >= self._next_flush:
+            self._file.flush()  # to the kernel: survives SIGKILL of this process
+            self._next_flush = now + _FLUSH_EVERY_S
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self._file.flush()
+            self._file.close()
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+
+@dataclass(frozen=True, slots=True)
+class TickRecord:
+    inputs: dict[str, Any]  # plain TickInput
+    outputs: dict[str, Any]  # plain TickOutput
+
+
+class Recording:
+    """Reads a recording: `setup` from the header, then `ticks()`."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._file = path.open("rb")
+        self._unpacker = msgpack.Unpacker(self._file, raw=False, strict_map_key=False)
+        try:
+            header = next(self._unpacker)
+        except (StopIteration, ValueError, msgpack.ExtraData) as exc:
+            self._file.close()
+            raise RecordingError(f"{path}: not an ftc recording ({exc or 'empty'})") from None
+        if not (isinstance(header, dict) and header.get("format") == FORMAT):
+            self._file.close()
+            raise RecordingError(f"{path}: not an ftc recording")
+        if header.get("version") != FORMAT_VERSION:
+            self._file.close()
+            raise RecordingError(f"{path}: recording format {header.get('version')} not supported")
+        self.setup = cast(dict[str, Any], header["setup"])
+
+    def ticks(self) -> Iterator[TickRecord]:
+        while True:
+            try:
+                record = next(self._unpacker)
+            except StopIteration:
+                return
+            except ValueError:
+                return  # a torn last record: the run was killed mid-write
+            if isinstance(record, dict) and record.get("kind") == "tick":
+                yield TickRecord(record["in"], record["out"])
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> Recording:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
