@@ -4,9 +4,13 @@ Flags follow zenoh-python's examples (`--mode`, `--connect/-e`, `--listen/-l`, `
 `--cfg KEY:JSON5`), applied in a fixed order: the config file (or Zenoh's defaults), then ftc's
 embedded defaults for whatever the file leaves unset, then the explicit flags, then `--cfg`.
 
-Embedded defaults need no configuration on one host: peer mode, multicast and gossip scouting off,
-the plant listening on tcp/127.0.0.1:7447 and every other program connecting there and listening
-nowhere. This module knows nothing of messages or of what a program does with its session.
+Embedded defaults need no configuration on one host: peer mode, multicast scouting off, the plant
+listening on tcp/127.0.0.1:7447 and every other program connecting there. Peers do not forward
+for each other, so a CLI connected only to the plant could not reach the controller: every other
+program therefore also listens on an ephemeral loopback port, and gossip scouting (which travels
+only over links already open, never by multicast) tells the peers of one plant about each other,
+so they form a direct mesh on loopback. This module knows nothing of messages or of what a
+program does with its session.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from protocol.ids import DEFAULT_FLEET, check_name
 from protocol.keys import Keys
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+EPHEMERAL_LOOPBACK = "tcp/127.0.0.1:0"
 MODES = ("peer", "client", "router")
 # Reconnect quickly when a peer restarts (Zenoh's own default starts at 1 s and backs off to 4 s).
 _RETRY = '{"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}'
@@ -100,9 +105,10 @@ def build_config(settings: ZenohSettings, role: Role) -> zenoh.Config:
     file_connect = json.loads(conf.get_json("connect/endpoints")) not in (None, [], {})
     if _is_unset(conf, "mode"):
         _insert(conf, "mode", '"peer"', "default")
-    for key in ("scouting/multicast/enabled", "scouting/gossip/enabled"):
-        if _is_unset(conf, key):
-            _insert(conf, key, "false", "default")
+    if _is_unset(conf, "scouting/multicast/enabled"):
+        _insert(conf, "scouting/multicast/enabled", "false", "default")
+    if _is_unset(conf, "scouting/gossip/enabled"):
+        _insert(conf, "scouting/gossip/enabled", "true", "default")
     if _is_unset(conf, "connect/retry"):
         _insert(conf, "connect/retry", _RETRY, "default")
     if settings.mode is not None:
@@ -110,7 +116,7 @@ def build_config(settings: ZenohSettings, role: Role) -> zenoh.Config:
     if settings.listen:
         _insert(conf, "listen/endpoints", json.dumps(list(settings.listen)), "--listen")
     elif not file_listen:
-        default_listen = [DEFAULT_ENDPOINT] if role is Role.LISTENER else []
+        default_listen = [DEFAULT_ENDPOINT if role is Role.LISTENER else EPHEMERAL_LOOPBACK]
         _insert(conf, "listen/endpoints", json.dumps(default_listen), "default")
     if settings.connect:
         _insert(conf, "connect/endpoints", json.dumps(list(settings.connect)), "--connect")

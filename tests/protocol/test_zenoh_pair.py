@@ -87,11 +87,30 @@ def test_embedded_defaults_are_private_to_loopback() -> None:
     other = build_config(ZenohSettings(), Role.CONNECTOR)
     assert plant.get_json("listen/endpoints") == '["tcp/127.0.0.1:7447"]'
     assert other.get_json("connect/endpoints") == '["tcp/127.0.0.1:7447"]'
-    assert other.get_json("listen/endpoints") == "[]"
+    assert other.get_json("listen/endpoints") == '["tcp/127.0.0.1:0"]'
     for conf in (plant, other):
         assert conf.get_json("scouting/multicast/enabled") == "false"
-        assert conf.get_json("scouting/gossip/enabled") == "false"
+        assert conf.get_json("scouting/gossip/enabled") == "true"
         assert conf.get_json("mode") == '"peer"'
+
+
+def test_peers_of_one_plant_reach_each_other() -> None:
+    """A CLI connected only to the plant reaches the controller's queryable (gossip mesh)."""
+    ep = endpoint(free_port())
+    with (
+        open_session(ZenohSettings(listen=(ep,)), Role.LISTENER),
+        open_session(ZenohSettings(connect=(ep,)), Role.CONNECTOR) as controller,
+    ):
+        controller.declare_queryable("ftc/test/q", lambda q: q.reply("ftc/test/q", b"pong"))
+
+        def ask() -> bytes | None:
+            with open_session(ZenohSettings(connect=(ep,)), Role.CONNECTOR) as cli:
+                for reply in cli.get("ftc/test/q", timeout=1.0):
+                    if reply.ok is not None:
+                        return reply.ok.payload.to_bytes()
+            return None
+
+        assert wait_for(ask, 10.0, "the controller's reply through the mesh") == b"pong"
 
 
 def test_cfg_flag_sets_a_key_and_bad_ones_are_config_errors(tmp_path: object) -> None:
