@@ -1,0 +1,172 @@
+"""State-to-command round trip through ftc-controller, beside a raw Zenoh ping-pong.
+
+    .venv/bin/python bench/latency.py [--ticks 2000] [--robots 5]
+
+Plays the plant itself (a protocol-level stand-in, so the number is the controller's and the
+wire's, not the physics'): publishes the states of tick k for every robot and measures, at the
+plant, the time until the commands answering tick k have arrived from an `ftc-controller run
+--lockstep` subprocess (lockstep, so the controller ticks on arrival instead of on its own clock).
+Then, in the same run, a raw zenoh-python ping-pong between this process and an echo subprocess
+with the same payload size. Prints JSON with p50/p99 of both and their ratio (goal: <= 1.5).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import secrets
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import zenoh
+
+from protocol.codec import decode, encode
+from protocol.keys import Keys
+from protocol.messages import Command, Pose, RobotState, Twist
+from protocol.session import Role, ZenohSettings, open_session
+
+BIN = Path(sys.executable).parent
+ROBOTS = ("L", "F1", "F2", "F3", "F4")
+ECHO = """
+import sys, time, zenoh
+from protocol.session import Role, ZenohSettings, open_session
+with open_session(ZenohSettings(connect=(sys.argv[1],)), Role.CONNECTOR) as z:
+    pub = z.declare_publisher("bench/pong", congestion_control=zenoh.CongestionControl.DROP)
+    sub = z.declare_subscriber("bench/ping", lambda s: pub.put(s.payload))
+    while True:
+        time.sleep(1)
+"""
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def summary(samples_s: list[float]) -> dict[str, float]:
+    us = np.array(samples_s) * 1e6
+    return {
+        "n": len(us),
+        "p50_us": float(np.percentile(us, 50)),
+        "p99_us": float(np.percentile(us, 99)),
+        "max_us": float(us.max()),
+    }
+
+
+def ftc_round_trips(
+    z: zenoh.Session, keys: Keys, robots: tuple[str, ...], ticks: int
+) -> list[float]:
+    pubs = {r: z.declare_publisher(keys.state(r)) for r in robots}
+    cmds = z.declare_subscriber(keys.all_cmds, zenoh.handlers.FifoChannel(1024))
+    session = secrets.randbits(64)
+    rtts: list[float] = []
+    last_cmd: dict[str, int] = {}
+    for k in range(ticks):
+        t = k * 0.01
+        sent = time.perf_counter()
+        for r in robots:
+            state = RobotState(
+                r, session, k, k, t, Pose(0.1 * k, 0.0, 0.0), Twist(0.0, 0.0), last_cmd.get(r, -1)
+            )
+            pubs[r].put(encode(state))
+        answered: set[str] = set()
+        deadline = sent + 1.0
+        while len(answered) < len(robots) and time.perf_counter() < deadline:
+            sample = cmds.try_recv()
+            if sample is None:
+                time.sleep(0.00005)
+                continue
+            cmd = decode(sample.payload.to_bytes(), Command)
+            if cmd.tick >= k:
+                answered.add(cmd.robot)
+                last_cmd[cmd.robot] = cmd.seq
+        if len(answered) == len(robots) and k >= 50:  # skip the warm-up
+            rtts.append(time.perf_counter() - sent)
+    return rtts
+
+
+def raw_round_trips(z: zenoh.Session, payload_bytes: int, per_round: int, n: int) -> list[float]:
+    """As many messages of the same size per round as the ftc round trip has robots."""
+    pub = z.declare_publisher("bench/ping", congestion_control=zenoh.CongestionControl.DROP)
+    sub = z.declare_subscriber("bench/pong", zenoh.handlers.FifoChannel(1024))
+    payload = os.urandom(payload_bytes)
+    rtts: list[float] = []
+    for i in range(n + 50):
+        sent = time.perf_counter()
+        for _ in range(per_round):
+            pub.put(payload)
+        got = 0
+        while got < per_round and time.perf_counter() - sent < 1.0:
+            if sub.try_recv() is None:
+                time.sleep(0.00005)
+            else:
+                got += 1
+        if got == per_round and i >= 50:
+            rtts.append(time.perf_counter() - sent)
+        time.sleep(0.002)
+    return rtts
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--ticks", type=int, default=2000)
+    parser.add_argument("--robots", type=int, default=5)
+    args = parser.parse_args()
+    robots = ROBOTS[: args.robots]
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    keys = Keys("bench")
+    with open_session(ZenohSettings(listen=(ep,), fleet="bench"), Role.LISTENER) as z:
+        controller = subprocess.Popen(
+            [str(BIN / "ftc-controller"), "run", "--lockstep", "--connect", ep, "--fleet", "bench"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        echo = subprocess.Popen([sys.executable, "-c", ECHO, ep], start_new_session=True)
+        try:
+            deadline = time.monotonic() + 20
+            while not list(z.liveliness().get(keys.alive_controller, timeout=0.5)):
+                if time.monotonic() > deadline:
+                    raise SystemExit("controller did not come up")
+            ftc = ftc_round_trips(z, keys, robots, args.ticks)
+            payload = len(
+                encode(
+                    RobotState(
+                        "F1", 2**63, 10**6, 10**6, 1e4, Pose(1.0, 2.0, 3.0), Twist(0.5, 0.1), 10**6
+                    )
+                )
+            )
+            raw = raw_round_trips(z, payload, len(robots), min(args.ticks, 2000))
+        finally:
+            for proc in (controller, echo):
+                proc.send_signal(signal.SIGINT)
+                try:
+                    proc.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    os.killpg(proc.pid, signal.SIGKILL)
+    ftc_s, raw_s = summary(ftc), summary(raw)
+    print(
+        json.dumps(
+            {
+                "robots": len(robots),
+                "payload_bytes": payload,
+                "ftc_state_to_command": ftc_s,
+                "raw_ping_pong": raw_s,
+                "ratio_p50": ftc_s["p50_us"] / raw_s["p50_us"],
+                "ratio_p99": ftc_s["p99_us"] / raw_s["p99_us"],
+                "goal_ratio": 1.5,
+            },
+            indent=2,
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
