@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import inspect
+import typing
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
@@ -118,7 +119,14 @@ def fail(message: str, code: int = 1) -> typer.Exit:
 def zenoh_options(func: Callable[..., R]) -> Callable[..., R]:
     """Give a typer command the shared Zenoh flags; it receives them as `link: ZenohSettings`."""
     signature = inspect.signature(func)
-    own = [p for p in signature.parameters.values() if p.name != "link"]
+    # Resolve string annotations (`from __future__ import annotations`) here, with their
+    # Annotated metadata: typer reads the help and option names from the signature we build.
+    hints = typing.get_type_hints(func, include_extras=True)
+    own = [
+        p.replace(annotation=hints.get(p.name, p.annotation))
+        for p in signature.parameters.values()
+        if p.name != "link"
+    ]
     added = [
         inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, annotation=hint, default=default)
         for name, hint, default in _FLAGS
