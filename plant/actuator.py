@@ -1,0 +1,133 @@
+"""The differential-drive actuator: from a commanded (v, w) to the motion the robot delivers.
+
+Per robot and per control step, in this order (docs/PLANT.md, "Actuator"):
+
+1. wheel speeds  w_R = (v + w*L/2)/r,  w_L = (v - w*L/2)/r;
+2. speed limit: when max(|w_R|, |w_L|) exceeds the wheel-speed limit, both wheels are scaled by
+   the same factor, so the curvature w/v is kept;
+3. acceleration limit: when a wheel's change from the previous step's limited speed exceeds
+   (acceleration limit) * (control period), the change of both wheels is scaled by the same
+   factor (the brake limit replaces the acceleration limit while braking on a command timeout);
+4. back to (v, w), then the actuator faults of the robot, in the order they were set.
+
+The delivered motion is constant over each control step: the controller's discrete model
+q(k+1) = arc(q(k), v_k, w_k, T) holds exactly when it applies the same limits to its commands,
+and then every limit here is inactive (values within 1e-9 relative of a limit pass unchanged, so
+a controller that computes the same limit with other rounding never triggers a re-scaling).
+
+This module does not know pymunk, Zenoh, the clock, random numbers or the fault book's
+scheduling: it receives the faults in effect and the time since each started.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from plant.scene import RobotSpec
+
+# A limit is exceeded only beyond this relative margin (see the module docstring).
+LIMIT_REL_TOL = 1e-9
+
+
+@dataclass(frozen=True, slots=True)
+class Motion:
+    """A body-frame velocity pair: v forward in m/s, w counter-clockwise in rad/s."""
+
+    v_mps: float
+    w_radps: float
+
+
+STOP = Motion(0.0, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class Wheels:
+    """Wheel angular speeds, rad/s (positive drives the robot forward)."""
+
+    right_radps: float
+    left_radps: float
+
+
+@dataclass(frozen=True, slots=True)
+class DriveLimits:
+    """The geometry and limits of one robot's drive, taken from its `RobotSpec`."""
+
+    wheel_radius_m: float
+    track_m: float
+    wheel_speed_limit_radps: float
+    wheel_accel_limit_radps2: float
+    brake_accel_limit_radps2: float
+
+    @classmethod
+    def of(cls, spec: RobotSpec) -> DriveLimits:
+        return cls(
+            spec.wheel_radius_m,
+            spec.track_m,
+            spec.wheel_speed_limit_radps,
+            spec.wheel_accel_limit_radps2,
+            spec.brake_accel_limit_radps2,
+        )
+
+    def wheels(self, motion: Motion) -> Wheels:
+        half = 0.5 * motion.w_radps * self.track_m
+        return Wheels(
+            (motion.v_mps + half) / self.wheel_radius_m, (motion.v_mps - half) / self.wheel_radius_m
+        )
+
+    def motion(self, wheels: Wheels) -> Motion:
+        r = self.wheel_radius_m
+        return Motion(
+            0.5 * r * (wheels.right_radps + wheels.left_radps),
+            r * (wheels.right_radps - wheels.left_radps) / self.track_m,
+        )
+
+    def _peak_wheel(self, v_mps: float, w_radps: float) -> float:
+        """max(|w_R|, |w_L|) of a motion (or of a change of motion), rad/s."""
+        half = 0.5 * w_radps * self.track_m
+        return max(abs(v_mps + half), abs(v_mps - half)) / self.wheel_radius_m
+
+
+def saturate(motion: Motion, limits: DriveLimits) -> Motion:
+    """Scale (v, w) so that no wheel exceeds its speed limit; the curvature is kept."""
+    peak = limits._peak_wheel(motion.v_mps, motion.w_radps)
+    cap = limits.wheel_speed_limit_radps
+    if peak <= cap * (1.0 + LIMIT_REL_TOL):
+        return motion
+    scale = cap / peak
+    return Motion(motion.v_mps * scale, motion.w_radps * scale)
+
+
+def limit_change(
+    target: Motion, previous: Motion, max_wheel_step_radps: float, limits: DriveLimits
+) -> Motion:
+    """Move from `previous` toward `target` by at most `max_wheel_step_radps` on either wheel.
+
+    Scaling both wheels' change by one factor is the same as scaling (dv, dw) by it, because
+    the wheel speeds are linear in (v, w): the transient keeps its direction in (v, w).
+    """
+    dv = target.v_mps - previous.v_mps
+    dw = target.w_radps - previous.w_radps
+    peak = limits._peak_wheel(dv, dw)
+    if peak <= max_wheel_step_radps * (1.0 + LIMIT_REL_TOL):
+        return target
+    scale = max_wheel_step_radps / peak
+    return Motion(previous.v_mps + dv * scale, previous.w_radps + dw * scale)
+
+
+class DriveLimiter:
+    """Steps 1-3 for one robot: keeps the previous step's limited motion (initially at rest)."""
+
+    __slots__ = ("limits", "_accel_step", "_brake_step", "previous")
+
+    def __init__(self, limits: DriveLimits, control_period_s: float) -> None:
+        self.limits = limits
+        self._accel_step = limits.wheel_accel_limit_radps2 * control_period_s
+        self._brake_step = limits.brake_accel_limit_radps2 * control_period_s
+        self.previous = STOP
+
+    def limit(self, target: Motion, *, braking: bool) -> Motion:
+        """The motion the drive can deliver this step toward `target` (before any fault)."""
+        step = self._brake_step if braking else self._accel_step
+        limited = limit_change(saturate(target, self.limits), self.previous, step, self.limits)
+        self.previous = limited
+        return limited

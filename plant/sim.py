@@ -1,0 +1,243 @@
+"""The simulator in-process: robots, actuators, faults and sensors, stepped by hand.
+
+    sim = Simulator(default_scene(), seed=0, session=1234)
+    states = sim.states()           # RobotState of tick 0, in scene order
+    sim.command(Command(...))       # newest accepted command per robot, used from the next step
+    sim.step()                      # one control period: tick 0 -> 1
+    sim.faults.set(spec, sim.t)     # or sim.set_fault(spec)
+
+Plant time is `tick * control_period_s`; nothing here reads a clock, so the same scene, seed,
+commands and faults give bit-identical outputs in any process on the same build. Every random
+draw comes from one `numpy.random.Generator` seeded with `seed`, in a fixed order: first the
+initial poses the scene leaves open (plant.scene.place_robots), then, at the end of every step,
+for each robot in scene order, the draws of its measurement faults in the order they were set.
+The plant `session` id is not drawn from it: two incarnations with the same seed must differ, so
+the caller draws it (the node uses `secrets.randbits(64)`).
+
+Command filtering lives here, so that in-process users get the same rules as the wire: a
+command for an unknown robot or whose `seq` is not above the last accepted one of its robot and
+controller `session` is refused and the reason returned. A robot brakes to a stop (with its
+brake limit) on every step that starts more than `cmd_timeout_s` after its newest command
+arrived, or before any command; its states then carry `cmd_timeout` and `cmd_seq = -1`.
+
+This module does not know Zenoh, encoding, the wall clock or the command line.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+
+import numpy as np
+
+from plant.actuator import STOP, DriveLimiter, DriveLimits, Motion
+from plant.fault_models import FaultedDrive, measure
+from plant.faults import FaultBook
+from plant.scene import Scene, place_robots
+from plant.world import World
+from protocol.errors import ConfigError, RejectReason
+from protocol.messages import (
+    ActiveFault,
+    Command,
+    FaultSpec,
+    Pose,
+    RobotState,
+    RobotTruth,
+    StateFlag,
+    Twist,
+)
+
+# Controller sessions remembered per robot for seq filtering (a restarted controller is a new
+# session; old ones are forgotten, oldest first, so that no peer can grow this without bound).
+SESSIONS_REMEMBERED = 8
+_TIMEOUT_EPS_S = 1e-9
+
+
+class Simulator:
+    """Differential-drive robots of one scene in a pymunk world; see the module docstring."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        *,
+        seed: int = 0,
+        session: int = 0,
+        control_period_s: float = 0.01,
+        physics_dt_s: float = 0.001,
+        cmd_timeout_s: float = 0.2,
+    ) -> None:
+        """Raises ConfigError for a bad period, physics step, timeout, seed or session."""
+        if not (math.isfinite(control_period_s) and 0.0 < control_period_s <= 10.0):
+            raise ConfigError(f"control period must be in (0, 10] s, got {control_period_s!r}")
+        if not (math.isfinite(physics_dt_s) and 0.0 < physics_dt_s <= control_period_s):
+            raise ConfigError(f"physics dt must be in (0, control period], got {physics_dt_s!r}")
+        ratio = control_period_s / physics_dt_s
+        substeps = round(ratio)
+        if abs(ratio - substeps) > 1e-9 * ratio or substeps < 2:
+            raise ConfigError(
+                f"physics dt {physics_dt_s} s must divide the control period "
+                f"{control_period_s} s into a whole number (>= 2) of steps"
+            )
+        if not (math.isfinite(cmd_timeout_s) and cmd_timeout_s > 0.0):
+            raise ConfigError(f"command timeout must be > 0 s, got {cmd_timeout_s!r}")
+        if seed < 0:
+            raise ConfigError(f"seed must be >= 0, got {seed}")
+        if not 0 <= session < 2**64:
+            raise ConfigError("session must be in [0, 2**64)")
+        self.scene = scene
+        self.seed = seed
+        self.session = session
+        self.control_period_s = control_period_s
+        self.physics_dt_s = control_period_s / substeps
+        self.cmd_timeout_s = cmd_timeout_s
+        self.robots: tuple[str, ...] = scene.ids
+        self._index = {robot: i for i, robot in enumerate(self.robots)}
+        self._rng = np.random.default_rng(seed)
+        poses = place_robots(scene, self._rng)
+        self.world = World(scene.robots, poses, physics_dt_s=self.physics_dt_s, substeps=substeps)
+        self.faults = FaultBook(self.robots, control_period_s)
+        limits = [DriveLimits.of(spec) for spec in scene.robots]
+        self._limiters = [DriveLimiter(lim, control_period_s) for lim in limits]
+        self._drives = [FaultedDrive(lim, control_period_s) for lim in limits]
+        n = len(self.robots)
+        self._cmd: list[Command | None] = [None] * n
+        self._cmd_tick = [0] * n
+        self._sessions: list[OrderedDict[int, int]] = [OrderedDict() for _ in range(n)]
+        self._in_effect = [-1] * n  # cmd_seq of the step that just ended
+        self._flags = [int(StateFlag.CMD_TIMEOUT)] * n  # no command yet
+        self._seq = [-1] * n
+        self._motions: tuple[Motion, ...] = (STOP,) * n
+        self.tick = 0
+        self._measured: list[tuple[float, float, float, bool]] = []
+        self._states: tuple[RobotState, ...] | None = None
+        self._truths: tuple[RobotTruth, ...] | None = None
+        self._measure()
+
+    @property
+    def t(self) -> float:
+        """Plant time of the current tick, s."""
+        return self.tick * self.control_period_s
+
+    # ---- inputs ---------------------------------------------------------------------------
+
+    def command(self, cmd: Command) -> RejectReason | None:
+        """Offer a command; it drives its robot from the start of the next step.
+
+        Returns None when accepted, else why it was refused (`UNKNOWN_ROBOT`, or `OLD_SEQ` when
+        its seq is not above the last accepted of its robot and controller session).
+        """
+        i = self._index.get(cmd.robot)
+        if i is None:
+            return RejectReason.UNKNOWN_ROBOT
+        seen = self._sessions[i]
+        last = seen.get(cmd.session)
+        if last is not None and cmd.seq <= last:
+            return RejectReason.OLD_SEQ
+        seen[cmd.session] = cmd.seq
+        seen.move_to_end(cmd.session)
+        if len(seen) > SESSIONS_REMEMBERED:
+            seen.popitem(last=False)
+        self._cmd[i] = cmd
+        self._cmd_tick[i] = self.tick
+        return None
+
+    def set_fault(self, spec: FaultSpec) -> ActiveFault:
+        """`faults.set(spec, now)`: raises plant.faults.FaultRefused when refused."""
+        return self.faults.set(spec, self.t)
+
+    # ---- stepping -------------------------------------------------------------------------
+
+    def step(self) -> None:
+        """Advance one control period: tick k -> k+1."""
+        k = self.tick
+        period = self.control_period_s
+        timeout = self.cmd_timeout_s + _TIMEOUT_EPS_S
+        held = self.faults.held
+        motions: list[Motion] = []
+        for i, robot in enumerate(self.robots):
+            cmd = self._cmd[i]
+            if cmd is None or (k - self._cmd_tick[i]) * period > timeout:
+                limited = self._limiters[i].limit(STOP, braking=True)
+                self._in_effect[i] = -1
+                self._flags[i] = int(StateFlag.CMD_TIMEOUT)
+            else:
+                target = Motion(cmd.twist.v, cmd.twist.w)
+                limited = self._limiters[i].limit(target, braking=False)
+                self._in_effect[i] = cmd.seq
+                self._flags[i] = 0
+            motions.append(self._drives[i].apply(limited, held(robot), k))
+        self._motions = tuple(motions)
+        self.world.advance(motions)
+        self.tick = k + 1
+        self._measure()
+        self.faults.expire(self.tick)
+
+    def _measure(self) -> None:
+        """Measure every robot at the current tick (this is where measurement draws happen)."""
+        k = self.tick
+        rng = self._rng
+        measured: list[tuple[float, float, float, bool]] = []
+        for i, robot in enumerate(self.robots):
+            self._seq[i] += 1
+            x, y, theta = self.world.pose(i)
+            faults = self.faults.held(robot)
+            if faults:
+                m = measure(x, y, theta, faults, k, rng)
+                measured.append((m.x_m, m.y_m, m.theta_rad, m.dropped))
+            else:
+                measured.append((x, y, theta, False))
+        self._measured = measured
+        self._states = None
+        self._truths = None
+
+    # ---- outputs --------------------------------------------------------------------------
+
+    def states(self) -> tuple[RobotState, ...]:
+        """The measured states of the current tick, in scene order, dropped ones omitted."""
+        if self._states is None:
+            t = self.t
+            out = []
+            for i, robot in enumerate(self.robots):
+                x, y, theta, dropped = self._measured[i]
+                if dropped:
+                    continue
+                body = self.world.state(i)
+                out.append(
+                    RobotState(
+                        robot,
+                        self.session,
+                        self._seq[i],
+                        self.tick,
+                        t,
+                        Pose(x, y, theta),
+                        Twist(body.v_mps, body.w_radps),
+                        self._in_effect[i],
+                        self._flags[i],
+                    )
+                )
+            self._states = tuple(out)
+        return self._states
+
+    def truths(self) -> tuple[RobotTruth, ...]:
+        """The true poses and velocities of the current tick, in scene order."""
+        if self._truths is None:
+            t = self.t
+            out = []
+            for i, robot in enumerate(self.robots):
+                body = self.world.state(i)
+                out.append(
+                    RobotTruth(
+                        robot,
+                        self.session,
+                        self.tick,
+                        t,
+                        Pose(body.x_m, body.y_m, body.theta_rad),
+                        Twist(body.v_mps, body.w_radps),
+                    )
+                )
+            self._truths = tuple(out)
+        return self._truths
+
+    def motions(self) -> tuple[Motion, ...]:
+        """The motion each robot delivered during the last step (limits and faults applied)."""
+        return self._motions
