@@ -54,6 +54,31 @@ def sinc(x: float) -> float:
 
 
 @dataclass(frozen=True, slots=True)
+class JointDemand:
+    """The largest force and torque the joints must deliver for the drive to stay exact."""
+
+    force_n: float
+    torque_nm: float
+
+
+def joint_demand(spec: RobotSpec, substeps: int) -> JointDemand:
+    """What one robot's joints must deliver in free motion, braking at its brake limit.
+
+    A change dv of the delivered speed is made up over N - 1 physics steps of one control
+    period (see `World.advance`): the chassis' velocity jumps by dv * N / (N - 1) in one physics
+    step dt = T / N. The largest dv is a wheel change of brake_accel * T, straight (dv = its
+    times r) or spinning the wheels apart (dw = 2 r / track times it).
+    """
+    n = substeps
+    wheel_step_radps_per_dt = spec.brake_accel_limit_radps2 * n * n / (n - 1)
+    inertia = spec.mass_kg * (spec.length_m**2 + spec.width_m**2) / 12.0
+    return JointDemand(
+        force_n=spec.mass_kg * spec.wheel_radius_m * wheel_step_radps_per_dt,
+        torque_nm=inertia * 2.0 * spec.wheel_radius_m / spec.track_m * wheel_step_radps_per_dt,
+    )
+
+
+@dataclass(frozen=True, slots=True)
 class BodyState:
     """True pose and body-frame velocity of one chassis."""
 
