@@ -1,31 +1,191 @@
-"""`ftc-plant fault set|clear|list`: talk to a running plant's fault queryable."""
+"""`ftc-plant fault set|clear|list`: talk to a running plant's fault queryable.
 
-from __future__ import annotations
+Exit codes: 0 done; 2 refused (by the plant, with its reason, or by the same checks run here
+before sending: gamma out of [0, 1], an unknown kind, a field the kind does not take); 3 no plant
+answered within the timeout (2 s); 1 anything else (bad Zenoh configuration, garbled reply).
+This module does not know how the plant carries a request out.
+"""
+
+# No `from __future__ import annotations` here: typer reads the options from the evaluated
+# `Annotated[...]` hints of the signature that `zenoh_options` rebuilds.
+
+import json
+from dataclasses import fields
+from typing import Annotated
 
 import typer
 
+from plant.fault_client import DEFAULT_TIMEOUT_S, BadReply, ask
+from protocol import to_wire
 from protocol.cli_options import fail, zenoh_options
+from protocol.errors import ConfigError, InvalidMessage
+from protocol.messages import (
+    ActiveFault,
+    FaultKind,
+    FaultOp,
+    FaultReply,
+    FaultRequest,
+    FaultSpec,
+    WheelSide,
+)
 from protocol.session import ZenohSettings
 
 app = typer.Typer(no_args_is_help=True)
 
+EXIT_REFUSED = 2
+EXIT_NO_PLANT = 3
+
+_KINDS = ", ".join(k.value for k in FaultKind)
+_DEFAULTS = FaultSpec(robot="x", kind=FaultKind.STUCK)
+_SHOWN = [f.name for f in fields(FaultSpec) if f.name not in ("robot", "kind")]
+
+Json = Annotated[bool, typer.Option("--json", help="Print the plant's reply as JSON.")]
+Timeout = Annotated[
+    float, typer.Option("--timeout", metavar="S", help="How long to wait for the plant.", min=0.1)
+]
+
+
+def describe(fault: ActiveFault) -> str:
+    """One line for a fault: id, kind, robot, the parameters it sets, and when it acts."""
+    spec = fault.spec
+    params = " ".join(
+        f"{name}={getattr(spec, name)}"
+        for name in _SHOWN
+        if getattr(spec, name) != getattr(_DEFAULTS, name)
+        and name not in ("at_s", "after_s", "duration_s")
+    )
+    until = "until cleared" if fault.end_t is None else f"until t={fault.end_t:.3f} s"
+    return (
+        f"fault {fault.id}: {spec.kind.value} on {spec.robot}"
+        f"{' (' + params + ')' if params else ''}, from t={fault.start_t:.3f} s {until}"
+    )
+
+
+def _send(link: ZenohSettings, request: FaultRequest, timeout_s: float) -> FaultReply:
+    try:
+        reply = ask(link, request, timeout_s)
+    except (ConfigError, BadReply) as exc:
+        raise fail(str(exc), 1) from None
+    if reply is None:
+        raise fail(
+            f"no plant answered on {link.keys.plant_fault} within {timeout_s:g} s", EXIT_NO_PLANT
+        )
+    if not reply.ok:
+        raise fail(f"refused: {reply.reason}", EXIT_REFUSED)
+    return reply
+
+
+def _print_json(reply: FaultReply) -> None:
+    typer.echo(json.dumps(to_wire(reply)))
+
 
 @app.command("set")
 @zenoh_options
-def set_(link: ZenohSettings) -> None:
-    """Inject a fault into one robot."""
-    raise fail("ftc-plant fault set: not implemented yet")
+def set_(
+    link: ZenohSettings,
+    robot: Annotated[str, typer.Option("--robot", help="The faulty robot.")],
+    kind: Annotated[str, typer.Option("--kind", help=f"The fault model: {_KINDS}.")],
+    gamma: Annotated[
+        float, typer.Option(help="Loss in (0, 1]: loe, wheel, intermittent; ramp's final loss.")
+    ] = 0.0,
+    at: Annotated[
+        float | None, typer.Option("--at", metavar="T", help="Start at plant time T (s).")
+    ] = None,
+    after: Annotated[
+        float | None, typer.Option("--after", metavar="S", help="Start S seconds from now.")
+    ] = None,
+    duration: Annotated[
+        float | None, typer.Option(metavar="S", help="Remove it after S seconds.")
+    ] = None,
+    side: Annotated[str | None, typer.Option(help="wheel: left or right.")] = None,
+    ramp_s: Annotated[float, typer.Option(help="ramp: seconds to reach gamma.")] = 0.0,
+    period_s: Annotated[float, typer.Option(help="intermittent: period, s.")] = 0.0,
+    duty: Annotated[float, typer.Option(help="intermittent: on fraction, (0, 1).")] = 0.0,
+    sigma_pos_m: Annotated[float, typer.Option(help="noise: std dev of x and y, m.")] = 0.0,
+    sigma_theta_rad: Annotated[float, typer.Option(help="noise: std dev of theta.")] = 0.0,
+    bias_x_m: Annotated[float, typer.Option(help="bias: offset of x, m.")] = 0.0,
+    bias_y_m: Annotated[float, typer.Option(help="bias: offset of y, m.")] = 0.0,
+    bias_theta_rad: Annotated[float, typer.Option(help="bias: offset of theta, rad.")] = 0.0,
+    probability: Annotated[float, typer.Option(help="drop: chance a state is not sent.")] = 0.0,
+    json_out: Json = False,
+    timeout: Timeout = DEFAULT_TIMEOUT_S,
+) -> None:
+    """Inject a fault into one robot of the running plant."""
+    try:
+        fault_kind = FaultKind(kind)
+    except ValueError:
+        raise fail(
+            f"refused: unknown fault kind {kind!r} (known: {_KINDS})", EXIT_REFUSED
+        ) from None
+    wheel = None
+    if side is not None:
+        try:
+            wheel = WheelSide(side)
+        except ValueError:
+            raise fail(f"refused: side must be left or right, got {side!r}", EXIT_REFUSED) from None
+    try:
+        spec = FaultSpec(
+            robot=robot,
+            kind=fault_kind,
+            gamma=gamma,
+            side=wheel,
+            ramp_s=ramp_s,
+            period_s=period_s,
+            duty=duty,
+            sigma_pos_m=sigma_pos_m,
+            sigma_theta_rad=sigma_theta_rad,
+            bias_x_m=bias_x_m,
+            bias_y_m=bias_y_m,
+            bias_theta_rad=bias_theta_rad,
+            probability=probability,
+            at_s=at,
+            after_s=after,
+            duration_s=duration,
+        )
+    except InvalidMessage as exc:
+        raise fail(f"refused: {exc}", EXIT_REFUSED) from None
+    reply = _send(link, FaultRequest(FaultOp.SET, spec=spec), timeout)
+    if json_out:
+        _print_json(reply)
+    elif reply.fault is not None:
+        typer.echo(f"{describe(reply.fault)} (plant time now {reply.t:.3f} s)")
 
 
 @app.command("clear")
 @zenoh_options
-def clear(link: ZenohSettings) -> None:
-    """Clear the faults of one robot, or of all."""
-    raise fail("ftc-plant fault clear: not implemented yet")
+def clear(
+    link: ZenohSettings,
+    robot: Annotated[str | None, typer.Option(help="Only this robot's faults.")] = None,
+    fault_id: Annotated[int | None, typer.Option("--id", help="Only this fault.", min=1)] = None,
+    json_out: Json = False,
+    timeout: Timeout = DEFAULT_TIMEOUT_S,
+) -> None:
+    """Clear one fault, the faults of one robot, or all."""
+    try:
+        request = FaultRequest(FaultOp.CLEAR, robot=robot, fault_id=fault_id)
+    except InvalidMessage as exc:
+        raise fail(f"refused: {exc}", EXIT_REFUSED) from None
+    reply = _send(link, request, timeout)
+    if json_out:
+        _print_json(reply)
+        return
+    if not reply.faults:
+        typer.echo("no fault to clear")
+    for fault in reply.faults:
+        typer.echo(f"cleared {describe(fault)}")
 
 
 @app.command("list")
 @zenoh_options
-def list_(link: ZenohSettings) -> None:
-    """List the faults the plant holds."""
-    raise fail("ftc-plant fault list: not implemented yet")
+def list_(
+    link: ZenohSettings, json_out: Json = False, timeout: Timeout = DEFAULT_TIMEOUT_S
+) -> None:
+    """List the faults the plant holds (scheduled or in effect)."""
+    reply = _send(link, FaultRequest(FaultOp.LIST), timeout)
+    if json_out:
+        _print_json(reply)
+        return
+    if not reply.faults:
+        typer.echo(f"no faults held (plant time {reply.t:.3f} s)")
+    for fault in reply.faults:
+        typer.echo(describe(fault))

@@ -1,17 +1,161 @@
-"""`ftc-plant run`: simulate the robots and serve them over Zenoh."""
+"""`ftc-plant run`: simulate the robots and serve them over Zenoh.
 
-from __future__ import annotations
+Reads the scene and the fault schedule and checks every option before opening Zenoh (exit 2
+with the reason), prints one start-up line on stderr, runs until SIGINT, SIGTERM or
+`--duration`, then closes the session and exits 0. This module does not know physics or the
+protocol's messages beyond handing them to the node.
+"""
+
+# No `from __future__ import annotations` here: typer reads the options from the evaluated
+# `Annotated[...]` hints of the signature that `zenoh_options` rebuilds.
+
+import math
+import secrets
+import signal
+import sys
+from pathlib import Path
+from types import FrameType
+from typing import Annotated
 
 import typer
 
+from plant.node import NodeOptions, PlantNode
+from plant.scene import Scene, default_scene, load_scene
+from plant.schedule import check_schedule, load_fault_schedule
+from plant.sim import Simulator
+from plant.world import joint_demand
 from protocol.cli_options import fail, zenoh_options
-from protocol.session import ZenohSettings
+from protocol.errors import ConfigError
+from protocol.messages import FaultSpec
+from protocol.session import Role, ZenohSettings, build_config, describe, open_session
 
 app = typer.Typer()
 
 
+def _positive(name: str, value: float) -> None:
+    if not (math.isfinite(value) and value > 0.0):
+        raise ConfigError(f"{name} must be a number > 0, got {value!r}")
+
+
+def _warn_weak_joints(sim: Simulator) -> None:
+    for spec in sim.scene.robots:
+        demand = joint_demand(spec, sim.world.substeps)
+        if spec.traction_force_n < demand.force_n or spec.traction_torque_nm < demand.torque_nm:
+            sys.stderr.write(
+                f"ftc-plant: warning: robot {spec.id!r}: traction limits below "
+                f"{demand.force_n:.0f} N / {demand.torque_nm:.0f} N m: it will lag its commands "
+                "when accelerating hard (see docs/PLANT.md)\n"
+            )
+
+
+def _prepare(
+    scene_file: Path | None,
+    schedule_file: Path | None,
+    seed: int,
+    rate_hz: float,
+    physics_dt_s: float,
+    cmd_timeout_s: float,
+    lockstep_timeout_s: float,
+    duration_s: float | None,
+) -> tuple[Simulator, tuple[FaultSpec, ...]]:
+    _positive("--rate", rate_hz)
+    _positive("--lockstep-timeout", lockstep_timeout_s)
+    if duration_s is not None:
+        _positive("--duration", duration_s)
+    scene: Scene = default_scene() if scene_file is None else load_scene(scene_file)
+    schedule: tuple[FaultSpec, ...] = ()
+    if schedule_file is not None:
+        schedule = load_fault_schedule(schedule_file)
+        try:
+            check_schedule(schedule, scene.ids)
+        except ConfigError as exc:
+            raise ConfigError(f"--fault-schedule {schedule_file}: {exc}") from None
+    sim = Simulator(
+        scene,
+        seed=seed,
+        # Not from the seed: two incarnations with the same seed must still tell apart.
+        session=secrets.randbits(64),
+        control_period_s=1.0 / rate_hz,
+        physics_dt_s=physics_dt_s,
+        cmd_timeout_s=cmd_timeout_s,
+    )
+    for spec in schedule:
+        sim.faults.set(spec, 0.0)
+    return sim, schedule
+
+
 @app.command()
 @zenoh_options
-def run(link: ZenohSettings) -> None:
-    """Run the simulated robots until SIGINT/SIGTERM."""
-    raise fail("ftc-plant run: not implemented yet")
+def run(
+    link: ZenohSettings,
+    scene: Annotated[
+        Path | None,
+        typer.Option(metavar="FILE", help="Scene TOML (default: L, F1-F4 at seeded poses)."),
+    ] = None,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of every random draw.")] = 0,
+    rate: Annotated[float, typer.Option(metavar="HZ", help="Control rate.")] = 100.0,
+    physics_dt: Annotated[
+        float, typer.Option(metavar="S", help="Physics step; must divide the control period.")
+    ] = 0.001,
+    lockstep: Annotated[
+        bool, typer.Option(help="Step on the controller's commands, not on the wall clock.")
+    ] = False,
+    lockstep_timeout: Annotated[
+        float, typer.Option(metavar="S", help="Lockstep: step anyway after this long (counted).")
+    ] = 1.0,
+    cmd_timeout: Annotated[
+        float, typer.Option(metavar="S", help="Brake a robot with no command for this long.")
+    ] = 0.2,
+    duration: Annotated[
+        float | None, typer.Option(metavar="S", help="Stop after this much plant time.")
+    ] = None,
+    fault_schedule: Annotated[
+        Path | None, typer.Option(metavar="FILE", help="TOML list of timed faults to apply.")
+    ] = None,
+) -> None:
+    """Run the simulated robots until SIGINT/SIGTERM (or --duration)."""
+    try:
+        sim, schedule = _prepare(
+            scene, fault_schedule, seed, rate, physics_dt, cmd_timeout, lockstep_timeout, duration
+        )
+        conf_line = describe(build_config(link, Role.LISTENER))
+    except ConfigError as exc:
+        raise fail(str(exc), 2) from None
+    _warn_weak_joints(sim)
+    stopping: list[int] = []
+
+    def on_signal(signum: int, _frame: FrameType | None) -> None:
+        stopping.append(signum)  # only note it: the loop sees it within 50 ms
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        try:
+            session = open_session(link, Role.LISTENER)
+        except ConfigError as exc:
+            raise fail(str(exc), 1) from None
+        with session:
+            sys.stderr.write(
+                f"ftc-plant: {len(sim.robots)} robots ({', '.join(sim.robots)}), seed {seed}, "
+                f"session {sim.session:#018x}, {rate:g} Hz "
+                f"{'lockstep' if lockstep else 'real time'}, physics dt {sim.physics_dt_s:g} s, "
+                f"cmd timeout {cmd_timeout:g} s, {len(schedule)} scheduled faults, "
+                f"fleet {link.fleet}; {conf_line}\n"
+            )
+            sys.stderr.flush()
+            options = NodeOptions(
+                lockstep=lockstep, lockstep_timeout_s=lockstep_timeout, duration_s=duration
+            )
+            node = PlantNode(sim, session, link.keys, options)
+            try:
+                node.run(lambda: bool(stopping))
+            finally:
+                node.close()
+            status = node.status()
+            sys.stderr.write(
+                f"ftc-plant: stopped at tick {status.tick} (t={status.t:.3f} s), "
+                f"late steps {status.late_steps}, lockstep timeouts {status.lockstep_timeouts}, "
+                f"rejected {sum(r.count for r in status.rejected)}\n"
+            )
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)

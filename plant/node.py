@@ -1,0 +1,316 @@
+"""The Zenoh node around the simulator: the plant side of docs/PROTOCOL.md.
+
+Declared on the session it is given:
+- per robot: a `RobotState` publisher (congestion DROP, priority REAL_TIME), a `RobotTruth`
+  publisher (DROP, DATA_LOW) and a `Command` subscriber on a `RingChannel(1)` (newest only);
+- one callback subscriber on every command key that only notes that a command arrived (to wake
+  the lockstep wait) or counts it when it names a robot this plant does not have;
+- the `plant/fault` queryable on a `RingChannel` polled by the loop: every query gets exactly
+  one `FaultReply`, handled between steps so that it never races the physics; a burst beyond
+  the ring's capacity drops the oldest queries, which Zenoh then finalises with no reply;
+- `PlantStatus` on `plant/status` every 0.5 s of wall time, and the liveliness token
+  `alive/plant`.
+
+Real time: tick k's commands are taken and its states published at start + k * T, then the
+step to k+1 is computed and the loop sleeps until k+1 is due; late ticks are counted.
+Lockstep: before tick 0 the plant waits for the controller's liveliness token `alive/controller`
+(a controller declares its state subscribers before its token, so no state is lost), then for
+each tick publishes the states and waits until every robot holds a command with `tick` >= k, or
+`lockstep_timeout_s` (counted), before stepping.
+
+Nothing a peer sends can stop the loop: payloads go through the codec (which raises only
+DecodeError), the simulator's seq filter and the fault service, and every refusal is counted
+by reason. Callbacks never block and never call Zenoh.
+
+This module does not know the command line or signals: `run` takes a `stop()` predicate.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol, TextIO
+
+import zenoh
+
+from plant.fault_service import answer
+from plant.pacing import SLICE_S, Deadlines
+from plant.sim import Simulator
+from protocol import DecodeError, Keys, RejectReason, decode, encode
+from protocol.messages import Command, PlantStatus, RejectCount
+
+MSGPACK = zenoh.Encoding("application/msgpack")
+QUERY_RING = 32  # fault queries buffered between two steps
+QUERIES_PER_STEP = 16
+# After a wake-up that found no new command, poll again this soon: the wake-up callback and
+# the ring channels are separate subscribers, so a wake-up may run ahead of its sample.
+_REPOLL_S = 0.001
+
+
+class _Declared(Protocol):
+    def undeclare(self) -> Any: ...
+
+
+@dataclass(frozen=True, slots=True)
+class NodeOptions:
+    lockstep: bool = False
+    lockstep_timeout_s: float = 1.0
+    duration_s: float | None = None  # stop after this much plant time; None: until stopped
+    status_period_s: float = 0.5
+    late_tolerance_s: float | None = None  # None: 10 % of the control period
+
+
+@dataclass(frozen=True, slots=True)
+class Counters:
+    """What the node counted, as published in `PlantStatus`."""
+
+    late_steps: int
+    lockstep_timeouts: int
+    rejected: tuple[RejectCount, ...]
+
+
+class PlantNode:
+    """Serves one `Simulator` on one Zenoh session. Use `run`, then `close` (in a finally)."""
+
+    def __init__(
+        self,
+        sim: Simulator,
+        session: zenoh.Session,
+        keys: Keys,
+        options: NodeOptions,
+        log: TextIO = sys.stderr,
+    ) -> None:
+        self.sim = sim
+        self.keys = keys
+        self.options = options
+        self._z = session
+        self._log = log
+        self._known = frozenset(sim.robots)
+        self._only = {robot: frozenset((robot,)) for robot in sim.robots}
+        self._rejected: Counter[RejectReason] = Counter()
+        self._late_steps = 0
+        self._lockstep_timeouts = 0
+        self._answered = dict.fromkeys(sim.robots, -1)  # newest accepted Command.tick per robot
+        self._lock = threading.Lock()
+        self._foreign = 0  # commands on keys of robots this plant does not have
+        self._wake = threading.Event()
+        self._controller_up = threading.Event()
+        self._next_status = 0.0
+        drop = zenoh.CongestionControl.DROP
+        self._state_pubs = {
+            r: session.declare_publisher(
+                keys.state(r),
+                encoding=MSGPACK,
+                congestion_control=drop,
+                priority=zenoh.Priority.REAL_TIME,
+            )
+            for r in sim.robots
+        }
+        self._truth_pubs = {
+            r: session.declare_publisher(
+                keys.truth(r),
+                encoding=MSGPACK,
+                congestion_control=drop,
+                priority=zenoh.Priority.DATA_LOW,
+            )
+            for r in sim.robots
+        }
+        self._status_pub = session.declare_publisher(
+            keys.plant_status, encoding=MSGPACK, congestion_control=drop
+        )
+        self._cmd_subs = [
+            (r, session.declare_subscriber(keys.cmd(r), zenoh.handlers.RingChannel(1)))
+            for r in sim.robots
+        ]
+        self._any_cmd = session.declare_subscriber(
+            keys.all_cmds, zenoh.handlers.Callback(self._on_any_command)
+        )
+        self._queries = session.declare_queryable(
+            keys.plant_fault, zenoh.handlers.RingChannel(QUERY_RING)
+        )
+        self._controller_token = session.liveliness().declare_subscriber(
+            keys.alive_controller, zenoh.handlers.Callback(self._on_controller), history=True
+        )
+        self._token = session.liveliness().declare_token(keys.alive_plant)
+
+    # ---- callbacks: Zenoh threads; only note, never block, never call Zenoh ----------------
+
+    def _on_any_command(self, sample: zenoh.Sample) -> None:
+        if self.keys.robot_of(str(sample.key_expr)) in self._known:
+            self._wake.set()
+        else:
+            with self._lock:
+                self._foreign += 1
+
+    def _on_controller(self, sample: zenoh.Sample) -> None:
+        if sample.kind == zenoh.SampleKind.PUT:
+            self._controller_up.set()
+
+    # ---- inputs ----------------------------------------------------------------------------
+
+    def _reject(self, reason: RejectReason) -> None:
+        self._rejected[reason] += 1
+
+    def _take_commands(self) -> bool:
+        """Offer the newest command of each robot to the simulator; True if any was new."""
+        fresh = False
+        for robot, sub in self._cmd_subs:
+            sample = sub.try_recv()
+            if sample is None:
+                continue
+            fresh = True
+            try:
+                cmd = decode(sample.payload.to_bytes(), Command, robots=self._only[robot])
+            except DecodeError as exc:
+                self._reject(exc.reason)
+                continue
+            refused = self.sim.command(cmd)
+            if refused is not None:
+                self._reject(refused)
+            elif cmd.tick > self._answered[robot]:
+                self._answered[robot] = cmd.tick
+        return fresh
+
+    def _serve_queries(self) -> None:
+        for _ in range(QUERIES_PER_STEP):
+            query = self._queries.try_recv()
+            if query is None:
+                return
+            with query:  # drop() on exit finalises the query for the querier
+                payload = query.payload.to_bytes() if query.payload is not None else b""
+                result = answer(payload, self.sim.faults, self.sim.t)
+                if result.rejected is not None:
+                    self._reject(result.rejected)
+                try:
+                    query.reply(self.keys.plant_fault, encode(result.reply), encoding=MSGPACK)
+                except zenoh.ZError:
+                    pass  # the querier went away; nothing to answer
+
+    # ---- outputs ---------------------------------------------------------------------------
+
+    def counters(self) -> Counters:
+        with self._lock:
+            foreign = self._foreign
+        rejected = Counter(self._rejected)
+        if foreign:
+            rejected[RejectReason.UNKNOWN_ROBOT] += foreign
+        return Counters(
+            self._late_steps,
+            self._lockstep_timeouts,
+            tuple(RejectCount(r, rejected[r]) for r in RejectReason if rejected[r]),
+        )
+
+    def status(self) -> PlantStatus:
+        counters = self.counters()
+        return PlantStatus(
+            session=self.sim.session,
+            tick=self.sim.tick,
+            t=self.sim.t,
+            lockstep=self.options.lockstep,
+            late_steps=counters.late_steps,
+            lockstep_timeouts=counters.lockstep_timeouts,
+            active_faults=len(self.sim.faults),
+            rejected=counters.rejected,
+        )
+
+    def _publish_tick(self) -> None:
+        for state in self.sim.states():
+            self._state_pubs[state.robot].put(encode(state))
+        for truth in self.sim.truths():
+            self._truth_pubs[truth.robot].put(encode(truth))
+
+    def _publish_status(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if force or now >= self._next_status:
+            self._status_pub.put(encode(self.status()))
+            self._next_status = now + self.options.status_period_s
+
+    def _done(self) -> bool:
+        duration = self.options.duration_s
+        return duration is not None and self.sim.t >= duration - 1e-9
+
+    # ---- loops -----------------------------------------------------------------------------
+
+    def run(self, stop: Callable[[], bool]) -> None:
+        """Serve until `stop()` or the duration; returns with the last status published."""
+        try:
+            if self.options.lockstep:
+                self._run_lockstep(stop)
+            else:
+                self._run_real_time(stop)
+        finally:
+            self._publish_status(force=True)
+
+    def _run_real_time(self, stop: Callable[[], bool]) -> None:
+        period = self.sim.control_period_s
+        tolerance = self.options.late_tolerance_s
+        deadlines = Deadlines(period, 0.1 * period if tolerance is None else tolerance)
+        first = self.sim.tick
+        while not stop():
+            self._take_commands()
+            self._serve_queries()
+            self._publish_tick()
+            self._publish_status()
+            if self._done():
+                return
+            self.sim.step()
+            if deadlines.wait(self.sim.tick - first, stop) and not stop():
+                self._late_steps += 1
+
+    def _run_lockstep(self, stop: Callable[[], bool]) -> None:
+        self._log.write(f"ftc-plant: lockstep: waiting for {self.keys.alive_controller}\n")
+        self._log.flush()
+        while not stop() and not self._controller_up.wait(SLICE_S):
+            self._serve_queries()
+            self._publish_status()
+        while not stop():
+            self._serve_queries()
+            self._publish_tick()
+            self._publish_status()
+            if self._done():
+                return
+            answered = self._wait_for_commands(stop)
+            if stop():
+                return
+            if not answered:
+                self._lockstep_timeouts += 1
+            self.sim.step()
+
+    def _wait_for_commands(self, stop: Callable[[], bool]) -> bool:
+        """Wait until every robot holds a command answering this tick; False on timeout."""
+        tick = self.sim.tick
+        deadline = time.monotonic() + self.options.lockstep_timeout_s
+        woke = False
+        while True:
+            self._wake.clear()  # before draining: a command arriving now wakes the next wait
+            fresh = self._take_commands()
+            self._serve_queries()
+            if all(t >= tick for t in self._answered.values()):
+                return True
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0 or stop():
+                return False
+            wait_s = _REPOLL_S if woke and not fresh else SLICE_S
+            woke = self._wake.wait(min(remaining, wait_s))
+
+    def close(self) -> None:
+        """Undeclare everything (the liveliness token first, so peers see the plant go)."""
+        entities: tuple[_Declared, ...] = (
+            self._token,
+            self._controller_token,
+            self._queries,
+            self._any_cmd,
+            *(sub for _, sub in self._cmd_subs),
+            self._status_pub,
+            *self._truth_pubs.values(),
+            *self._state_pubs.values(),
+        )
+        for entity in entities:
+            try:
+                entity.undeclare()
+            except zenoh.ZError:
+                pass  # already gone with the session
