@@ -1,0 +1,88 @@
+"""`ftc-plant run --lockstep`: the plant advances only as commands arrive, and counts timeouts."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from protocol import Keys, decode, encode
+from protocol.messages import Command, PlantStatus, RobotState, Twist
+from protocol.session import Role, ZenohSettings, open_session
+from tests.netutil import wait_for
+from tests.plant.plantproc import running_plant
+
+pytestmark = [pytest.mark.zenoh, pytest.mark.timeout(120)]
+
+KEYS = Keys()
+ROBOTS = ("L", "F1", "F2", "F3", "F4")
+TIMEOUT_S = 0.3
+
+
+def test_lockstep_advances_on_commands_and_counts_timeouts(tmp_path: Path) -> None:
+    with (
+        running_plant(tmp_path, "--lockstep", "--lockstep-timeout", str(TIMEOUT_S)) as plant,
+        open_session(ZenohSettings(connect=(plant.endpoint,)), Role.CONNECTOR) as z,
+    ):
+        rings = {
+            r: z.declare_subscriber(KEYS.state(r), zenoh.handlers.RingChannel(8)) for r in ROBOTS
+        }
+        status = z.declare_subscriber(KEYS.plant_status, zenoh.handlers.RingChannel(1))
+        pubs = {r: z.declare_publisher(KEYS.cmd(r)) for r in ROBOTS}
+
+        def last_status() -> PlantStatus:
+            sample = wait_for(status.try_recv, 10.0, "a plant status")
+            return decode(sample.payload.to_bytes(), PlantStatus)
+
+        def states_of(tick: int) -> dict[str, RobotState]:
+            got: dict[str, RobotState] = {}
+
+            def probe() -> bool | None:
+                for robot, ring in rings.items():
+                    while (sample := ring.try_recv()) is not None:
+                        state = decode(sample.payload.to_bytes(), RobotState)
+                        assert state.tick == tick, f"{robot}: tick {state.tick}, wanted {tick}"
+                        got[robot] = state
+                return True if len(got) == len(ROBOTS) else None
+
+            wait_for(probe, 10.0, f"the states of tick {tick}")
+            return got
+
+        # Until the controller's token appears, the plant does not even publish tick 0.
+        first = last_status()
+        assert first.lockstep and first.tick == 0
+        time.sleep(0.5)
+        assert all(ring.try_recv() is None for ring in rings.values())
+        token = z.liveliness().declare_token(KEYS.alive_controller)
+
+        seq = 0
+        for tick in range(30):
+            states = states_of(tick)
+            for robot, state in states.items():
+                assert state.cmd_seq == (seq - 1 if tick else -1)
+                pubs[robot].put(encode(Command(robot, 4242, seq, tick, Twist(0.2, 0.1))))
+            seq += 1
+        # 30 answered ticks took far less than one timeout each, and none timed out.
+        states_of(30)
+        assert last_status().lockstep_timeouts == 0
+
+        # No answer: the plant waits the timeout, then steps anyway, and counts it.
+        start = time.monotonic()
+        states = states_of(31)
+        assert time.monotonic() - start >= TIMEOUT_S * 0.9
+        assert all(s.cmd_seq == seq - 1 for s in states.values())  # the last command holds
+        # An answer from four robots of five is not enough either.
+        start = time.monotonic()
+        for robot in ROBOTS[:4]:
+            pubs[robot].put(encode(Command(robot, 4242, seq, 31, Twist(0.2, 0.1))))
+        states_of(32)
+        assert time.monotonic() - start >= TIMEOUT_S * 0.9
+        timeouts = wait_for(
+            lambda: (s := last_status()).lockstep_timeouts >= 2 and s or None, 10.0, "2 timeouts"
+        )
+        assert timeouts.lockstep_timeouts == 2 + (timeouts.tick - 32)
+        token.undeclare()
+        code, took_s = plant.interrupt()
+        assert code == 0 and took_s < 2.0
