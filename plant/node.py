@@ -51,6 +51,12 @@ QUERIES_PER_STEP = 16
 _REPOLL_S = 0.001
 
 
+def _matching(publisher: zenoh.Publisher) -> bool:
+    # zenoh 1.10 returns a MatchingStatus object (always truthy) where its stub says bool.
+    status: object = publisher.matching_status
+    return bool(getattr(status, "matching", status))
+
+
 class _Declared(Protocol):
     def undeclare(self) -> Any: ...
 
@@ -220,8 +226,11 @@ class PlantNode:
     def _publish_tick(self) -> None:
         for state in self.sim.states():
             self._state_pubs[state.robot].put(encode(state))
+        # Ground truth is for analysis tools, usually absent: skip the encoding nobody reads.
         for truth in self.sim.truths():
-            self._truth_pubs[truth.robot].put(encode(truth))
+            pub = self._truth_pubs[truth.robot]
+            if _matching(pub):
+                pub.put(encode(truth))
 
     def _publish_status(self, force: bool = False) -> None:
         now = time.monotonic()

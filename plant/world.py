@@ -129,6 +129,7 @@ class World:
         self._bodies = [p.body for p in self._parts]
         self._controls = [p.control for p in self._parts]
         self._kin: list[tuple[float, float, float, float, float, float]] = []
+        self._states: list[BodyState | None] = []
         self._read()
 
     def _add_robot(self, spec: RobotSpec, pose: InitialPose) -> RobotParts:
@@ -161,6 +162,7 @@ class World:
             u = body.velocity
             kin.append((p.x, p.y, body.angle, u.x, u.y, body.angular_velocity))
         self._kin = kin
+        self._states = [None] * len(kin)
 
     def advance(self, motions: Sequence[Motion]) -> None:
         """Run one control period with robot i delivering `motions[i]` throughout."""
@@ -207,11 +209,14 @@ class World:
         turn (heading + w T / 2), divided by the chord factor sinc(w T / 2): in free motion it
         is exactly the delivered v.
         """
-        x, y, theta, ux, uy, w = self._kin[index]
-        half = 0.5 * w * self.period_s
-        heading = theta + half
-        v = (ux * math.cos(heading) + uy * math.sin(heading)) / sinc(half)
-        return BodyState(x, y, theta, v, w)
+        cached = self._states[index]
+        if cached is None:
+            x, y, theta, ux, uy, w = self._kin[index]
+            half = 0.5 * w * self.period_s
+            heading = theta + half
+            v = (ux * math.cos(heading) + uy * math.sin(heading)) / sinc(half)
+            cached = self._states[index] = BodyState(x, y, theta, v, w)
+        return cached
 
     def pose(self, index: int) -> tuple[float, float, float]:
         x, y, theta, _, _, _ = self._kin[index]

@@ -1,0 +1,230 @@
+"""How fast the plant simulates, in lockstep with a stand-in controller. Prints JSON.
+
+    .venv/bin/python -m bench.plant_rtf                  # in-process, 5 and 50 robots
+    .venv/bin/python -m bench.plant_rtf --wire           # also over Zenoh, plant in a subprocess
+    .venv/bin/python -m bench.plant_rtf --robots 5 --seconds 20 --physics-dt 0.0005
+
+In-process: the stand-in controller reads `Simulator.states()`, computes a proportional
+go-to-goal command per robot (goals on a circle, so robots cross and collide), hands each to
+`Simulator.command` and calls `step()`: lockstep with no transport. With `--wire`, the same
+controller runs here against `ftc-plant run --lockstep` in another process, over loopback Zenoh
+(states in, commands out). Reported per run: simulated seconds, wall seconds, real-time factor
+(simulated / wall), physics steps per second (space steps, each advancing every robot) and
+control steps per second. Wall time is the best of `--repeat` runs: the machine is shared.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import pymunk
+import zenoh
+
+from plant.scene import Scene, default_scene, numbered_scene
+from plant.sim import Simulator
+from protocol import Keys, decode, encode
+from protocol.messages import Command, RobotState, Twist
+from protocol.session import Role, ZenohSettings, open_session
+
+SESSION = 0xBE7C4
+
+
+def goals(robots: Sequence[str]) -> dict[str, tuple[float, float]]:
+    """Goal of robot i: the point opposite its index on a circle, so that paths cross."""
+    n = len(robots)
+    radius = max(2.0, 0.4 * n / math.pi)
+    return {
+        r: (
+            radius * math.cos(2 * math.pi * (i + n / 2) / n),
+            radius * math.sin(2 * math.pi * i / n),
+        )
+        for i, r in enumerate(robots)
+    }
+
+
+def law(state: RobotState, goal: tuple[float, float]) -> Twist:
+    """Proportional go-to-goal: turn toward the goal, drive in proportion to the distance."""
+    dx, dy = goal[0] - state.pose.x, goal[1] - state.pose.y
+    turn = math.remainder(math.atan2(dy, dx) - state.pose.theta, math.tau)
+    v = max(-0.8, min(0.8, 0.8 * math.hypot(dx, dy) * math.cos(turn)))
+    w = max(-3.0, min(3.0, 2.0 * turn))
+    return Twist(v, w)
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def scene_of(count: int) -> Scene:
+    return default_scene() if count == 5 else numbered_scene(count)
+
+
+def in_process(count: int, seconds: float, rate_hz: float, physics_dt_s: float) -> float:
+    """Wall seconds to simulate `seconds` of plant time in lockstep, in this process."""
+    sim = Simulator(
+        scene_of(count), seed=0, session=1, control_period_s=1 / rate_hz, physics_dt_s=physics_dt_s
+    )
+    targets = goals(sim.robots)
+    ticks = round(seconds * rate_hz)
+    start = time.perf_counter()
+    for seq in range(ticks):
+        for state in sim.states():
+            sim.command(
+                Command(state.robot, SESSION, seq, state.tick, law(state, targets[state.robot]))
+            )
+        sim.step()
+    return time.perf_counter() - start
+
+
+def _scene_file(count: int, folder: Path) -> Path:
+    path = folder / f"bench-{count}.toml"
+    scene = scene_of(count)
+    lines = [f"[spawn]\nhalf_size_m = {scene.spawn.half_size_m}\n"]
+    lines += [f'[[robot]]\nid = "{r}"\n' for r in scene.ids]
+    path.write_text("\n".join(lines))
+    return path
+
+
+def over_zenoh(count: int, seconds: float, rate_hz: float, physics_dt_s: float) -> float:
+    """Wall seconds for `ftc-plant run --lockstep` to simulate `seconds` against us."""
+    robots = scene_of(count).ids
+    targets = goals(robots)
+    keys = Keys()
+    with tempfile.TemporaryDirectory() as folder:
+        endpoint = f"tcp/127.0.0.1:{free_port()}"
+        plant = subprocess.Popen(
+            [
+                str(Path(sys.executable).parent / "ftc-plant"), "run", "--lockstep",
+                "--listen", endpoint, "--scene", str(_scene_file(count, Path(folder))),
+                "--rate", str(rate_hz), "--physics-dt", str(physics_dt_s),
+                "--duration", str(seconds + 1.0), "--lockstep-timeout", "5",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )  # fmt: skip
+        try:
+            time.sleep(1.0)  # let it open its session before ours (no fork after Zenoh)
+            with open_session(ZenohSettings(connect=(endpoint,)), Role.CONNECTOR) as z:
+                return _drive(z, keys, robots, targets, round(seconds * rate_hz))
+        finally:
+            plant.terminate()
+            plant.wait(timeout=10)
+
+
+def _drive(
+    z: zenoh.Session,
+    keys: Keys,
+    robots: Sequence[str],
+    targets: dict[str, tuple[float, float]],
+    ticks: int,
+) -> float:
+    lock = threading.Lock()
+    newest: dict[str, RobotState] = {}
+    arrived = threading.Event()
+
+    def on_state(sample: zenoh.Sample) -> None:
+        state = decode(sample.payload.to_bytes(), RobotState)
+        with lock:
+            newest[state.robot] = state
+        arrived.set()
+
+    z.declare_subscriber(keys.all_states, zenoh.handlers.Callback(on_state))
+    pubs = {
+        r: z.declare_publisher(keys.cmd(r), congestion_control=zenoh.CongestionControl.DROP)
+        for r in robots
+    }
+    token = z.liveliness().declare_token(keys.alive_controller)
+    start = 0.0
+    for tick in range(ticks + 1):
+        while True:
+            with lock:
+                ready = len(newest) == len(robots) and all(s.tick >= tick for s in newest.values())
+                states = list(newest.values())
+            if ready:
+                break
+            arrived.wait(1.0)
+            arrived.clear()
+        if tick == 0:
+            start = time.perf_counter()
+        for state in states:
+            pubs[state.robot].put(
+                encode(Command(state.robot, SESSION, tick, tick, law(state, targets[state.robot])))
+            )
+    token.undeclare()  # type: ignore[no-untyped-call]
+    return time.perf_counter() - start
+
+
+def report(
+    count: int, seconds: float, rate_hz: float, physics_dt_s: float, wall_s: float
+) -> dict[str, object]:
+    control_steps = round(seconds * rate_hz)
+    physics_steps = control_steps * round(1 / rate_hz / physics_dt_s)
+    return {
+        "robots": count,
+        "rate_hz": rate_hz,
+        "physics_dt_s": physics_dt_s,
+        "sim_s": seconds,
+        "wall_s": round(wall_s, 4),
+        "real_time_factor": round(seconds / wall_s, 1),
+        "physics_steps_per_s": round(physics_steps / wall_s),
+        "control_steps_per_s": round(control_steps / wall_s),
+    }
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--robots", type=int, nargs="*", default=[5, 50])
+    parser.add_argument("--seconds", type=float, default=10.0, help="plant time per run")
+    parser.add_argument("--rate", type=float, default=100.0)
+    parser.add_argument("--physics-dt", type=float, default=0.001)
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--wire", action="store_true", help="also run over Zenoh")
+    args = parser.parse_args(argv)
+    runs = []
+    for count in args.robots:
+        wall = min(
+            in_process(count, args.seconds, args.rate, args.physics_dt) for _ in range(args.repeat)
+        )
+        runs.append(
+            {"mode": "in_process", **report(count, args.seconds, args.rate, args.physics_dt, wall)}
+        )
+        if args.wire:
+            wall = min(
+                over_zenoh(count, args.seconds, args.rate, args.physics_dt)
+                for _ in range(args.repeat)
+            )
+            runs.append(
+                {
+                    "mode": "zenoh_lockstep",
+                    **report(count, args.seconds, args.rate, args.physics_dt, wall),
+                }
+            )
+    print(
+        json.dumps(
+            {
+                "python": platform.python_version(),
+                "pymunk": pymunk.version,
+                "machine": platform.machine(),
+                "runs": runs,
+            },
+            indent=2,
+        )
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
