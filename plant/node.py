@@ -3,8 +3,8 @@
 Declared on the session it is given:
 - per robot: a `RobotState` publisher (congestion DROP, priority REAL_TIME), a `RobotTruth`
   publisher (DROP, DATA_LOW) and a `Command` subscriber on a `RingChannel(1)` (newest only);
-- one callback subscriber on every command key that only notes that a command arrived (to wake
-  the lockstep wait) or counts it when it names a robot this plant does not have;
+- in lockstep only, one callback subscriber on every command key that only notes that a command
+  arrived, to wake the lockstep wait without polling;
 - the `plant/fault` queryable on a `RingChannel` polled by the loop: every query gets exactly
   one `FaultReply`, handled between steps so that it never races the physics; a burst beyond
   the ring's capacity drops the oldest queries, which Zenoh then finalises with no reply;
@@ -101,8 +101,6 @@ class PlantNode:
         self._late_steps = 0
         self._lockstep_timeouts = 0
         self._answered = dict.fromkeys(sim.robots, -1)  # newest accepted Command.tick per robot
-        self._lock = threading.Lock()
-        self._foreign = 0  # commands on keys of robots this plant does not have
         self._wake = threading.Event()
         self._controller_up = threading.Event()
         self._next_status = 0.0
@@ -132,8 +130,10 @@ class PlantNode:
             (r, session.declare_subscriber(keys.cmd(r), zenoh.handlers.RingChannel(1)))
             for r in sim.robots
         ]
-        self._any_cmd = session.declare_subscriber(
-            keys.all_cmds, zenoh.handlers.Callback(self._on_any_command)
+        self._any_cmd = (
+            session.declare_subscriber(keys.all_cmds, zenoh.handlers.Callback(self._on_command))
+            if options.lockstep
+            else None
         )
         self._queries = session.declare_queryable(
             keys.plant_fault, zenoh.handlers.RingChannel(QUERY_RING)
@@ -145,12 +145,9 @@ class PlantNode:
 
     # ---- callbacks: Zenoh threads; only note, never block, never call Zenoh ----------------
 
-    def _on_any_command(self, sample: zenoh.Sample) -> None:
+    def _on_command(self, sample: zenoh.Sample) -> None:
         if self.keys.robot_of(str(sample.key_expr)) in self._known:
             self._wake.set()
-        else:
-            with self._lock:
-                self._foreign += 1
 
     def _on_controller(self, sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.PUT:
@@ -199,11 +196,7 @@ class PlantNode:
     # ---- outputs ---------------------------------------------------------------------------
 
     def counters(self) -> Counters:
-        with self._lock:
-            foreign = self._foreign
-        rejected = Counter(self._rejected)
-        if foreign:
-            rejected[RejectReason.UNKNOWN_ROBOT] += foreign
+        rejected = self._rejected
         return Counters(
             self._late_steps,
             self._lockstep_timeouts,
@@ -312,7 +305,7 @@ class PlantNode:
             self._token,
             self._controller_token,
             self._queries,
-            self._any_cmd,
+            *((self._any_cmd,) if self._any_cmd is not None else ()),
             *(sub for _, sub in self._cmd_subs),
             self._status_pub,
             *self._truth_pubs.values(),

@@ -121,9 +121,7 @@ def test_garbage_on_command_keys_is_counted_exactly_and_stops_nothing(tmp_path: 
         first = watch.until("a status", lambda s: True)
         f1_states = z.declare_subscriber(KEYS.state("F1"), zenoh.handlers.RingChannel(8))
         pub = z.declare_publisher(KEYS.cmd("F1"))
-        foreign = z.declare_publisher(KEYS.cmd("F9"))
         wait_for(lambda: matched(pub) or None, 10.0, "the plant's F1 command subscriber")
-        wait_for(lambda: matched(foreign) or None, 10.0, "the plant's command wildcard")
         good = Command("F1", 1234, 5, 0, Twist(0.1, 0.0))
         wire = to_wire(good)
         nan = msgpack.packb({**wire, "twist": {"v": math.nan, "w": 0.0}})
@@ -135,7 +133,7 @@ def test_garbage_on_command_keys_is_counted_exactly_and_stops_nothing(tmp_path: 
             (pub, msgpack.packb({**wire, "v": 2}), RejectReason.WRONG_VERSION),
             (pub, nan, RejectReason.NON_FINITE),
             (pub, encode(Command("F2", 1234, 1, 0, Twist(0.1, 0.0))), RejectReason.UNKNOWN_ROBOT),
-            (foreign, f9, RejectReason.UNKNOWN_ROBOT),
+            (pub, f9, RejectReason.UNKNOWN_ROBOT),
             (pub, b"\x00" * 70_000, RejectReason.OVERSIZE),
             (pub, encode(RobotState("F1", 1, 0, 0, 0.0, Pose(0, 0, 0), Twist(0, 0), -1)),
              RejectReason.UNEXPECTED_TYPE),
