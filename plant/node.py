@@ -4,7 +4,8 @@ Declared on the session it is given:
 - per robot: a `RobotState` publisher (congestion DROP, priority REAL_TIME), a `RobotTruth`
   publisher (DROP, DATA_LOW) and a `Command` subscriber on a `RingChannel(1)` (newest only);
 - in lockstep only, one callback subscriber on every command key that only notes that a command
-  arrived, to wake the lockstep wait without polling;
+  arrived, to wake the lockstep wait without polling, and a liveliness subscriber on
+  `alive/controller`;
 - the `plant/fault` queryable on a `RingChannel` polled by the loop: every query gets exactly
   one `FaultReply`, handled between steps so that it never races the physics; a burst beyond
   the ring's capacity drops the oldest queries, which Zenoh then finalises with no reply;
@@ -93,7 +94,6 @@ class PlantNode:
         self.sim = sim
         self.keys = keys
         self.options = options
-        self._z = session
         self._log = log
         self._known = frozenset(sim.robots)
         self._only = {robot: frozenset((robot,)) for robot in sim.robots}
@@ -138,8 +138,12 @@ class PlantNode:
         self._queries = session.declare_queryable(
             keys.plant_fault, zenoh.handlers.RingChannel(QUERY_RING)
         )
-        self._controller_token = session.liveliness().declare_subscriber(
-            keys.alive_controller, zenoh.handlers.Callback(self._on_controller), history=True
+        self._controller_token = (
+            session.liveliness().declare_subscriber(
+                keys.alive_controller, zenoh.handlers.Callback(self._on_controller), history=True
+            )
+            if options.lockstep
+            else None
         )
         self._token = session.liveliness().declare_token(keys.alive_plant)
 
@@ -303,7 +307,7 @@ class PlantNode:
         """Undeclare everything (the liveliness token first, so peers see the plant go)."""
         entities: tuple[_Declared, ...] = (
             self._token,
-            self._controller_token,
+            *((self._controller_token,) if self._controller_token is not None else ()),
             self._queries,
             *((self._any_cmd,) if self._any_cmd is not None else ()),
             *(sub for _, sub in self._cmd_subs),

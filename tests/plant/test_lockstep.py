@@ -86,3 +86,12 @@ def test_lockstep_advances_on_commands_and_counts_timeouts(tmp_path: Path) -> No
         token.undeclare()
         code, took_s = plant.interrupt()
         assert code == 0 and took_s < 2.0
+
+
+def test_a_lockstep_plant_waiting_for_its_controller_stops_on_sigint(tmp_path: Path) -> None:
+    with running_plant(tmp_path, "--lockstep") as plant:
+        time.sleep(0.3)
+        assert "waiting for ftc/default/alive/controller" in plant.stderr()
+        code, took_s = plant.interrupt()
+        assert code == 0 and took_s < 2.0
+        assert "stopped at tick 0" in plant.stderr()
