@@ -101,6 +101,7 @@ class Simulator:
         self._drives = [FaultedDrive(lim, control_period_s) for lim in limits]
         n = len(self.robots)
         self._cmd: list[Command | None] = [None] * n
+        self._target: list[Motion] = [STOP] * n  # the newest command's twist, as a Motion
         self._cmd_tick = [0] * n
         self._sessions: list[OrderedDict[int, int]] = [OrderedDict() for _ in range(n)]
         self._in_effect = [-1] * n  # cmd_seq of the step that just ended
@@ -111,6 +112,7 @@ class Simulator:
         self._measured: list[tuple[float, float, float, bool]] = []
         self._states: tuple[RobotState, ...] | None = None
         self._truths: tuple[RobotTruth, ...] | None = None
+        self._twists: list[Twist | None] = []
         self._measure()
 
     @property
@@ -138,6 +140,7 @@ class Simulator:
         if len(seen) > SESSIONS_REMEMBERED:
             seen.popitem(last=False)
         self._cmd[i] = cmd
+        self._target[i] = Motion(cmd.twist.v, cmd.twist.w)
         self._cmd_tick[i] = self.tick
         return None
 
@@ -161,8 +164,7 @@ class Simulator:
                 self._in_effect[i] = -1
                 self._flags[i] = int(StateFlag.CMD_TIMEOUT)
             else:
-                target = Motion(cmd.twist.v, cmd.twist.w)
-                limited = self._limiters[i].limit(target, braking=False)
+                limited = self._limiters[i].limit(self._target[i], braking=False)
                 self._in_effect[i] = cmd.seq
                 self._flags[i] = 0
             motions.append(self._drives[i].apply(limited, held(robot), k))
@@ -189,8 +191,17 @@ class Simulator:
         self._measured = measured
         self._states = None
         self._truths = None
+        self._twists = [None] * len(self.robots)
 
     # ---- outputs --------------------------------------------------------------------------
+
+    def _twist(self, i: int) -> Twist:
+        """Robot i's measured velocity this tick (shared by its state and its truth)."""
+        twist = self._twists[i]
+        if twist is None:
+            body = self.world.state(i)
+            twist = self._twists[i] = Twist(body.v_mps, body.w_radps)
+        return twist
 
     def states(self) -> tuple[RobotState, ...]:
         """The measured states of the current tick, in scene order, dropped ones omitted."""
@@ -201,7 +212,6 @@ class Simulator:
                 x, y, theta, dropped = self._measured[i]
                 if dropped:
                     continue
-                body = self.world.state(i)
                 out.append(
                     RobotState(
                         robot,
@@ -210,7 +220,7 @@ class Simulator:
                         self.tick,
                         t,
                         Pose(x, y, theta),
-                        Twist(body.v_mps, body.w_radps),
+                        self._twist(i),
                         self._in_effect[i],
                         self._flags[i],
                     )
@@ -232,7 +242,7 @@ class Simulator:
                         self.tick,
                         t,
                         Pose(body.x_m, body.y_m, body.theta_rad),
-                        Twist(body.v_mps, body.w_radps),
+                        self._twist(i),
                     )
                 )
             self._truths = tuple(out)
