@@ -8,8 +8,18 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from plant.fault_client import ask_session
 from protocol import Keys, decode, encode
-from protocol.messages import Command, PlantStatus, RobotState, Twist
+from protocol.messages import (
+    Command,
+    FaultKind,
+    FaultOp,
+    FaultRequest,
+    FaultSpec,
+    PlantStatus,
+    RobotState,
+    Twist,
+)
 from protocol.session import Role, ZenohSettings, open_session
 from tests.netutil import wait_for
 from tests.plant.plantproc import running_plant
@@ -95,3 +105,55 @@ def test_a_lockstep_plant_waiting_for_its_controller_stops_on_sigint(tmp_path: P
         code, took_s = plant.interrupt()
         assert code == 0 and took_s < 2.0
         assert "stopped at tick 0" in plant.stderr()
+
+
+def test_a_fault_set_over_the_wire_acts_from_its_start_tick(tmp_path: Path) -> None:
+    """End to end in lockstep: drive L straight, inject loe 0.3 through the queryable, and see
+    the measured speed drop to 0.7 v from the step starting at the fault's start_t."""
+    with (
+        running_plant(tmp_path, "--lockstep") as plant,
+        open_session(ZenohSettings(connect=(plant.endpoint,)), Role.CONNECTOR) as z,
+    ):
+        rings = {
+            r: z.declare_subscriber(KEYS.state(r), zenoh.handlers.RingChannel(8)) for r in ROBOTS
+        }
+        pubs = {r: z.declare_publisher(KEYS.cmd(r)) for r in ROBOTS}
+        token = z.liveliness().declare_token(KEYS.alive_controller)
+
+        def states_of(tick: int) -> dict[str, RobotState]:
+            got: dict[str, RobotState] = {}
+
+            def probe() -> bool | None:
+                for robot, ring in rings.items():
+                    while (sample := ring.try_recv()) is not None:
+                        state = decode(sample.payload.to_bytes(), RobotState)
+                        assert state.tick == tick
+                        got[robot] = state
+                return True if len(got) == len(ROBOTS) else None
+
+            wait_for(probe, 10.0, f"the states of tick {tick}")
+            return got
+
+        speeds: list[float] = []
+        start_tick = None
+        previous = None
+        for tick in range(80):
+            states = states_of(tick)
+            lead = states["L"]
+            if previous is not None:
+                dx, dy = lead.pose.x - previous.pose.x, lead.pose.y - previous.pose.y
+                speeds.append((dx * dx + dy * dy) ** 0.5 / 0.01)
+            previous = lead
+            if tick == 60:
+                spec = FaultSpec(robot="L", kind=FaultKind.LOE, gamma=0.3)
+                reply = ask_session(z, KEYS.plant_fault, FaultRequest(FaultOp.SET, spec=spec), 5.0)
+                assert reply is not None and reply.ok and reply.fault is not None
+                start_tick = round(reply.fault.start_t / 0.01)
+                assert start_tick == 60  # the plant is waiting at tick 60: the next step
+            v = min(0.5, 0.02 * (tick + 1))  # within the acceleration limit
+            for robot in ROBOTS:
+                pubs[robot].put(encode(Command(robot, 77, tick, tick, Twist(v, 0.0))))
+        # speeds[k] is the speed during step k -> k+1.
+        assert speeds[59] == pytest.approx(0.5, abs=1e-9)
+        assert all(s == pytest.approx(0.35, abs=1e-9) for s in speeds[60:])
+        token.undeclare()
