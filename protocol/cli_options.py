@@ -17,10 +17,10 @@ from typing import Annotated, Any, TypeVar
 
 import typer
 
-from protocol.errors import ConfigError, DecodeError
+from protocol.errors import ConfigError
 from protocol.ids import DEFAULT_FLEET
 from protocol.messages import FaultRequest, GoalRequest
-from protocol.query import NoAnswer, ReplyT, ask
+from protocol.query import BadReply, ReplyT, ask
 from protocol.session import Role, ZenohSettings, open_session
 
 R = TypeVar("R")
@@ -166,16 +166,15 @@ def ask_or_exit(
     what: str,
     timeout_s: float = 2.0,
 ) -> ReplyT:
-    """Send one request to a running program and return its reply; a refusal is the caller's
-    business. Exits 3 when nobody answers, 1 when the session cannot be opened."""
+    """Send one request to a running program and return its reply; a refusal (`ok = false`) is
+    the caller's business. Exits 3 when nobody answers, 1 for a bad configuration or reply."""
     try:
         with open_session(link, Role.CONNECTOR) as session:
-            return ask(session, key, request, reply_type, timeout_s)
-    except NoAnswer:
+            reply = ask(session, key, request, reply_type, timeout_s)
+    except (ConfigError, BadReply) as exc:
+        raise fail(str(exc), EXIT_FAILED) from None
+    if reply is None:
         raise fail(
             f"no {what} answered on {key} within {timeout_s:g} s: is it running?", EXIT_NO_ANSWER
-        ) from None
-    except DecodeError as exc:
-        raise fail(f"the {what} sent a reply that does not decode: {exc}", EXIT_FAILED) from None
-    except ConfigError as exc:
-        raise fail(str(exc), EXIT_FAILED) from None
+        )
+    return reply

@@ -1,25 +1,35 @@
 """Request/reply over a Zenoh queryable, for the command-line tools of both programs.
 
-One request message out, one reply message back, within a timeout. This module knows nothing of
-what the requests mean.
+One request message out, one reply message back, within a timeout. The query is sent only once
+Zenoh knows a matching queryable (a freshly opened session must not query an empty network and
+give up at once), and is never repeated: a request that changes something must not be applied
+twice. This module knows nothing of what the requests mean.
 """
 
 from __future__ import annotations
 
+import time
 from typing import TypeVar
 
 import zenoh
 
 from protocol.codec import decode, encode
-from protocol.errors import DecodeError
+from protocol.errors import DecodeError, FtcError
 from protocol.messages import FaultReply, FaultRequest, GoalReply, GoalRequest
 
 ReplyT = TypeVar("ReplyT", FaultReply, GoalReply)
 ENCODING = zenoh.Encoding("application/msgpack")
+_POLL_S = 0.01
 
 
-class NoAnswer(Exception):
-    """Nobody answered on the key within the timeout (the program is not running or unreachable)."""
+class BadReply(FtcError):
+    """Something answered on the key, but not with a valid reply message."""
+
+
+def _matching(querier: zenoh.Querier) -> bool:
+    # zenoh 1.10 returns a MatchingStatus object (always truthy) where its stub says bool.
+    status: object = querier.matching_status
+    return bool(getattr(status, "matching", status))
 
 
 def ask(
@@ -28,21 +38,26 @@ def ask(
     request: FaultRequest | GoalRequest,
     reply_type: type[ReplyT],
     timeout_s: float = 2.0,
-) -> ReplyT:
-    """Send `request` to the queryable on `key` and return its decoded reply.
-
-    Raises NoAnswer when no valid reply arrives within `timeout_s`, and DecodeError when the
-    replier answers with something that is not a `reply_type`.
-    """
-    replies = session.get(key, payload=encode(request), encoding=ENCODING, timeout=timeout_s)
-    problem: DecodeError | None = None
-    for reply in replies:
-        if reply.ok is None:
-            continue
-        try:
-            return decode(reply.ok.payload.to_bytes(), reply_type)
-        except DecodeError as exc:
-            problem = exc
-    if problem is not None:
-        raise problem
-    raise NoAnswer(f"no answer on {key} within {timeout_s:g} s")
+) -> ReplyT | None:
+    """Send `request` to the queryable on `key`; its decoded reply, or None when nobody answers
+    within `timeout_s`. Raises BadReply when the answer is an error or does not decode."""
+    deadline = time.monotonic() + timeout_s
+    querier = session.declare_querier(key, timeout=timeout_s)
+    try:
+        while not _matching(querier):
+            if time.monotonic() >= deadline:
+                return None
+            time.sleep(_POLL_S)
+        remaining = max(0.05, deadline - time.monotonic())
+        for reply in session.get(
+            key, payload=encode(request), encoding=ENCODING, timeout=remaining
+        ):
+            if reply.ok is None:
+                raise BadReply(f"the answer on {key} is an error: {reply.err}")
+            try:
+                return decode(reply.ok.payload.to_bytes(), reply_type)
+            except DecodeError as exc:
+                raise BadReply(f"the answer on {key} does not decode: {exc}") from None
+        return None
+    finally:
+        querier.undeclare()  # type: ignore[no-untyped-call]

@@ -15,10 +15,9 @@ from typing import Annotated
 
 import typer
 
-from plant.fault_client import DEFAULT_TIMEOUT_S, BadReply, ask
 from protocol import to_wire
-from protocol.cli_options import fail, zenoh_options
-from protocol.errors import ConfigError, InvalidMessage
+from protocol.cli_options import EXIT_REFUSED, ask_or_exit, fail, zenoh_options
+from protocol.errors import InvalidMessage
 from protocol.messages import (
     ActiveFault,
     FaultKind,
@@ -32,8 +31,7 @@ from protocol.session import ZenohSettings
 
 app = typer.Typer(no_args_is_help=True)
 
-EXIT_REFUSED = 2
-EXIT_NO_PLANT = 3
+DEFAULT_TIMEOUT_S = 2.0
 
 _KINDS = ", ".join(k.value for k in FaultKind)
 _DEFAULTS = FaultSpec(robot="x", kind=FaultKind.STUCK)
@@ -62,14 +60,7 @@ def describe(fault: ActiveFault) -> str:
 
 
 def _send(link: ZenohSettings, request: FaultRequest, timeout_s: float) -> FaultReply:
-    try:
-        reply = ask(link, request, timeout_s)
-    except (ConfigError, BadReply) as exc:
-        raise fail(str(exc), 1) from None
-    if reply is None:
-        raise fail(
-            f"no plant answered on {link.keys.plant_fault} within {timeout_s:g} s", EXIT_NO_PLANT
-        )
+    reply = ask_or_exit(link, link.keys.plant_fault, request, FaultReply, "plant", timeout_s)
     if not reply.ok:
         raise fail(f"refused: {reply.reason}", EXIT_REFUSED)
     return reply

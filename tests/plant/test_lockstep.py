@@ -8,18 +8,19 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from plant.fault_client import ask_session
 from protocol import Keys, decode, encode
 from protocol.messages import (
     Command,
     FaultKind,
     FaultOp,
+    FaultReply,
     FaultRequest,
     FaultSpec,
     PlantStatus,
     RobotState,
     Twist,
 )
+from protocol.query import ask
 from protocol.session import Role, ZenohSettings, open_session
 from tests.netutil import wait_for
 from tests.plant.plantproc import running_plant
@@ -146,7 +147,9 @@ def test_a_fault_set_over_the_wire_acts_from_its_start_tick(tmp_path: Path) -> N
             previous = lead
             if tick == 60:
                 spec = FaultSpec(robot="L", kind=FaultKind.LOE, gamma=0.3)
-                reply = ask_session(z, KEYS.plant_fault, FaultRequest(FaultOp.SET, spec=spec), 5.0)
+                reply = ask(
+                    z, KEYS.plant_fault, FaultRequest(FaultOp.SET, spec=spec), FaultReply, 5.0
+                )
                 assert reply is not None and reply.ok and reply.fault is not None
                 start_tick = round(reply.fault.start_t / 0.01)
                 assert start_tick == 60  # the plant is waiting at tick 60: the next step
