@@ -1,0 +1,277 @@
+"""The core's configuration: one frozen dataclass, every field with its unit, default and reason.
+
+The defaults are documented (generated from the `metadata` below) in docs/CONTROLLER.md;
+`dataclasses.replace(config, field=value)` makes a variant and validates it again. This module
+knows nothing of files or command lines: the service builds a `CoreConfig` from its flags.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from controller.core.kinematics import RobotLimits
+from controller.core.table import OutOfRangePolicy
+from protocol.errors import ConfigError
+from protocol.messages import Strategy, Waypoint
+
+
+def _f(default: Any, unit: str, doc: str) -> Any:
+    return field(default=default, metadata={"unit": unit, "doc": doc})
+
+
+@dataclass(frozen=True, slots=True)
+class CoreConfig:
+    """Every tunable of the controller core. Construction validates; raises ConfigError."""
+
+    # --- timing ---------------------------------------------------------------------------
+    period_s: float = _f(
+        0.01, "s", "control period T (100 Hz): the plant's step; used for the acceleration limit"
+    )
+    # --- control law (paper §5) -----------------------------------------------------------
+    k1: float = _f(
+        1.0, "1/s", "forward gain: v = x·k1·(forward error); 1 m of error asks for 1 m/s at x = 1"
+    )
+    k3: float = _f(
+        3.0,
+        "1/s",
+        "turn gain: w = x·k3·ψ; 3× k1 so a robot points at its goal before it has moved far",
+    )
+    epsilon_m: float = _f(
+        0.02,
+        "m",
+        "ε: below this distance to the desired point the robot aligns with the desired heading "
+        "instead of turning toward the point. The law cannot remove a lateral error smaller "
+        "than ε, so ε bounds the formation's precision; 2 cm is 20× the sensor noise (smaller "
+        "values chatter between the two branches) and inside the 2 % band of a 1 m error",
+    )
+    x_nom: float = _f(1.0, "—", "nominal scalar gain x: the gains k1, k3 as given")
+    x_max: float = _f(
+        5.0,
+        "—",
+        "largest gain compensation may use; 5 covers the default scenario's γ = 0.5 at "
+        "y_target = 2 s (x ≈ 4.65) with margin, and x_max·k3·T = 0.15 keeps the loop "
+        "well-sampled",
+    )
+    # --- compensation (paper §9) ----------------------------------------------------------
+    strategy: Strategy = _f(
+        Strategy.TABLE, "—", "`table`: the paper's gain scheduling; `off`: gain stays x_nom"
+    )
+    target_settling_s: float = _f(
+        2.0,
+        "s",
+        "y_target: the settling time compensation aims for; 2.0 s is the paper's fault-free "
+        "leader (Table 5) and is feasible in Table 4 up to γ ≈ 0.57",
+    )
+    out_of_range: OutOfRangePolicy = _f(
+        OutOfRangePolicy.CLAMP,
+        "—",
+        "γ̂ outside the table: `clamp` to the nearest level (default) or `extrapolate`",
+    )
+    plateau_eps_s: float = _f(
+        0.1, "s", "ε_y of the plateau gain x* = (1/b)·ln(a/ε_y) reported with each resolution"
+    )
+    # --- residual and estimation (paper §8) -----------------------------------------------
+    v_min_mps: float = _f(
+        0.1,
+        "m/s",
+        "excitation: a tick counts only when |v| ≥ v_min (1 mm of motion per tick); below it "
+        "the along-track residual says nothing about γ and γ̂ is held",
+    )
+    window_ticks: int = _f(
+        100, "ticks", "estimation window: the last N excited samples (1 s at 100 Hz)"
+    )
+    max_sample_dt_s: float = _f(
+        0.05,
+        "s",
+        "a residual needs consecutive states at most this far apart (plant time); else skipped",
+    )
+    resume_skip_ticks: int = _f(
+        2,
+        "ticks",
+        "samples skipped after the robot resumes from stale, a plant restart or a command "
+        "timeout, while its wheels catch up with the commands",
+    )
+    # --- detection -------------------------------------------------------------------------
+    detect_threshold: float = _f(
+        0.05,
+        "—",
+        "γ threshold: a fault is a loss of at least 5 % (the paper's residual threshold 0.01 "
+        "is per tick; 5 % is clear of model error and 2× below the smallest fault to detect)",
+    )
+    detect_ticks: int = _f(
+        3, "ticks", "consecutive excited ticks the evidence must hold before DETECTED"
+    )
+    detect_sigma: float = _f(
+        4.0,
+        "—",
+        "the along-track evidence must also exceed this many times the residual noise floor "
+        "(estimated online from the lateral residual): no false alarm under noise",
+    )
+    detect_span_ticks: int = _f(
+        50, "ticks", "how far back the detector looks for the onset of a fault"
+    )
+    detect_min_m: float = _f(
+        1.0e-5,
+        "m",
+        "absolute floor of the evidence (10 µm of missing motion): below it a deficit is "
+        "floating point or physics-engine noise",
+    )
+    noise_ticks: int = _f(
+        100, "ticks", "time constant of the running estimate of the residual noise floor"
+    )
+    noise_warmup_ticks: int = _f(
+        25,
+        "ticks",
+        "excited samples needed (per robot, per plant session) before detection is armed, so "
+        "that the noise floor is known",
+    )
+    clear_threshold: float = _f(
+        0.025, "—", "hysteresis: a fault clears when γ̂ stays below this (half the threshold)"
+    )
+    clear_ticks: int = _f(20, "ticks", "consecutive excited ticks below clear_threshold to clear")
+    converge_ticks: int = _f(
+        5, "ticks", "excited samples since onset before DETECTED may become COMPENSATED"
+    )
+    converge_se: float = _f(
+        0.01,
+        "—",
+        "and the standard error of γ̂ must be below this (noise-free: at once; σ = 1 mm at "
+        "0.2 m/s: about 30 samples)",
+    )
+    regain_delta: float = _f(
+        0.02,
+        "—",
+        "while compensated, the gain is re-resolved when γ̂ moves this far from the γ̂ it was "
+        "resolved for (no event unless the mode changes)",
+    )
+    gamma_fail: float = _f(
+        0.9, "—", "γ_fail: at or above it the robot is FAILED, stopped and bypassed"
+    )
+    # --- staleness -------------------------------------------------------------------------
+    stale_timeout_s: float = _f(
+        0.1,
+        "s",
+        "no fresh state for this long (controller time) makes a robot STALE: 10 periods, half "
+        "the plant's command timeout, so the controller stops a robot before the robot does",
+    )
+    # --- robot, goal, settling -------------------------------------------------------------
+    limits: RobotLimits = field(
+        default_factory=RobotLimits,
+        metadata={"unit": "—", "doc": "actuator limits applied to every command (see below)"},
+    )
+    waypoint_tol_m: float = _f(
+        0.1, "m", "a route's waypoint is reached (the next one becomes the goal) within this"
+    )
+    initial_goal: Waypoint | None = _f(
+        None, "—", "the leader's goal at start; None: hold the leader's first measured pose"
+    )
+    settle_fraction: float = _f(
+        0.02, "—", "settled: error below this fraction of its value at the last disturbance"
+    )
+    settle_floor_m: float = _f(
+        0.01, "m", "the settled band is never narrower than this (sensor noise)"
+    )
+    command_history: int = _f(
+        64, "commands", "commands remembered per robot to match `RobotState.cmd_seq`"
+    )
+
+    def __post_init__(self) -> None:
+        positive = (
+            "period_s",
+            "k1",
+            "k3",
+            "epsilon_m",
+            "x_nom",
+            "x_max",
+            "target_settling_s",
+            "plateau_eps_s",
+            "v_min_mps",
+            "max_sample_dt_s",
+            "detect_threshold",
+            "detect_sigma",
+            "clear_threshold",
+            "converge_se",
+            "regain_delta",
+            "gamma_fail",
+            "stale_timeout_s",
+            "waypoint_tol_m",
+            "settle_fraction",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ConfigError(f"{name} must be a number, got {value!r}")
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"{name} must be finite and > 0, got {value!r}")
+        for name in ("detect_min_m", "settle_floor_m"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise ConfigError(f"{name} must be finite and >= 0, got {value!r}")
+        counts = (
+            "window_ticks",
+            "detect_ticks",
+            "detect_span_ticks",
+            "noise_ticks",
+            "clear_ticks",
+            "converge_ticks",
+            "command_history",
+        )
+        for name in counts:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(f"{name} must be an integer >= 1, got {value!r}")
+        for name in ("noise_warmup_ticks", "resume_skip_ticks"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ConfigError(f"{name} must be an integer >= 0, got {value!r}")
+        if self.window_ticks < 2:
+            raise ConfigError(f"window_ticks must be >= 2, got {self.window_ticks}")
+        if self.x_max > 1.0e6:
+            raise ConfigError(f"x_max must be <= 1e6, got {self.x_max}")
+        if self.target_settling_s > 3600.0:
+            raise ConfigError(f"target_settling_s must be <= 3600, got {self.target_settling_s}")
+        if self.x_nom > self.x_max:
+            raise ConfigError(f"x_nom ({self.x_nom}) must not exceed x_max ({self.x_max})")
+        if not self.clear_threshold < self.detect_threshold < self.gamma_fail <= 1.0:
+            raise ConfigError(
+                "thresholds must satisfy clear_threshold < detect_threshold < gamma_fail <= 1, "
+                f"got {self.clear_threshold}, {self.detect_threshold}, {self.gamma_fail}"
+            )
+        if not isinstance(self.strategy, Strategy):
+            raise ConfigError(f"strategy must be a Strategy, got {self.strategy!r}")
+        if not isinstance(self.out_of_range, OutOfRangePolicy):
+            raise ConfigError(
+                f"out_of_range must be an OutOfRangePolicy, got {self.out_of_range!r}"
+            )
+        if not isinstance(self.limits, RobotLimits):
+            raise ConfigError(f"limits must be RobotLimits, got {self.limits!r}")
+        if self.initial_goal is not None and not isinstance(self.initial_goal, Waypoint):
+            raise ConfigError(f"initial_goal must be a Waypoint or None, got {self.initial_goal!r}")
+
+    @property
+    def rate_hz(self) -> float:
+        """Control rate, 1/period."""
+        return 1.0 / self.period_s
+
+
+def describe_fields(cls: type[Any]) -> list[tuple[str, str, str, str]]:
+    """(name, default, unit, doc) for each field of a config dataclass, for the docs."""
+    rows = []
+    for f in dataclasses.fields(cls):
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        else:  # pragma: no cover - every config field has a default
+            default = None
+        if isinstance(default, RobotLimits):
+            shown = "RobotLimits()"
+        elif hasattr(default, "value"):
+            shown = f"`{default.value}`"
+        else:
+            shown = f"`{default!r}`"
+        rows.append((f.name, shown, f.metadata.get("unit", ""), f.metadata.get("doc", "")))
+    return rows

@@ -1,0 +1,466 @@
+"""The controller core: `Controller.step(TickInput) -> TickOutput`, a pure state machine.
+
+One tick: apply the goal requests; take each robot's newest state (fresh, repeated, old, or from
+a restarted plant); turn fresh consecutive states into residual samples for the robot's loss
+estimator and let the mode machine react; mark robots without fresh data STALE; re-reference
+the children of FAILED robots; run the control law toward each robot's desired pose with its
+gain; limit every command to the robot's wheel speed and acceleration; report.
+
+No clock, no randomness, no I/O: the same input sequence gives the same outputs bit for bit.
+This module does not know who drives it, nor any transport.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from controller.core.api import TickInput, TickOutput
+from controller.core.config import CoreConfig
+from controller.core.estimator import LossEstimator
+from controller.core.formation import Formation, Reference
+from controller.core.gains import GainResolution, resolve_gain
+from controller.core.kinematics import Pose2, compose
+from controller.core.law import control
+from controller.core.modes import ModeMachine, Trigger
+from controller.core.settling import SettleTracker
+from controller.core.table import CoefficientTable
+from controller.core.tracking import Arrival, RobotTrack
+from protocol.messages import (
+    Command,
+    Event,
+    GoalOp,
+    GoalReply,
+    GoalRequest,
+    Mode,
+    RobotState,
+    RobotStatus,
+    Strategy,
+    Twist,
+    Waypoint,
+)
+
+_TIME_MAX_S = 1.0e9
+_FAULTY = (Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED)
+
+
+@dataclass(slots=True)
+class _Robot:
+    """Everything the core holds for one robot."""
+
+    id: str
+    track: RobotTrack
+    est: LossEstimator
+    machine: ModeMachine = field(default_factory=ModeMachine)
+    gain: float = 0.0
+    resolution: GainResolution | None = None
+    gamma_used: float = 0.0
+    clear_run: int = 0
+    residual: float = 0.0  # normalised residual of the last excited sample
+    error_m: float = 0.0
+    settle: SettleTracker = field(default_factory=SettleTracker)
+    sample_ticks: list[int] = field(default_factory=list)  # plant tick at each sample's start
+
+    @property
+    def mode(self) -> Mode:
+        return self.machine.mode
+
+
+class Controller:
+    """The fault-tolerant formation controller for one formation and one controller session."""
+
+    def __init__(
+        self, config: CoreConfig, formation: Formation, table: CoefficientTable, session: int
+    ) -> None:
+        self.config = config
+        self.formation = formation
+        self.table = table
+        self.session = session
+        self._robots: dict[str, _Robot] = {}
+        for rid in formation.robots:
+            robot = _Robot(
+                rid,
+                RobotTrack(
+                    config.limits,
+                    config.period_s,
+                    config.max_sample_dt_s,
+                    config.resume_skip_ticks,
+                    config.command_history,
+                ),
+                LossEstimator(
+                    config.window_ticks,
+                    config.detect_span_ticks,
+                    config.detect_threshold,
+                    config.detect_sigma,
+                    config.detect_min_m,
+                    config.noise_ticks,
+                    config.noise_warmup_ticks,
+                ),
+                gain=config.x_nom,
+                settle=SettleTracker(config.settle_fraction, config.settle_floor_m),
+            )
+            self._robots[rid] = robot
+        self._order = formation.robots
+        self._target_s = config.target_settling_s
+        self._route: list[Waypoint] = [config.initial_goal] if config.initial_goal else []
+        self._failed: frozenset[str] = frozenset()
+        self._refs: dict[str, Reference] = formation.references(self._failed)
+        self._plant_session: int | None = None
+        self._event_seq = 0
+        self._tick = 0
+        self._t = 0.0
+        self._t0 = 0.0  # controller time of the first tick
+        self._started = False
+        self._events: list[Event] = []
+
+    # --- read-only views for the service ------------------------------------------------
+    @property
+    def robots(self) -> tuple[str, ...]:
+        """Robot ids in formation order."""
+        return self._order
+
+    @property
+    def target_settling_s(self) -> float:
+        return self._target_s
+
+    @property
+    def strategy(self) -> Strategy:
+        return self.config.strategy
+
+    @property
+    def plant_session(self) -> int | None:
+        """The plant session of the most recent fresh state; None before any state."""
+        return self._plant_session
+
+    @property
+    def route(self) -> tuple[Waypoint, ...]:
+        """The goal holder's remaining waypoints (the first is the current goal)."""
+        return tuple(self._route)
+
+    def mode(self, robot: str) -> Mode:
+        return self._robots[robot].mode
+
+    def resolution(self, robot: str) -> GainResolution | None:
+        """The last gain resolution of `robot` (None if never compensated)."""
+        return self._robots[robot].resolution
+
+    # --- the entry point ---------------------------------------------------------------
+    def step(self, inputs: TickInput) -> TickOutput:
+        """Run one tick. Never raises for valid messages and finite times."""
+        self._tick = max(0, inputs.tick)
+        now = inputs.t if math.isfinite(inputs.t) else self._t
+        self._t = now
+        if not self._started:
+            self._t0, self._started = now, True
+        self._events = []
+        replies = tuple(self._apply(req) for req in inputs.requests)
+        latest: dict[str, RobotState] = {}
+        for state in inputs.states:
+            if state.robot in self._robots:
+                latest[state.robot] = state
+        if inputs.plant_alive:
+            for rid in self._order:
+                if rid in latest:
+                    self._ingest(self._robots[rid], latest[rid], now)
+        self._check_stale(inputs.plant_alive, now)
+        self._update_references()
+        self._advance_route()
+        commands = tuple(self._command(self._robots[rid]) for rid in self._order)
+        return TickOutput(
+            tick=inputs.tick,
+            commands=commands,
+            robots=tuple(self._status(self._robots[rid]) for rid in self._order),
+            events=tuple(self._events),
+            replies=replies,
+        )
+
+    # --- requests ------------------------------------------------------------------------
+    def _apply(self, req: GoalRequest) -> GoalReply:
+        ok, reason = True, ""
+        if req.op in (GoalOp.GOAL, GoalOp.ROUTE):
+            if not self._refs:
+                ok, reason = False, "every robot has FAILED: no robot can take the goal"
+            else:
+                self._route = list(req.waypoints)
+                self._disturb(self._order)
+        elif req.op is GoalOp.TARGET:
+            assert req.target_settling_s is not None  # GoalRequest validates it
+            self._target_s = req.target_settling_s
+            for rid in self._order:
+                robot = self._robots[rid]
+                if robot.mode in (Mode.COMPENSATED, Mode.SATURATED):
+                    self._resolve(robot, self._clock_t(), "y_target changed")
+        return GoalReply(ok, reason, self._tick, tuple(self._route), self._target_s)
+
+    # --- states, residuals and modes ------------------------------------------------------
+    def _ingest(self, robot: _Robot, state: RobotState, now: float) -> None:
+        was = robot.mode
+        last = robot.track.last_fresh_t
+        step = robot.track.ingest(state, now)
+        if step is None:
+            return
+        self._plant_session = state.session
+        t = _clamp_t(state.t)
+        if step.arrival is Arrival.NEW_SESSION:
+            robot.est.reset()
+            robot.sample_ticks.clear()
+            robot.clear_run = 0
+            if was is not Mode.NOMINAL:
+                self._fire(robot, Trigger.RESET, f"new plant session {state.session:#x}", t)
+            return
+        if was is Mode.STALE:
+            quiet = now - (self._t0 if last is None else last)
+            self._fire(
+                robot, Trigger.RESUME, f"fresh state (seq {state.seq}) after {quiet:.3f} s", t
+            )
+            robot.track.expect_resume()
+            robot.est.gap()
+            return
+        if step.residual is None or robot.mode is Mode.FAILED:
+            robot.est.gap()
+            return
+        res = step.residual
+        if abs(step.v_cmd) < self.config.v_min_mps:
+            robot.est.gap()
+            return
+        assert robot.track.state is not None
+        robot.residual = res.normalised
+        prev_tick = state.tick - 1
+        robot.sample_ticks.append(prev_tick)
+        if len(robot.sample_ticks) > self.config.window_ticks + 1:
+            del robot.sample_ticks[0]
+        robot.est.add(res.chord_m, res.along_m, res.lateral_m)
+        self._decide(robot, t)
+
+    def _onset_tick(self, robot: _Robot, index: int) -> int:
+        ticks = robot.sample_ticks
+        first = robot.est.count - len(ticks)
+        i = min(max(index - first, 0), len(ticks) - 1)
+        return ticks[i] if ticks else -1
+
+    def _decide(self, robot: _Robot, t: float) -> None:
+        cfg = self.config
+        est = robot.est
+        mode = robot.mode
+        if mode is Mode.NOMINAL:
+            if est.evidence_held(cfg.detect_ticks):
+                onset = est.locate_onset()
+                est.restart(onset)
+                robot.clear_run = 0
+                self._fire(
+                    robot,
+                    Trigger.DETECT,
+                    f"translation loss: γ̂ {est.gamma:.3f} since tick "
+                    f"{self._onset_tick(robot, onset)} (threshold {cfg.detect_threshold:g}, "
+                    f"noise floor {est.noise_floor_m * 1e3:.3f} mm, "
+                    f"{cfg.detect_ticks} excited ticks)",
+                    t,
+                )
+            return
+        if mode not in _FAULTY:
+            return
+        robot.clear_run = robot.clear_run + 1 if est.gamma < cfg.clear_threshold else 0
+        converged = est.since_restart >= cfg.converge_ticks and est.se <= cfg.converge_se
+        if converged and est.gamma >= cfg.gamma_fail:
+            parent = self.formation.node(robot.id).parent
+            self._fire(
+                robot,
+                Trigger.FAIL,
+                f"γ̂ {est.gamma:.3f} ≥ γ_fail {cfg.gamma_fail:g}: stopping; "
+                + (f"children re-reference to {parent}" if parent else "goal passes on"),
+                t,
+            )
+        elif robot.clear_run >= cfg.clear_ticks:
+            self._fire(
+                robot,
+                Trigger.CLEAR,
+                f"γ̂ {est.gamma:.3f} < {cfg.clear_threshold:g} for {robot.clear_run} excited ticks",
+                t,
+            )
+        elif cfg.strategy is Strategy.TABLE:
+            if mode is Mode.DETECTED:
+                if converged:
+                    self._resolve(robot, t, "estimate converged")
+            elif abs(est.gamma - robot.gamma_used) >= cfg.regain_delta:
+                self._resolve(robot, t, "γ̂ moved")
+
+    def _resolve(self, robot: _Robot, t: float, why: str) -> None:
+        cfg = self.config
+        est = robot.est
+        res = resolve_gain(
+            self.table,
+            est.gamma,
+            self._target_s,
+            cfg.x_nom,
+            cfg.x_max,
+            cfg.out_of_range,
+            plateau_eps_s=cfg.plateau_eps_s,
+        )
+        robot.resolution = res
+        robot.gamma_used = est.gamma
+        want = Mode.SATURATED if res.saturated else Mode.COMPENSATED
+        if robot.mode is want:
+            robot.gain = res.x
+            return
+        if res.saturated and not res.feasible:
+            detail = f"y_target {res.target_settling_s:g} s ≤ floor c {res.c:.3f} s: gain x_max"
+        elif res.saturated:
+            detail = f"needs x {res.x_raw:.3f} > x_max: gain x_max"
+        else:
+            detail = f"gain {res.x:.3f} for y_target {res.target_settling_s:g} s"
+        self._fire(
+            robot,
+            Trigger.SATURATE if res.saturated else Trigger.COMPENSATE,
+            f"{why}: γ̂ {est.gamma:.3f} (se {est.se:.4f}, {est.since_restart} samples); {detail}",
+            t,
+            gain=res.x,
+        )
+
+    def _fire(
+        self, robot: _Robot, trigger: Trigger, reason: str, t: float, gain: float = 0.0
+    ) -> None:
+        before = robot.mode
+        taken = robot.machine.fire(trigger)
+        after = taken.target
+        if after in (Mode.NOMINAL, Mode.DETECTED):
+            robot.gain = self.config.x_nom
+            robot.gamma_used = 0.0
+        elif after in (Mode.COMPENSATED, Mode.SATURATED) and trigger is not Trigger.RESUME:
+            robot.gain = gain
+        elif after is Mode.FAILED and trigger is not Trigger.RESUME:
+            robot.gain = 0.0
+        if trigger is Trigger.CLEAR or trigger is Trigger.RESET:
+            robot.est.candidate_run = 0
+            robot.clear_run = 0
+        self._events.append(
+            Event(
+                session=self.session,
+                seq=self._event_seq,
+                tick=self._tick,
+                t=t,
+                robot=robot.id,
+                from_mode=before,
+                to_mode=after,
+                reason=reason[:512],
+                gamma_est=robot.est.gamma,
+                gain=robot.gain,
+            )
+        )
+        self._event_seq += 1
+        self._disturb((robot.id,))
+        if trigger is Trigger.RESUME and after in (Mode.COMPENSATED, Mode.SATURATED):
+            self._resolve(robot, t, "resumed")
+
+    def _check_stale(self, plant_alive: bool, now: float) -> None:
+        timeout = self.config.stale_timeout_s
+        for rid in self._order:
+            robot = self._robots[rid]
+            if robot.mode is Mode.STALE:
+                continue
+            last = robot.track.last_fresh_t
+            quiet = now - (self._t0 if last is None else last)
+            if not plant_alive:
+                reason = "the plant's liveliness token is gone"
+            elif quiet > timeout:
+                reason = (
+                    f"no state yet after {quiet:.3f} s"
+                    if last is None
+                    else f"no fresh state for {quiet:.3f} s (timeout {timeout:g} s)"
+                )
+            else:
+                continue
+            self._fire(robot, Trigger.LOSE, reason, self._clock_t())
+
+    # --- formation, goal and commands -------------------------------------------------------
+    def _update_references(self) -> None:
+        failed = frozenset(r for r in self._order if self._robots[r].mode is Mode.FAILED)
+        if failed == self._failed:
+            return
+        old = self._refs
+        self._failed = failed
+        self._refs = self.formation.references(failed)
+        self._disturb([rid for rid, ref in self._refs.items() if old.get(rid) != ref])
+
+    def _holder(self) -> str | None:
+        return next((rid for rid, ref in self._refs.items() if ref.ref is None), None)
+
+    def _advance_route(self) -> None:
+        holder = self._holder()
+        if holder is None:
+            return
+        pose = self._robots[holder].track.pose
+        if pose is None:
+            return
+        if not self._route:
+            self._route = [Waypoint(pose.x, pose.y, pose.theta)]
+            return
+        if len(self._route) > 1:
+            goal = self._route[0]
+            if math.hypot(goal.x - pose.x, goal.y - pose.y) < self.config.waypoint_tol_m:
+                del self._route[0]
+                self._disturb(self._order)
+
+    def _desired(self, robot: _Robot) -> Pose2 | None:
+        ref = self._refs.get(robot.id)
+        if ref is None:
+            return None
+        if ref.ref is None:
+            if not self._route:
+                return None
+            goal = self._route[0]
+            return Pose2(goal.x, goal.y, goal.theta)
+        anchor = self._robots[ref.ref].track.pose
+        return None if anchor is None else compose(anchor, ref.offset)
+
+    def _command(self, robot: _Robot) -> Command:
+        cfg = self.config
+        pose = robot.track.pose
+        desired = self._desired(robot)
+        v = w = 0.0
+        if pose is not None and desired is not None:
+            out = control(pose, desired, cfg.k1, cfg.k3, robot.gain, cfg.epsilon_m)
+            robot.error_m = out.distance_m
+            robot.settle.update(out.distance_m)
+            if robot.mode not in (Mode.STALE, Mode.FAILED):
+                v, w = out.v_mps, out.w_radps
+        else:
+            robot.settle.reset()
+        v, w = robot.track.limited(v, w)
+        seq = robot.track.record(v, w)
+        return Command(robot.id, self.session, seq, self._command_tick(), Twist(v, w))
+
+    def _command_tick(self) -> int:
+        newest = -1
+        for robot in self._robots.values():
+            state = robot.track.state
+            if state is not None and state.session == self._plant_session:
+                newest = max(newest, state.tick)
+        return newest
+
+    def _status(self, robot: _Robot) -> RobotStatus:
+        ref = self._refs.get(robot.id)
+        return RobotStatus(
+            robot=robot.id,
+            mode=robot.mode,
+            ref=None if ref is None else ref.ref,
+            gamma_est=robot.est.gamma,
+            gain=robot.gain,
+            residual=robot.residual,
+            error_m=robot.error_m,
+            settled=robot.settle.settled,
+            v=robot.track.cmd_v,
+            w=robot.track.cmd_w,
+        )
+
+    # --- helpers -----------------------------------------------------------------------------
+    def _disturb(self, robots: Iterable[str]) -> None:
+        for rid in robots:
+            self._robots[rid].settle.reset()
+
+    def _clock_t(self) -> float:
+        return _clamp_t(self._t)
+
+
+def _clamp_t(t: float) -> float:
+    return min(max(t, 0.0), _TIME_MAX_S) if math.isfinite(t) else 0.0

@@ -1,0 +1,389 @@
+"""Residuals (paper §8) and the windowed loss estimator and fault detector built on them.
+
+Residual: predict the pose one step ahead with the command in effect and the plant's Δt, along
+the midpoint heading (exact for constant (v, w)), and compare with the measured pose:
+
+    q̂ = q_k + chord·(cos φ, sin φ),  φ = θ_k + w·Δt/2,  chord = v·Δt·sinc(w·Δt/2)
+    r = q_{k+1} − q̂;  along = r·h,  lateral = r·h⊥  (h the unit vector at φ)
+
+Under a loss of effectiveness γ, along = −γ·chord and lateral = 0: the paper's projection
+γ = −(r·h)/(v·Δt). One sample is useless under sensor noise (σ = 1 mm at 2 mm per tick gives
+σ_γ ≈ 0.7), so samples are combined:
+
+* Estimation: least squares on the *integrated* residual. Within a segment of consecutive
+  excited samples the running sums Q = Σ|chord| and P = Σ(missing motion) satisfy P = γ·Q + noise,
+  where the noise of each point is one pose's noise (the sums telescope) instead of a sum of
+  many. γ̂ is the pooled slope over the window with one intercept per segment (a segment ends
+  at any skipped tick), clamped to [0, 1], with its standard error.
+* Detection: for every candidate onset j in the last `span` samples of the current segment, the
+  missing motion since j must reach `threshold`·(motion since j) *and* `sigma`·(noise floor) +
+  `min_m`. The noise floor is the RMS of the lateral residual, which under the fault model
+  carries no signal but has the same noise as a telescoped along-track sum. Noise-free, one
+  faulty sample is evidence; with σ = 1 mm it takes as many samples as the fault needs to stand
+  out. The caller confirms the evidence over consecutive ticks.
+
+This module knows nothing of robots, modes, messages or time.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.core.kinematics import Pose2, sinc, wrap
+
+NORMALISED_MAX = 1.0e9  # the normalised residual is reported up to this (a pose jump)
+
+
+@dataclass(frozen=True, slots=True)
+class Residual:
+    """One step's residual, split along and across the predicted direction of motion."""
+
+    chord_m: float  # signed predicted displacement (v·Δt·sinc(w·Δt/2))
+    along_m: float  # r·h: negative when the robot fell short
+    lateral_m: float  # r·h⊥
+    theta_rad: float  # heading residual, wrapped
+    normalised: float  # ‖r_xy‖ / (|v|·Δt)
+
+
+def residual(prev: Pose2, cur: Pose2, v_mps: float, w_radps: float, dt_s: float) -> Residual:
+    """The residual of the step from `prev` to `cur` under command (v, w) for dt (> 0)."""
+    half = 0.5 * w_radps * dt_s
+    chord = v_mps * dt_s * sinc(half)
+    phi = prev.theta + half
+    hx, hy = math.cos(phi), math.sin(phi)
+    rx = cur.x - prev.x - chord * hx
+    ry = cur.y - prev.y - chord * hy
+    along = rx * hx + ry * hy
+    lateral = -rx * hy + ry * hx
+    scale = abs(v_mps) * dt_s
+    norm = min(math.hypot(rx, ry) / scale, NORMALISED_MAX) if scale > 0.0 else 0.0
+    return Residual(chord, along, lateral, wrap(cur.theta - prev.theta - w_radps * dt_s), norm)
+
+
+class _Segment:
+    """Running sums over the points (Q, P) of one segment inside the window.
+
+    A segment of m samples in the window has m + 1 points: the running sums before its first
+    sample in the window, then after each sample. Q = Σ|chord|, P = Σ(missing motion)."""
+
+    __slots__ = ("n", "sq", "sp", "sqq", "sqp", "spp", "q0", "p0", "q1", "p1", "samples")
+
+    def __init__(self, q: float = 0.0, p: float = 0.0) -> None:
+        self.n = 1
+        self.sq, self.sp = q, p
+        self.sqq, self.sqp, self.spp = q * q, q * p, p * p
+        self.q0, self.p0 = q, p  # first point
+        self.q1, self.p1 = q, p  # last point
+        self.samples = 0
+
+    def centered(self) -> tuple[float, float, float]:
+        n = self.n
+        return (
+            self.sqq - self.sq * self.sq / n,
+            self.sqp - self.sq * self.sp / n,
+            self.spp - self.sp * self.sp / n,
+        )
+
+    def push(self, d: float, y: float) -> None:
+        q, p = self.q1 + d, self.p1 + y
+        self.q1, self.p1 = q, p
+        self.n += 1
+        self.sq += q
+        self.sp += p
+        self.sqq += q * q
+        self.sqp += q * p
+        self.spp += p * p
+        self.samples += 1
+
+    def pop(self, d: float, y: float) -> None:
+        q, p = self.q0, self.p0
+        self.n -= 1
+        self.sq -= q
+        self.sp -= p
+        self.sqq -= q * q
+        self.sqp -= q * p
+        self.spp -= p * p
+        self.q0, self.p0 = q + d, p + y
+        self.samples -= 1
+
+
+class LossEstimator:
+    """Windowed estimate of the translation loss γ and the evidence that a fault began.
+
+    Feed it excited samples with `add`, call `gap` whenever a tick is skipped (not excited, lost
+    state, unknown command), `restart` at a declared onset, `reset` for a new plant session.
+    Cost per sample: O(1) for the estimate (running sums, rebuilt every `window` samples so
+    rounding cannot accumulate), O(span) for the evidence.
+    """
+
+    __slots__ = (
+        "_window",
+        "_span",
+        "_threshold",
+        "_sigma",
+        "_min_m",
+        "_noise_ticks",
+        "_warmup",
+        "_samples",
+        "_segments",
+        "_tot",
+        "_since_rebuild",
+        "_prefix",
+        "_pmin",
+        "_seg",
+        "_open",
+        "_sign",
+        "_cy",
+        "_ca",
+        "_count",
+        "_noise_sq",
+        "_noise_n",
+        "gamma",
+        "se",
+        "since_restart",
+        "candidate",
+        "candidate_run",
+        "onset",
+    )
+
+    def __init__(
+        self,
+        window: int,
+        span: int,
+        threshold: float,
+        sigma: float,
+        min_m: float,
+        noise_ticks: int,
+        warmup: int,
+    ) -> None:
+        self._window = window
+        self._span = span
+        self._threshold = threshold
+        self._sigma = sigma
+        self._min_m = min_m
+        self._noise_ticks = noise_ticks
+        self._warmup = warmup
+        self._clear()
+
+    def _clear(self) -> None:
+        # (|chord|, missing motion, segment, sample index), oldest first
+        self._samples: deque[tuple[float, float, int, int]] = deque()
+        self._segments: dict[int, _Segment] = {}
+        self._tot = [0.0, 0.0, 0.0, 0, 0]  # Σ centered qq, qp, pp; points; segments
+        self._since_rebuild = 0
+        # running sums of the current segment before each of its last `window` samples
+        self._prefix: deque[tuple[float, float, int]] = deque(maxlen=self._window + 1)
+        # (P, index) of those points, increasing P: the least P of the last `span` points first
+        self._pmin: deque[tuple[float, int]] = deque()
+        self._seg = 0
+        self._open = False
+        self._sign = 0.0
+        self._cy = 0.0
+        self._ca = 0.0
+        self._count = 0
+        self._noise_sq = 0.0
+        self._noise_n = 0
+        self.gamma = 0.0  # clamped estimate, held between excited samples
+        self.se = math.inf  # its standard error
+        self.since_restart = 0  # samples in the window since the last restart
+        self.candidate = False  # the last sample carried fault evidence
+        self.candidate_run = 0  # consecutive samples that did
+        self.onset = -1  # sample index where the evidence starts (see locate_onset)
+
+    @property
+    def count(self) -> int:
+        """Samples added since the last reset (the next sample's index)."""
+        return self._count
+
+    @property
+    def window_len(self) -> int:
+        return len(self._samples)
+
+    @property
+    def noise_floor_m(self) -> float:
+        """RMS lateral residual: the noise of a telescoped along-track sum, m."""
+        return math.sqrt(self._noise_sq)
+
+    @property
+    def armed(self) -> bool:
+        """Enough samples to know the noise floor: detection may fire."""
+        return self._noise_n >= self._warmup
+
+    def evidence_held(self, ticks: int) -> bool:
+        """The detector is armed and the last `ticks` samples all carried fault evidence."""
+        return self.armed and self.candidate_run >= ticks
+
+    def reset(self) -> None:
+        """Forget everything (a new plant session)."""
+        self._clear()
+
+    def gap(self) -> None:
+        """A tick was skipped: the next sample starts a new segment."""
+        self._open = False
+
+    def locate_onset(self) -> int:
+        """The sample index where the current segment's motion deficit bends upward most clearly.
+
+        Fits P = c + γ0·Q + γ1·max(0, Q − Q_j) (continuous, piecewise linear in the running
+        sums) for every candidate j in the last `span` samples and returns the j with the least
+        squared error: far more precise under noise than where the evidence first crossed.
+        """
+        if len(self._prefix) < 3:
+            return self.onset
+        arr = np.asarray(self._prefix, dtype=np.float64)
+        p_y = arr[:, 0] - arr[:, 0].mean()
+        q_a = arr[:, 1] - arr[0, 1]
+        n = len(arr)
+        cand = np.arange(max(0, n - 1 - self._span), n - 1)
+        hinge = np.maximum(0.0, q_a[None, :] - q_a[cand][:, None])  # (J, N)
+        hinge -= hinge.mean(axis=1, keepdims=True)
+        q_c = q_a - q_a.mean()
+        s_qq = float(q_c @ q_c)
+        s_qp = float(q_c @ p_y)
+        s_qh = hinge @ q_c
+        s_hh = np.einsum("jn,jn->j", hinge, hinge)
+        s_hp = hinge @ p_y
+        det = s_qq * s_hh - s_qh * s_qh
+        ok = det > 1e-12 * s_qq * s_hh
+        if s_qq <= 0.0 or not ok.any():
+            return self.onset
+        safe = np.where(ok, det, 1.0)
+        b_q = (s_hh * s_qp - s_qh * s_hp) / safe
+        b_h = (s_qq * s_hp - s_qh * s_qp) / safe
+        explained = np.where(ok, b_q * s_qp + b_h * s_hp, -np.inf)
+        return int(arr[cand[int(np.argmax(explained))], 2])
+
+    def restart(self, onset: int) -> None:
+        """Keep only samples from index `onset` on, so γ̂ describes the fault alone."""
+        while self._samples and self._samples[0][3] < onset:
+            self._drop_oldest()
+        self.since_restart = len(self._samples)
+        self.candidate_run = 0
+        self._estimate()
+
+    def add(self, chord_m: float, along_m: float, lateral_m: float) -> None:
+        """One excited sample (chord ≠ 0)."""
+        sign = 1.0 if chord_m > 0.0 else -1.0
+        d = abs(chord_m)
+        y = -along_m * sign  # motion missing in the direction of travel
+        idx = self._count
+        self._count += 1
+        if not self._open or sign != self._sign:
+            self._seg += 1
+            self._open = True
+            self._sign = sign
+            self._cy = self._ca = 0.0
+            self._prefix.clear()
+            self._pmin.clear()
+            self._push_prefix(0.0, 0.0, idx)
+            self._segments[self._seg] = _Segment()
+            self._tot[3] += 1
+            self._tot[4] += 1
+        self._update(self._segments[self._seg], d, y, push=True)
+        self._samples.append((d, y, self._seg, idx))
+        self.since_restart += 1
+        while len(self._samples) > self._window:
+            self._drop_oldest()
+        self._cy += y
+        self._ca += d
+        # noise floor: running mean of lateral² for the first samples, then an EWMA
+        self._noise_n += 1
+        weight = 1.0 / min(self._noise_n, self._noise_ticks)
+        self._noise_sq += weight * (lateral_m * lateral_m - self._noise_sq)
+        self._detect(idx)
+        self._push_prefix(self._cy, self._ca, idx + 1)
+        self._since_rebuild += 1
+        if self._since_rebuild >= self._window:
+            self._rebuild()
+        self._estimate()
+
+    def _update(self, seg: _Segment, d: float, y: float, *, push: bool) -> None:
+        tot = self._tot
+        qq, qp, pp = seg.centered()
+        tot[0] -= qq
+        tot[1] -= qp
+        tot[2] -= pp
+        if push:
+            seg.push(d, y)
+            tot[3] += 1
+        else:
+            seg.pop(d, y)
+            tot[3] -= 1
+        qq, qp, pp = seg.centered()
+        tot[0] += qq
+        tot[1] += qp
+        tot[2] += pp
+
+    def _drop_oldest(self) -> None:
+        d, y, s, _ = self._samples.popleft()
+        seg = self._segments[s]
+        self._update(seg, d, y, push=False)
+        if seg.samples == 0:  # only its last point is left: no information
+            del self._segments[s]
+            self._tot[3] -= 1
+            self._tot[4] -= 1
+            if s == self._seg:
+                self._open = False
+        self.since_restart = min(self.since_restart, len(self._samples))
+
+    def _rebuild(self) -> None:
+        """Recompute the running sums from the samples, each segment starting at (0, 0)."""
+        self._since_rebuild = 0
+        self._segments = {}
+        tot = self._tot = [0.0, 0.0, 0.0, 0, 0]
+        for d, y, s, _ in self._samples:
+            seg = self._segments.get(s)
+            if seg is None:
+                seg = self._segments[s] = _Segment()
+                tot[3] += 1
+                tot[4] += 1
+            seg.push(d, y)
+            tot[3] += 1
+        for seg in self._segments.values():
+            qq, qp, pp = seg.centered()
+            tot[0] += qq
+            tot[1] += qp
+            tot[2] += pp
+
+    def _push_prefix(self, cy: float, ca: float, idx: int) -> None:
+        self._prefix.append((cy, ca, idx))
+        pmin = self._pmin
+        while pmin and pmin[-1][0] >= cy:
+            pmin.pop()
+        pmin.append((cy, idx))
+
+    def _detect(self, idx: int) -> None:
+        found = False
+        pmin = self._pmin
+        while pmin and pmin[0][1] < idx - self._span:
+            pmin.popleft()
+        need = self._sigma * math.sqrt(self._noise_sq) + self._min_m
+        cy, ca = self._cy, self._ca
+        # The evidence needs cy − P_j ≥ need for some j: most ticks fail already on the least P.
+        if self._noise_n >= self._warmup and pmin and cy - pmin[0][0] >= need:
+            th = self._threshold
+            for py, pa, pidx in itertools.islice(reversed(self._prefix), self._span + 1):
+                s = cy - py
+                if s >= need and s >= th * (ca - pa):
+                    found = True
+                    self.onset = pidx
+                    break
+        self.candidate = found
+        self.candidate_run = self.candidate_run + 1 if found else 0
+
+    def _estimate(self) -> None:
+        sqq, sqp, spp, points, segments = self._tot
+        if sqq <= 1e-300 or not self._samples:
+            return  # nothing to fit: hold
+        slope = sqp / sqq
+        dof = points - segments - 1
+        if dof > 0:
+            self.se = math.sqrt(max(spp - slope * sqp, 0.0) / dof / sqq)
+        else:
+            self.se = math.inf
+        self.gamma = min(max(slope, 0.0), 1.0)

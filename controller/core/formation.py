@@ -1,0 +1,256 @@
+"""The formation: a tree of robots, each placed at an offset (dx, dy, dθ) in its parent's frame.
+
+TOML format (robots listed in formation order; the root has no `parent`):
+
+    [[robot]]
+    id = "L"
+
+    [[robot]]
+    id = "F1"
+    parent = "L"
+    dx = -1.0      # m, along the parent's heading (negative: behind)
+    dy = 1.0       # m, to the parent's left
+    dtheta = 0.0   # rad, heading relative to the parent's
+
+This module knows nothing of modes, gains or messages; `load_formation` is its only I/O.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Collection, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from controller.core.kinematics import Pose2, compose, inverse
+from protocol.errors import ConfigError
+from protocol.ids import name_problem
+
+
+@dataclass(frozen=True, slots=True)
+class FormationNode:
+    """One robot of the formation. `parent` None marks the root (the leader)."""
+
+    id: str
+    parent: str | None = None
+    dx: float = 0.0  # m, in the parent's frame
+    dy: float = 0.0  # m
+    dtheta: float = 0.0  # rad
+
+    @property
+    def offset(self) -> Pose2:
+        return Pose2(self.dx, self.dy, self.dtheta)
+
+
+@dataclass(frozen=True, slots=True)
+class Reference:
+    """Where a robot's desired pose comes from right now.
+
+    `ref` None: the robot holds the goal (drives to the leader's waypoint); otherwise its desired
+    pose is compose(pose of `ref`, `offset`).
+    """
+
+    ref: str | None
+    offset: Pose2
+
+
+@dataclass(frozen=True, slots=True)
+class Formation:
+    """A validated tree: unique valid ids, exactly one root, known parents, no cycles."""
+
+    nodes: tuple[FormationNode, ...]
+
+    def __post_init__(self) -> None:
+        nodes = self.nodes
+        if not nodes:
+            raise ConfigError("formation: needs at least one robot")
+        ids = [n.id for n in nodes]
+        for n in nodes:
+            problem = name_problem(n.id)
+            if problem is not None:
+                raise ConfigError(f"formation: robot id {problem}")
+            for name in ("dx", "dy", "dtheta"):
+                value = getattr(n, name)
+                if isinstance(value, bool) or not isinstance(value, int | float):
+                    raise ConfigError(f"formation: robot {n.id}: {name} must be a number")
+                if not math.isfinite(value) or abs(value) > 1.0e6:
+                    raise ConfigError(
+                        f"formation: robot {n.id}: {name} must be finite and within ±1e6"
+                    )
+        seen: set[str] = set()
+        for i in ids:
+            if i in seen:
+                raise ConfigError(f"formation: robot {i!r} is listed twice")
+            seen.add(i)
+        roots = [n.id for n in nodes if n.parent is None]
+        if len(roots) != 1:
+            what = "none" if not roots else ", ".join(roots)
+            raise ConfigError(
+                f"formation: needs exactly one robot without a parent (root), got {what}"
+            )
+        by_id = {n.id: n for n in nodes}
+        for n in nodes:
+            if n.parent is not None and n.parent not in by_id:
+                raise ConfigError(f"formation: robot {n.id!r} has unknown parent {n.parent!r}")
+            if n.parent == n.id:
+                raise ConfigError(f"formation: robot {n.id!r} is its own parent")
+        for n in nodes:
+            path = [n.id]
+            cur = n
+            while cur.parent is not None:
+                cur = by_id[cur.parent]
+                if cur.id in path:
+                    cycle = " -> ".join([*path[path.index(cur.id) :], cur.id])
+                    raise ConfigError(f"formation: cycle {cycle}")
+                path.append(cur.id)
+
+    @property
+    def robots(self) -> tuple[str, ...]:
+        """Robot ids in formation order."""
+        return tuple(n.id for n in self.nodes)
+
+    @property
+    def root(self) -> str:
+        return next(n.id for n in self.nodes if n.parent is None)
+
+    def node(self, robot: str) -> FormationNode:
+        """The node of `robot`; KeyError when unknown."""
+        for n in self.nodes:
+            if n.id == robot:
+                return n
+        raise KeyError(robot)
+
+    def children(self, robot: str) -> tuple[str, ...]:
+        """Direct children of `robot`, in formation order."""
+        return tuple(n.id for n in self.nodes if n.parent == robot)
+
+    def ancestors(self, robot: str) -> tuple[str, ...]:
+        """Parent, grandparent, ... up to the root."""
+        out: list[str] = []
+        cur = self.node(robot)
+        while cur.parent is not None:
+            out.append(cur.parent)
+            cur = self.node(cur.parent)
+        return tuple(out)
+
+    def descendants(self, robot: str) -> tuple[str, ...]:
+        """Every robot below `robot`, in formation order."""
+        return tuple(n.id for n in self.nodes if robot in self.ancestors(n.id))
+
+    def placement(self, robot: str) -> Pose2:
+        """The robot's nominal pose in the root's frame (offsets composed down the tree)."""
+        chain = [robot, *self.ancestors(robot)][:-1]  # without the root
+        pose = Pose2(0.0, 0.0, 0.0)
+        for rid in reversed(chain):
+            pose = compose(pose, self.node(rid).offset)
+        return pose
+
+    def references(self, failed: Collection[str]) -> dict[str, Reference]:
+        """Each working robot's reference when the robots in `failed` are out.
+
+        A robot references its nearest working ancestor, with the offsets composed so the
+        geometry is kept. Robots with no working ancestor (the subtrees of a failed root) follow
+        the goal holder: the first of them in formation order (so a failed leader hands the goal
+        to its first child). Failed robots are not in the result; an empty result means no robot
+        can move.
+        """
+        working = [n.id for n in self.nodes if n.id not in failed]
+        out: dict[str, Reference] = {}
+        orphans: list[str] = []
+        for rid in working:
+            anchor = next((a for a in self.ancestors(rid) if a not in failed), None)
+            if anchor is None:
+                orphans.append(rid)
+            else:
+                out[rid] = Reference(anchor, self.relative(anchor, rid))
+        if orphans:
+            holder = orphans[0]
+            out[holder] = Reference(None, Pose2(0.0, 0.0, 0.0))
+            for rid in orphans[1:]:
+                out[rid] = Reference(holder, self.relative(holder, rid))
+        return {rid: out[rid] for rid in working}
+
+    def relative(self, anchor: str, robot: str) -> Pose2:
+        """Nominal pose of `robot` in the frame of `anchor`."""
+        return compose(inverse(self.placement(anchor)), self.placement(robot))
+
+
+def default_formation() -> Formation:
+    """L → F1, F2; F1 → F3; F2 → F4. F1, F2 at (−1, ±1) m from L; F3 at (−1, +1) m from F1;
+    F4 at (−1, −1) m from F2: a V opening backwards."""
+    return Formation(
+        (
+            FormationNode("L"),
+            FormationNode("F1", "L", -1.0, 1.0),
+            FormationNode("F2", "L", -1.0, -1.0),
+            FormationNode("F3", "F1", -1.0, 1.0),
+            FormationNode("F4", "F2", -1.0, -1.0),
+        )
+    )
+
+
+def formation_from_mapping(data: Mapping[str, object], where: str = "formation") -> Formation:
+    """Build a formation from parsed TOML. Raises ConfigError naming `where` and the entry."""
+    extra = sorted(set(data) - {"robot"})
+    if extra:
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(extra)} (expected [[robot]])")
+    raw = data.get("robot")
+    if not isinstance(raw, list) or not raw:
+        raise ConfigError(f"{where}: needs at least one [[robot]] table")
+    nodes = []
+    for n, entry in enumerate(raw, start=1):
+        if not isinstance(entry, dict):
+            raise ConfigError(f"{where}: robot {n} is not a table")
+        unknown = sorted(set(entry) - {"id", "parent", "dx", "dy", "dtheta"})
+        if unknown:
+            raise ConfigError(f"{where}: robot {n}: unknown key(s) {', '.join(unknown)}")
+        rid = entry.get("id")
+        if not isinstance(rid, str):
+            raise ConfigError(f"{where}: robot {n}: id must be a string")
+        parent = entry.get("parent")
+        if parent is not None and not isinstance(parent, str):
+            raise ConfigError(f"{where}: robot {rid}: parent must be a string")
+        values: dict[str, float] = {}
+        for key in ("dx", "dy", "dtheta"):
+            value = entry.get(key, 0.0)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ConfigError(f"{where}: robot {rid}: {key} must be a number, got {value!r}")
+            values[key] = float(value)
+        if parent is None and any(values.values()):
+            raise ConfigError(f"{where}: robot {rid}: the root takes no offset")
+        nodes.append(FormationNode(rid, parent, values["dx"], values["dy"], values["dtheta"]))
+    try:
+        return Formation(tuple(nodes))
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}".replace(": formation:", ":")) from None
+
+
+def load_formation(path: Path | str) -> Formation:
+    """Read a formation from a TOML file. Raises ConfigError saying which file and why."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"formation {p}: cannot read: {exc.strerror or exc}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"formation {p}: invalid TOML: {exc}") from None
+    return formation_from_mapping(data, f"formation {p}")
+
+
+def dump_formation(formation: Formation) -> str:
+    """The formation as TOML text that `load_formation` reads back to an equal formation."""
+    lines: list[str] = []
+    for n in formation.nodes:
+        lines += ["[[robot]]", f'id = "{n.id}"']
+        if n.parent is not None:
+            lines += [
+                f'parent = "{n.parent}"',
+                f"dx = {float(n.dx)!r}",
+                f"dy = {float(n.dy)!r}",
+                f"dtheta = {float(n.dtheta)!r}",
+            ]
+        lines.append("")
+    return "\n".join(lines)

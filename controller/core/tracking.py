@@ -1,0 +1,161 @@
+"""What the core knows about one robot's stream: its plant session, the states it has seen, the
+commands it sent, and the residual samples those give.
+
+`RobotTrack.ingest` classifies each state (new session, old or repeated, fresh) and, for a fresh
+state that follows the previous one exactly (seq + 1, same session, known command, no command
+timeout, plausible Δt), returns the residual of that step. This module knows nothing of modes,
+gains or formations.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections import deque
+from dataclasses import dataclass
+
+from controller.core.estimator import Residual, residual
+from controller.core.kinematics import Pose2, RobotLimits
+from protocol.messages import RobotState, StateFlag
+
+OLD_SESSIONS_KEPT = 8
+_CMD_TIMEOUT = int(StateFlag.CMD_TIMEOUT)
+MIN_SAMPLE_DT_S = 1.0e-4  # a step shorter than this is a duplicate or a clock fault, not motion
+
+
+class Arrival(enum.Enum):
+    """How a state relates to what the core already holds for its robot."""
+
+    FIRST = "first"  # the first state ever seen for this robot
+    NEW_SESSION = "new_session"  # the plant restarted
+    FRESH = "fresh"  # a newer state of the same session
+    OLD = "old"  # same or lower seq, or a superseded session: ignored
+
+
+@dataclass(frozen=True, slots=True)
+class Step:
+    """A fresh step of one robot, with why it gives no residual (`skip`) or the residual."""
+
+    arrival: Arrival
+    residual: Residual | None  # None when `skip` says why not
+    skip: str  # empty when `residual` is set
+    v_cmd: float  # the command the plant reported in effect, m/s (0 if unknown)
+
+
+class RobotTrack:
+    """Per-robot stream state. Mutable; owned by the Controller."""
+
+    __slots__ = (
+        "limits",
+        "period_s",
+        "max_dt_s",
+        "resume_skip",
+        "history_len",
+        "session",
+        "old_sessions",
+        "state",
+        "pose",
+        "last_fresh_t",
+        "skip",
+        "next_seq",
+        "history",
+        "cmd_v",
+        "cmd_w",
+    )
+
+    def __init__(
+        self, limits: RobotLimits, period_s: float, max_dt_s: float, resume_skip: int, history: int
+    ) -> None:
+        self.limits = limits
+        self.period_s = period_s
+        self.max_dt_s = max_dt_s
+        self.resume_skip = resume_skip
+        self.history_len = history
+        self.session: int | None = None
+        self.old_sessions: deque[int] = deque(maxlen=OLD_SESSIONS_KEPT)
+        self.state: RobotState | None = None  # newest state held
+        self.pose: Pose2 | None = None
+        self.last_fresh_t: float | None = None  # controller time of the last fresh state
+        self.skip = 0  # samples still to skip (after a resume, restart or timeout)
+        self.next_seq = 0
+        self.history: dict[int, tuple[float, float]] = {}
+        self.cmd_v = 0.0  # last command sent: the acceleration limiter's base
+        self.cmd_w = 0.0
+
+    def ingest(self, state: RobotState, now: float) -> Step | None:
+        """Take a state; None when it is old or repeated (nothing changes)."""
+        if state.session in self.old_sessions:
+            return None
+        prev = self.state
+        if self.session is None:
+            arrival = Arrival.FIRST
+        elif state.session != self.session:
+            arrival = Arrival.NEW_SESSION
+            self.old_sessions.append(self.session)
+        elif prev is not None and state.seq <= prev.seq:
+            return None
+        else:
+            arrival = Arrival.FRESH
+        self.session = state.session
+        self.state = state
+        self.pose = prev_pose(state)
+        self.last_fresh_t = now
+        if arrival is not Arrival.FRESH:
+            self.rebase()
+            self.skip = self.resume_skip if arrival is Arrival.NEW_SESSION else 0
+            return Step(arrival, None, "no previous state of this session", 0.0)
+        assert prev is not None
+        cmd = self.history.get(state.cmd_seq)
+        v_cmd = cmd[0] if cmd is not None else 0.0
+        why = ""
+        dt = state.t - prev.t
+        if state.flags & _CMD_TIMEOUT:
+            why = "robot reports a command timeout"
+            self.skip = self.resume_skip
+            self.rebase()
+        elif state.seq != prev.seq + 1:
+            why = f"{state.seq - prev.seq - 1} state(s) lost"
+        elif cmd is None:
+            why = "command in effect unknown" if state.cmd_seq >= 0 else "no command yet"
+        elif not MIN_SAMPLE_DT_S <= dt <= self.max_dt_s:
+            why = f"implausible step {dt:.4g} s"
+        elif self.skip > 0:
+            self.skip -= 1
+            why = "settling after a resume"
+        if why or cmd is None:
+            return Step(arrival, None, why, v_cmd)
+        return Step(arrival, residual(prev_pose(prev), self.pose, cmd[0], cmd[1], dt), "", v_cmd)
+
+    def expect_resume(self) -> None:
+        """The robot comes back from STALE: skip the first samples while it catches up."""
+        self.skip = self.resume_skip
+        self.rebase()
+
+    def rebase(self) -> None:
+        """Limit acceleration from what the robot measures it is doing, not from the last
+        command sent: after a (re)start, a stale period or a command timeout the two differ."""
+        if self.state is not None:
+            twist = self.state.twist
+            self.cmd_v, self.cmd_w = self.limits.saturate(float(twist.v), float(twist.w))
+
+    def record(self, v: float, w: float) -> int:
+        """Remember a command sent; returns its seq."""
+        seq = self.next_seq
+        self.next_seq += 1
+        self.history[seq] = (v, w)
+        old = seq - self.history_len
+        if old in self.history:
+            del self.history[old]
+        self.cmd_v, self.cmd_w = v, w
+        return seq
+
+    def limited(self, v: float, w: float) -> tuple[float, float]:
+        """(v, w) saturated to the speed limits, then to the acceleration limit from the last
+        command sent."""
+        v, w = self.limits.saturate(v, w)
+        return self.limits.limit_accel(v, w, self.cmd_v, self.cmd_w, self.period_s)
+
+
+def prev_pose(state: RobotState) -> Pose2:
+    """The state's pose as plain floats."""
+    p = state.pose
+    return Pose2(float(p.x), float(p.y), float(p.theta))
