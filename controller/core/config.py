@@ -83,6 +83,12 @@ class CoreConfig:
     window_ticks: int = _f(
         100, "ticks", "estimation window: the last N excited samples (1 s at 100 Hz)"
     )
+    gamma_se_max: float = _f(
+        0.02,
+        "—",
+        "γ̂ is only updated when its standard error is below this; otherwise the last credible "
+        "value is held (one noisy sample alone would read anything from 0 to 1)",
+    )
     max_sample_dt_s: float = _f(
         0.05,
         "s",
@@ -105,10 +111,11 @@ class CoreConfig:
         3, "ticks", "consecutive excited ticks the evidence must hold before DETECTED"
     )
     detect_sigma: float = _f(
-        4.0,
+        5.0,
         "—",
         "the along-track evidence must also exceed this many times the residual noise floor "
-        "(estimated online from the lateral residual): no false alarm under noise",
+        "(estimated online from the lateral residual); 4 gave 5 false alarms in 600 000 noisy "
+        "ticks, 5 gave none",
     )
     detect_span_ticks: int = _f(
         50, "ticks", "how far back the detector looks for the onset of a fault"
@@ -194,6 +201,7 @@ class CoreConfig:
             "detect_sigma",
             "clear_threshold",
             "converge_se",
+            "gamma_se_max",
             "regain_delta",
             "gamma_fail",
             "stale_timeout_s",

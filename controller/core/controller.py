@@ -42,6 +42,20 @@ from protocol.messages import (
 )
 
 _TIME_MAX_S = 1.0e9
+
+
+def make_estimator(config: CoreConfig) -> LossEstimator:
+    """The loss estimator and detector of one robot, tuned by `config`."""
+    return LossEstimator(
+        config.window_ticks,
+        config.detect_span_ticks,
+        config.detect_threshold,
+        config.detect_sigma,
+        config.detect_min_m,
+        config.noise_ticks,
+        config.noise_warmup_ticks,
+        config.gamma_se_max,
+    )
 _FAULTY = (Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED)
 
 
@@ -88,15 +102,7 @@ class Controller:
                     config.resume_skip_ticks,
                     config.command_history,
                 ),
-                LossEstimator(
-                    config.window_ticks,
-                    config.detect_span_ticks,
-                    config.detect_threshold,
-                    config.detect_sigma,
-                    config.detect_min_m,
-                    config.noise_ticks,
-                    config.noise_warmup_ticks,
-                ),
+                make_estimator(config),
                 gain=config.x_nom,
                 settle=SettleTracker(config.settle_fraction, config.settle_floor_m),
             )
@@ -342,7 +348,7 @@ class Controller:
                 robot=robot.id,
                 from_mode=before,
                 to_mode=after,
-                reason=reason[:512],
+                reason=f"{trigger.value}: {reason}"[:512],
                 gamma_est=robot.est.gamma,
                 gain=robot.gain,
             )

@@ -14,7 +14,8 @@ Under a loss of effectiveness γ, along = −γ·chord and lateral = 0: the pape
   excited samples the running sums Q = Σ|chord| and P = Σ(missing motion) satisfy P = γ·Q + noise,
   where the noise of each point is one pose's noise (the sums telescope) instead of a sum of
   many. γ̂ is the pooled slope over the window with one intercept per segment (a segment ends
-  at any skipped tick), clamped to [0, 1], with its standard error.
+  at any skipped tick), clamped to [0, 1], with its standard error; while that error is above
+  `se_max` (too few samples to tell, e.g. the first ticks under noise) the previous γ̂ is held.
 * Detection: for every candidate onset j in the last `span` samples of the current segment, the
   missing motion since j must reach `threshold`·(motion since j) *and* `sigma`·(noise floor) +
   `min_m`. The noise floor is the RMS of the lateral residual, which under the fault model
@@ -123,6 +124,7 @@ class LossEstimator:
 
     __slots__ = (
         "_window",
+        "_se_max",
         "_span",
         "_threshold",
         "_sigma",
@@ -144,6 +146,7 @@ class LossEstimator:
         "_noise_sq",
         "_noise_n",
         "gamma",
+        "slope",
         "se",
         "since_restart",
         "candidate",
@@ -160,8 +163,10 @@ class LossEstimator:
         min_m: float,
         noise_ticks: int,
         warmup: int,
+        se_max: float = math.inf,
     ) -> None:
         self._window = window
+        self._se_max = se_max
         self._span = span
         self._threshold = threshold
         self._sigma = sigma
@@ -188,8 +193,9 @@ class LossEstimator:
         self._count = 0
         self._noise_sq = 0.0
         self._noise_n = 0
-        self.gamma = 0.0  # clamped estimate, held between excited samples
-        self.se = math.inf  # its standard error
+        self.gamma = 0.0  # the estimate: clamped, held while not excited or not credible
+        self.slope = 0.0  # the latest least-squares slope, unclamped, whatever its error
+        self.se = math.inf  # the slope's standard error
         self.since_restart = 0  # samples in the window since the last restart
         self.candidate = False  # the last sample carried fault evidence
         self.candidate_run = 0  # consecutive samples that did
@@ -380,10 +386,11 @@ class LossEstimator:
         sqq, sqp, spp, points, segments = self._tot
         if sqq <= 1e-300 or not self._samples:
             return  # nothing to fit: hold
-        slope = sqp / sqq
+        slope = self.slope = sqp / sqq
         dof = points - segments - 1
         if dof > 0:
             self.se = math.sqrt(max(spp - slope * sqp, 0.0) / dof / sqq)
         else:
             self.se = math.inf
-        self.gamma = min(max(slope, 0.0), 1.0)
+        if self.se <= self._se_max:
+            self.gamma = min(max(slope, 0.0), 1.0)

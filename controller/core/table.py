@@ -200,7 +200,10 @@ def table_from_mapping(data: Mapping[str, object], where: str = "table") -> Coef
             )
         except ConfigError as exc:
             raise ConfigError(f"{where}: {exc}") from None
-    return CoefficientTable(tuple(levels), source)
+    try:
+        return CoefficientTable(tuple(levels), source)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}".replace(": coefficient table:", ":")) from None
 
 
 def load_table(path: Path | str) -> CoefficientTable:

@@ -8,6 +8,7 @@ t = k·period) and a command timeout, like docs/PROTOCOL.md asks of a real drive
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -15,9 +16,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.core.api import TickInput, TickOutput
+from controller.core.config import CoreConfig
 from controller.core.controller import Controller
+from controller.core.formation import Formation, FormationNode
 from controller.core.kinematics import Pose2, RobotLimits, arc_step
-from protocol.messages import Command, GoalRequest, Pose, RobotState, StateFlag, Twist
+from controller.core.table import builtin_table
+from protocol.messages import Command, GoalRequest, Pose, RobotState, StateFlag, Twist, Waypoint
 
 
 @dataclass
@@ -149,3 +153,40 @@ def run_lockstep(
         plant.receive(out.commands)
         plant.advance()
     return trace
+
+
+def solo(
+    *,
+    v_max_mps: float = 1.0,
+    sigma_pos_m: float = 0.0,
+    sigma_theta_rad: float = 0.0,
+    seed: int = 0,
+    goal: Waypoint | None = None,
+    **config: object,
+) -> tuple[Controller, KinematicPlant]:
+    """One robot `R` at the origin heading +x, driving to a goal far ahead (so it keeps moving),
+    its top speed set by the wheel speed limit."""
+    limits = RobotLimits(wheel_speed_max_radps=v_max_mps / 0.05)
+    cfg = dataclasses.replace(
+        CoreConfig(), limits=limits, initial_goal=goal or Waypoint(1.0e4, 0.0), **config
+    )
+    formation = Formation((FormationNode("R"),))
+    plant = KinematicPlant(
+        {"R": Pose2(0.0, 0.0, 0.0)},
+        limits=limits,
+        sigma_pos_m=sigma_pos_m,
+        sigma_theta_rad=sigma_theta_rad,
+        seed=seed,
+    )
+    return Controller(cfg, formation, builtin_table(), session=99), plant
+
+
+def loe_at(onsets: Mapping[int, Mapping[str, float]]) -> Callable[[int, KinematicPlant], None]:
+    """A schedule: at tick k (before the states of k are published), set these robots' loe γ;
+    the first step it affects is k -> k+1, seen in the state of tick k+1."""
+
+    def schedule(k: int, plant: KinematicPlant) -> None:
+        for rid, gamma in onsets.get(k, {}).items():
+            plant.robots[rid].gamma = gamma
+
+    return schedule

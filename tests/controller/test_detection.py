@@ -1,0 +1,152 @@
+"""Detection and estimation on synthetic sequences from the paper's kinematic model.
+
+Goals (the issue): no fault → never DETECTED over 10 000 ticks, noise-free and with pose noise
+σ = 1 mm, 0.2°; γ ∈ {0.1, 0.2, 0.5} while moving at ≥ 0.2 m/s → DETECTED within 3 ticks of the
+onset without noise, and γ̂ within 0.01 (no noise) / 0.03 (noise) after 50 excited ticks.
+Checked twice: on the estimator alone (turning paths, several speeds) and through the
+Controller in closed loop with the tiny kinematic plant.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from controller.core.config import CoreConfig
+from controller.core.controller import make_estimator
+from controller.core.estimator import LossEstimator, residual
+from controller.core.gains import resolve_gain
+from controller.core.kinematics import Pose2, arc_step
+from controller.core.table import builtin_table
+from protocol.messages import Mode
+from tests.controller.sim import loe_at, run_lockstep, solo
+
+SIGMA_POS_M = 1.0e-3
+SIGMA_THETA_RAD = math.radians(0.2)
+DT = 0.01
+CFG = CoreConfig()
+
+
+def _drive(
+    est: LossEstimator,
+    ticks: int,
+    v: float,
+    *,
+    gamma: float = 0.0,
+    onset: int = 10**9,
+    noise: bool = False,
+    seed: int = 0,
+) -> tuple[int | None, dict[int, float]]:
+    """Feed `est` the residuals of a robot driving a slalom (w = 2 sin(0.3 t)) at command v.
+    Returns the sample at which a fault was declared (controller's rule) and γ̂ per sample."""
+    rng = np.random.default_rng(seed)
+
+    def measure(q: Pose2) -> Pose2:
+        if not noise:
+            return q
+        n = rng.normal(0.0, [SIGMA_POS_M, SIGMA_POS_M, SIGMA_THETA_RAD])
+        return Pose2(q.x + n[0], q.y + n[1], q.theta + n[2])
+
+    q = Pose2(0.0, 0.0, 0.0)
+    prev = measure(q)
+    declared: int | None = None
+    gammas: dict[int, float] = {}
+    for k in range(ticks):
+        w = 2.0 * math.sin(0.3 * k * DT)
+        q = arc_step(q, (1.0 - (gamma if k >= onset else 0.0)) * v, w, DT)
+        cur = measure(q)
+        r = residual(prev, cur, v, w, DT)
+        prev = cur
+        est.add(r.chord_m, r.along_m, r.lateral_m)
+        if declared is None and est.evidence_held(CFG.detect_ticks):
+            declared = k
+            est.restart(est.locate_onset())
+        gammas[k] = est.gamma
+    return declared, gammas
+
+
+@pytest.mark.parametrize("v", [0.1, 0.2, 0.5, 1.0])
+@pytest.mark.parametrize("noise", [False, True], ids=["clean", "noisy"])
+def test_estimator_no_false_alarm_10000_ticks(v: float, noise: bool) -> None:
+    est = make_estimator(CFG)
+    declared, gammas = _drive(est, 10_000, v, noise=noise, seed=int(v * 10))
+    assert declared is None
+    assert max(gammas.values()) < CFG.detect_threshold
+
+
+@pytest.mark.parametrize("gamma", [0.1, 0.2, 0.5])
+@pytest.mark.parametrize("v", [0.2, 0.5])
+def test_estimator_detects_within_3_ticks_and_estimates(gamma: float, v: float) -> None:
+    est = make_estimator(CFG)
+    onset = 200  # first faulty sample
+    declared, gammas = _drive(est, 300, v, gamma=gamma, onset=onset)
+    assert declared is not None and onset <= declared <= onset + 2  # the 3rd faulty sample
+    assert gammas[onset + 49] == pytest.approx(gamma, abs=0.01)
+
+
+@pytest.mark.parametrize("gamma", [0.1, 0.2, 0.5])
+@pytest.mark.parametrize("seed", range(4))
+def test_estimator_under_noise(gamma: float, seed: int) -> None:
+    est = make_estimator(CFG)
+    onset = 200
+    declared, gammas = _drive(est, 300, 0.2, gamma=gamma, onset=onset, noise=True, seed=seed)
+    assert declared is not None and onset <= declared < onset + 50
+    assert gammas[onset + 49] == pytest.approx(gamma, abs=0.03)
+
+
+# --- through the Controller, closed loop -------------------------------------------------------
+
+
+def _modes(trace: object) -> set[Mode]:
+    return {r.mode for o in trace.outputs for r in o.robots}  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize("noise", [False, True], ids=["clean", "noisy"])
+def test_controller_never_detects_without_fault(noise: bool) -> None:
+    # a 10 m circle of waypoints: straight runs at 1 m/s, slow-downs near each waypoint, turns
+    from protocol.messages import GoalOp, GoalRequest, Waypoint
+
+    route = tuple(
+        Waypoint(10 * math.sin(2 * math.pi * i / 24), 10 - 10 * math.cos(2 * math.pi * i / 24))
+        for i in range(1, 24 * 4)
+    )
+    sigma = (SIGMA_POS_M, SIGMA_THETA_RAD) if noise else (0.0, 0.0)
+    ctl, plant = solo(sigma_pos_m=sigma[0], sigma_theta_rad=sigma[1], seed=3)
+    trace = run_lockstep(ctl, plant, 10_000, requests={0: (GoalRequest(GoalOp.ROUTE, route),)})
+    assert trace.events() == []
+    assert _modes(trace) == {Mode.NOMINAL}
+    assert len(ctl.route) < len(route)  # it did drive the circle
+    assert max(o.robots[0].gamma_est for o in trace.outputs) < CFG.detect_threshold
+
+
+@pytest.mark.parametrize("gamma", [0.1, 0.2, 0.5])
+@pytest.mark.parametrize("v_max", [0.2, 1.0])
+def test_controller_detects_within_3_ticks_then_compensates(gamma: float, v_max: float) -> None:
+    ctl, plant = solo(v_max_mps=v_max)
+    k0 = 300  # the step k0 -> k0+1 is the first faulty one
+    trace = run_lockstep(ctl, plant, k0 + 60, schedule=loe_at({k0: {"R": gamma}}))
+    events = trace.events()
+    assert [e.to_mode for e in events] == [Mode.DETECTED, Mode.COMPENSATED]  # type: ignore[attr-defined]
+    detected, compensated = events
+    assert detected.tick - k0 <= 3  # type: ignore[attr-defined]
+    res = resolve_gain(builtin_table(), compensated.gamma_est, 2.0, 1.0, 5.0)  # type: ignore[attr-defined]
+    assert compensated.gain == res.x  # type: ignore[attr-defined]
+    assert compensated.gamma_est == pytest.approx(gamma, abs=0.01)  # type: ignore[attr-defined]
+    status = trace.outputs[k0 + 50].robots[0]
+    assert status.gamma_est == pytest.approx(gamma, abs=0.01)
+    assert status.mode is Mode.COMPENSATED and status.gain == res.x
+
+
+@pytest.mark.parametrize("gamma", [0.1, 0.2, 0.5])
+def test_controller_estimate_under_noise(gamma: float) -> None:
+    ctl, plant = solo(
+        v_max_mps=0.2, sigma_pos_m=SIGMA_POS_M, sigma_theta_rad=SIGMA_THETA_RAD, seed=11
+    )
+    k0 = 300
+    trace = run_lockstep(ctl, plant, k0 + 51, schedule=loe_at({k0: {"R": gamma}}))
+    events = trace.events()
+    assert events and events[0].to_mode is Mode.DETECTED  # type: ignore[attr-defined]
+    assert k0 < events[0].tick <= k0 + 50  # type: ignore[attr-defined]
+    assert trace.outputs[k0 + 50].robots[0].gamma_est == pytest.approx(gamma, abs=0.03)

@@ -1,0 +1,82 @@
+"""The mode machine is its table: legal transitions move, illegal ones raise and change nothing;
+docs/CONTROLLER.md shows the table as the code has it."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+
+from controller.core.modes import TRANSITIONS, IllegalTransition, ModeMachine, Trigger, allowed
+from protocol.errors import FtcError
+from protocol.messages import Mode
+from tools import gen_docs
+
+
+def _machine_in(mode: Mode, before_stale: Mode = Mode.NOMINAL) -> ModeMachine:
+    m = ModeMachine(before_stale)
+    if mode is Mode.STALE:
+        m.fire(Trigger.LOSE)
+    else:
+        m = ModeMachine(mode)
+    return m
+
+
+@pytest.mark.parametrize("t", TRANSITIONS, ids=lambda t: f"{t.source}-{t.trigger}-{t.target}")
+def test_every_row_fires(t: object) -> None:
+    from controller.core.modes import Transition
+
+    assert isinstance(t, Transition)
+    m = _machine_in(t.source, t.target if t.trigger is Trigger.RESUME else Mode.NOMINAL)
+    assert m.fire(t.trigger) == t
+    assert m.mode is t.target
+
+
+@pytest.mark.parametrize(
+    ("mode", "trigger"),
+    [(m, tr) for m, tr in itertools.product(Mode, Trigger) if not allowed(m, tr)],
+)
+def test_illegal_transitions_raise_and_change_nothing(mode: Mode, trigger: Trigger) -> None:
+    m = _machine_in(mode)
+    with pytest.raises(IllegalTransition) as info:
+        m.fire(trigger)
+    assert isinstance(info.value, FtcError)
+    assert m.mode is mode
+
+
+def test_resume_returns_to_the_mode_held_before_stale() -> None:
+    m = ModeMachine(Mode.COMPENSATED)
+    m.fire(Trigger.LOSE)
+    assert m.mode is Mode.STALE and m.resume_mode is Mode.COMPENSATED
+    m.fire(Trigger.RESUME)
+    assert m.mode is Mode.COMPENSATED
+
+
+def test_table_is_deterministic_per_key() -> None:
+    for (source, trigger), group in itertools.groupby(
+        sorted(TRANSITIONS, key=lambda t: (t.source, t.trigger)),
+        key=lambda t: (t.source, t.trigger),
+    ):
+        targets = [t.target for t in group]
+        assert len(targets) == len(set(targets))
+        if trigger is not Trigger.RESUME:
+            assert len(targets) == 1, (source, trigger)
+
+
+def test_nominal_cannot_jump_to_failed_or_compensated() -> None:
+    assert not allowed(Mode.NOMINAL, Trigger.FAIL)
+    assert not allowed(Mode.NOMINAL, Trigger.COMPENSATE)
+
+
+def test_controller_doc_is_fresh() -> None:
+    text = gen_docs.DOC.read_text(encoding="utf-8")
+    assert gen_docs.render(text) == text, "docs/CONTROLLER.md is stale: python -m tools.gen_docs"
+    assert gen_docs.main(["--check"]) == 0
+
+
+def test_stale_doc_is_detected() -> None:
+    text = gen_docs.DOC.read_text(encoding="utf-8")
+    stale = text.replace("| `nominal` | `detect` |", "| `nominal` | `detected` |")
+    assert gen_docs.render(stale) != stale
+    with pytest.raises(ValueError, match="lacks"):
+        gen_docs.render("# nothing generated here\n")
