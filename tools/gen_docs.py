@@ -19,7 +19,8 @@ from controller.core.modes import markdown_table
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "CONTROLLER.md"
 _BLOCK = re.compile(
-    r"(<!-- BEGIN GENERATED: (?P<name>[a-z-]+) -->\n)(?P<body>.*?)(<!-- END GENERATED: (?P=name) -->)",
+    r"(<!-- BEGIN GENERATED: (?P<name>[a-z-]+) -->\n)(?P<body>.*?)"
+    r"(<!-- END GENERATED: (?P=name) -->)",
     re.DOTALL,
 )
 
@@ -46,7 +47,8 @@ def render(text: str) -> str:
     generated = blocks()
     missing = set(generated) - {m.group("name") for m in _BLOCK.finditer(text)}
     if missing:
-        raise ValueError(f"docs/CONTROLLER.md lacks generated block(s): {', '.join(sorted(missing))}")
+        names = ", ".join(sorted(missing))
+        raise ValueError(f"docs/CONTROLLER.md lacks generated block(s): {names}")
 
     def sub(match: re.Match[str]) -> str:
         name = match.group("name")

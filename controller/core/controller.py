@@ -56,6 +56,8 @@ def make_estimator(config: CoreConfig) -> LossEstimator:
         config.noise_warmup_ticks,
         config.gamma_se_max,
     )
+
+
 _FAULTY = (Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED)
 
 
