@@ -24,9 +24,11 @@ from controller.core.gains import GainResolution, resolve_gain
 from controller.core.kinematics import Pose2, compose
 from controller.core.law import control
 from controller.core.modes import ModeMachine, Trigger
+from controller.core.route import Route
 from controller.core.settling import SettleTracker
 from controller.core.table import CoefficientTable
 from controller.core.tracking import Arrival, RobotTrack
+from protocol.errors import ConfigError
 from protocol.messages import (
     Command,
     Event,
@@ -89,6 +91,9 @@ class Controller:
     def __init__(
         self, config: CoreConfig, formation: Formation, table: CoefficientTable, session: int
     ) -> None:
+        """Raises ConfigError when `session` is not a 64-bit unsigned integer."""
+        if isinstance(session, bool) or not isinstance(session, int) or not 0 <= session < 2**64:
+            raise ConfigError(f"controller session must be in [0, 2^64), got {session!r}")
         self.config = config
         self.formation = formation
         self.table = table
@@ -111,7 +116,7 @@ class Controller:
             self._robots[rid] = robot
         self._order = formation.robots
         self._target_s = config.target_settling_s
-        self._route: list[Waypoint] = [config.initial_goal] if config.initial_goal else []
+        self._route = Route(config.waypoint_tol_m, config.initial_goal)
         self._failed: frozenset[str] = frozenset()
         self._refs: dict[str, Reference] = formation.references(self._failed)
         self._plant_session: int | None = None
@@ -144,7 +149,7 @@ class Controller:
     @property
     def route(self) -> tuple[Waypoint, ...]:
         """The goal holder's remaining waypoints (the first is the current goal)."""
-        return tuple(self._route)
+        return self._route.waypoints
 
     def mode(self, robot: str) -> Mode:
         return self._robots[robot].mode
@@ -190,7 +195,7 @@ class Controller:
             if not self._refs:
                 ok, reason = False, "every robot has FAILED: no robot can take the goal"
             else:
-                self._route = list(req.waypoints)
+                self._route.replace(req.waypoints)
                 self._disturb(self._order)
         elif req.op is GoalOp.TARGET:
             assert req.target_settling_s is not None  # GoalRequest validates it
@@ -199,7 +204,7 @@ class Controller:
                 robot = self._robots[rid]
                 if robot.mode in (Mode.COMPENSATED, Mode.SATURATED):
                     self._resolve(robot, self._clock_t(), "y_target changed")
-        return GoalReply(ok, reason, self._tick, tuple(self._route), self._target_s)
+        return GoalReply(ok, reason, self._tick, self._route.waypoints, self._target_s)
 
     # --- states, residuals and modes ------------------------------------------------------
     def _ingest(self, robot: _Robot, state: RobotState, now: float) -> None:
@@ -259,8 +264,9 @@ class Controller:
                 self._fire(
                     robot,
                     Trigger.DETECT,
-                    f"translation loss: γ̂ {est.gamma:.3f} since tick "
-                    f"{self._onset_tick(robot, onset)} (threshold {cfg.detect_threshold:g}, "
+                    f"translation loss since tick {self._onset_tick(robot, onset)}: fit "
+                    f"{est.slope:.3f} ± {est.se:.3f} "
+                    f"(threshold {cfg.detect_threshold:g}, "
                     f"noise floor {est.noise_floor_m * 1e3:.3f} mm, "
                     f"{cfg.detect_ticks} excited ticks)",
                     t,
@@ -395,29 +401,15 @@ class Controller:
 
     def _advance_route(self) -> None:
         holder = self._holder()
-        if holder is None:
-            return
-        pose = self._robots[holder].track.pose
-        if pose is None:
-            return
-        if not self._route:
-            self._route = [Waypoint(pose.x, pose.y, pose.theta)]
-            return
-        if len(self._route) > 1:
-            goal = self._route[0]
-            if math.hypot(goal.x - pose.x, goal.y - pose.y) < self.config.waypoint_tol_m:
-                del self._route[0]
-                self._disturb(self._order)
+        if holder is not None and self._route.advance(self._robots[holder].track.pose):
+            self._disturb(self._order)
 
     def _desired(self, robot: _Robot) -> Pose2 | None:
         ref = self._refs.get(robot.id)
         if ref is None:
             return None
         if ref.ref is None:
-            if not self._route:
-                return None
-            goal = self._route[0]
-            return Pose2(goal.x, goal.y, goal.theta)
+            return self._route.goal
         anchor = self._robots[ref.ref].track.pose
         return None if anchor is None else compose(anchor, ref.offset)
 

@@ -1,0 +1,54 @@
+"""The goal holder's route: the waypoints still to visit, the first being the current goal.
+
+A route advances when the holder comes within the waypoint tolerance of its current waypoint
+(the last one is held, with its heading). With no goal set, the holder holds the first pose it
+was seen at. This module knows nothing of modes, robots' names or messages other than
+`Waypoint`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from controller.core.kinematics import Pose2
+from protocol.messages import Waypoint
+
+
+class Route:
+    """Mutable; owned by the Controller."""
+
+    __slots__ = ("_tol", "_waypoints")
+
+    def __init__(self, tolerance_m: float, initial: Waypoint | None = None) -> None:
+        self._tol = tolerance_m
+        self._waypoints: list[Waypoint] = [] if initial is None else [initial]
+
+    @property
+    def waypoints(self) -> tuple[Waypoint, ...]:
+        return tuple(self._waypoints)
+
+    @property
+    def goal(self) -> Pose2 | None:
+        """The current waypoint as a desired pose; None before any goal or pose is known."""
+        if not self._waypoints:
+            return None
+        w = self._waypoints[0]
+        return Pose2(w.x, w.y, w.theta)
+
+    def replace(self, waypoints: Sequence[Waypoint]) -> None:
+        self._waypoints = list(waypoints)
+
+    def advance(self, holder_pose: Pose2 | None) -> bool:
+        """Update for the holder's pose; True when the goal changed to the next waypoint."""
+        if holder_pose is None:
+            return False
+        if not self._waypoints:  # no goal yet: hold where the holder is
+            self._waypoints = [Waypoint(holder_pose.x, holder_pose.y, holder_pose.theta)]
+            return False
+        if len(self._waypoints) > 1:
+            w = self._waypoints[0]
+            if math.hypot(w.x - holder_pose.x, w.y - holder_pose.y) < self._tol:
+                del self._waypoints[0]
+                return True
+        return False
