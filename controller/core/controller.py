@@ -44,6 +44,7 @@ from protocol.messages import (
 )
 
 _TIME_MAX_S = 1.0e9
+_FAULTY = (Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED)
 
 
 def make_estimator(config: CoreConfig) -> LossEstimator:
@@ -58,9 +59,6 @@ def make_estimator(config: CoreConfig) -> LossEstimator:
         config.noise_warmup_ticks,
         config.gamma_se_max,
     )
-
-
-_FAULTY = (Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED)
 
 
 @dataclass(slots=True)
@@ -219,6 +217,7 @@ class Controller:
             robot.est.reset()
             robot.sample_ticks.clear()
             robot.clear_run = 0
+            robot.residual = 0.0
             if was is not Mode.NOMINAL:
                 self._fire(robot, Trigger.RESET, f"new plant session {state.session:#x}", t)
             return

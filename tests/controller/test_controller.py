@@ -20,6 +20,7 @@ from protocol.messages import (
     Mode,
     Pose,
     RobotState,
+    Strategy,
     Twist,
     Waypoint,
 )
@@ -291,7 +292,7 @@ def test_target_change_re_resolves_and_can_saturate() -> None:
 
 
 def test_off_strategy_never_compensates() -> None:
-    ctl, plant = solo(strategy=__import__("protocol.messages").messages.Strategy.OFF)
+    ctl, plant = solo(strategy=Strategy.OFF)
     trace = run_lockstep(ctl, plant, 300, schedule=loe_at({100: {"R": 0.4}}))
     assert [e.to_mode for e in trace.events()] == [Mode.DETECTED]  # type: ignore[attr-defined]
     assert {r.gain for o in trace.outputs for r in o.robots} == {1.0}

@@ -1,0 +1,136 @@
+"""Measure the controller core: step time for the default formation, and the detector's
+latency, accuracy and false alarms on synthetic kinematic data (the numbers in CONTROLLER.md).
+
+    python -m tools.core_bench            # step time (µs) for 5 robots, closed loop
+    python -m tools.core_bench --detector # detection latency, γ̂ error, false alarms (slow)
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import sys
+import time
+
+import numpy as np
+
+from controller.core.api import TickInput
+from controller.core.config import CoreConfig
+from controller.core.controller import Controller, make_estimator
+from controller.core.estimator import residual
+from controller.core.formation import default_formation
+from controller.core.kinematics import Pose2, arc_step
+from controller.core.table import builtin_table
+from protocol.messages import GoalOp, GoalRequest, Pose, RobotState, Twist, Waypoint
+
+CFG = CoreConfig()
+DT = CFG.period_s
+
+
+def step_time(ticks: int = 3000) -> None:
+    """Closed loop with a minimal kinematic plant (noisy poses); times only Controller.step."""
+    formation = default_formation()
+    rng = np.random.default_rng(1)
+    poses = {rid: Pose2(*(float(u) for u in rng.uniform(-3, 3, 3))) for rid in formation.robots}
+    twists = {rid: (0.0, 0.0) for rid in formation.robots}
+    ctl = Controller(CFG, formation, builtin_table(), session=1)
+    goal = (GoalRequest(GoalOp.GOAL, (Waypoint(40.0, 5.0),)),)
+    cmd_seq = {rid: -1 for rid in formation.robots}
+    samples = []
+    for k in range(ticks):
+        states = tuple(
+            RobotState(
+                rid,
+                7,
+                k,
+                k,
+                k * DT,
+                Pose(
+                    float(p.x + rng.normal(0, 1e-3)),
+                    float(p.y + rng.normal(0, 1e-3)),
+                    float(p.theta + rng.normal(0, 3.5e-3)),
+                ),
+                Twist(*twists[rid]),
+                cmd_seq[rid],
+            )
+            for rid, p in poses.items()
+        )
+        inp = TickInput(k, k * DT, states, requests=goal if k == 0 else ())
+        t0 = time.perf_counter_ns()
+        out = ctl.step(inp)
+        samples.append((time.perf_counter_ns() - t0) / 1e3)
+        for c in out.commands:
+            poses[c.robot] = arc_step(poses[c.robot], c.twist.v, c.twist.w, DT)
+            twists[c.robot] = (c.twist.v, c.twist.w)
+            cmd_seq[c.robot] = c.seq
+    s = sorted(samples[100:])
+    print(
+        f"Controller.step, 5 robots, {len(s)} ticks: median {statistics.median(s):.0f} µs, "
+        f"p99 {s[int(0.99 * len(s))]:.0f} µs, max {s[-1]:.0f} µs"
+    )
+
+
+def _run(v: float, gamma: float, onset: int, ticks: int, noise: bool, seed: int):  # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(seed)
+    est = make_estimator(CFG)
+    q = Pose2(0.0, 0.0, 0.0)
+
+    def meas(p: Pose2) -> Pose2:
+        if not noise:
+            return p
+        n = rng.normal(0.0, [1e-3, 1e-3, math.radians(0.2)])
+        return Pose2(p.x + n[0], p.y + n[1], p.theta + n[2])
+
+    prev = meas(q)
+    declared = None
+    at50 = math.nan
+    for k in range(ticks):
+        w = 2.0 * math.sin(0.3 * k * DT)
+        q = arc_step(q, (1.0 - (gamma if k >= onset else 0.0)) * v, w, DT)
+        cur = meas(q)
+        r = residual(prev, cur, v, w, DT)
+        prev = cur
+        est.add(r.chord_m, r.along_m, r.lateral_m)
+        if declared is None and est.evidence_held(CFG.detect_ticks):
+            declared = k
+            est.restart(est.locate_onset())
+        if k == onset + 49:
+            at50 = est.gamma
+    return declared, at50
+
+
+def detector(seeds: int = 100) -> None:
+    for noise in (False, True):
+        for v in (0.2, 1.0):
+            for gamma in (0.1, 0.2, 0.5):
+                lat, err = [], []
+                n = seeds if noise else 1
+                for seed in range(n):
+                    declared, at50 = _run(v, gamma, 200, 260, noise, seed)
+                    if declared is not None and declared >= 200:
+                        lat.append(declared - 200 + 1)
+                    err.append(abs(at50 - gamma))
+                print(
+                    f"{'noisy' if noise else 'clean'} v={v} γ={gamma}: latency (faulty samples) "
+                    f"median {statistics.median(lat) if lat else 'none'} max "
+                    f"{max(lat) if lat else '-'}; |γ̂−γ| after 50: mean {np.mean(err):.4f} "
+                    f"max {np.max(err):.4f} ({n} runs, {n - len(lat)} undetected/early)"
+                )
+    for noise in (False, True):
+        alarms = 0
+        runs = 0
+        for v in (0.1, 0.2, 0.5, 1.0):
+            for seed in range(5 if noise else 1):
+                declared, _ = _run(v, 0.0, 10**9, 10_000, noise, 1000 + seed)
+                alarms += declared is not None
+                runs += 1
+        print(
+            f"{'noisy' if noise else 'clean'}: false alarms {alarms} in {runs} runs of 10 000 ticks"
+        )
+
+
+if __name__ == "__main__":
+    if "--detector" in sys.argv:
+        detector()
+    else:
+        step_time()
