@@ -94,6 +94,14 @@ class CoreConfig:
         "s",
         "a residual needs consecutive states at most this far apart (plant time); else skipped",
     )
+    actuation_delay_s: float = _f(
+        0.0,
+        "s",
+        "how long the previous command keeps acting at the start of a step (the predictor "
+        "then uses both); 0 for an ideal actuator. A physics engine that integrates positions "
+        "with the old velocity for one substep has a delay of one substep: 1 ms makes an "
+        "apparent loss ≤ 0.002/v during full acceleration, harmless; set it for coarser steps",
+    )
     resume_skip_ticks: int = _f(
         2,
         "ticks",
@@ -214,7 +222,7 @@ class CoreConfig:
                 raise ConfigError(f"{name} must be a number, got {value!r}")
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"{name} must be finite and > 0, got {value!r}")
-        for name in ("detect_min_m", "settle_floor_m"):
+        for name in ("detect_min_m", "settle_floor_m", "actuation_delay_s"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise ConfigError(f"{name} must be finite and >= 0, got {value!r}")
@@ -237,6 +245,10 @@ class CoreConfig:
                 raise ConfigError(f"{name} must be an integer >= 0, got {value!r}")
         if self.window_ticks < 2:
             raise ConfigError(f"window_ticks must be >= 2, got {self.window_ticks}")
+        if self.actuation_delay_s > self.period_s:
+            raise ConfigError(
+                f"actuation_delay_s ({self.actuation_delay_s}) must not exceed period_s"
+            )
         if self.x_max > 1.0e6:
             raise ConfigError(f"x_max must be <= 1e6, got {self.x_max}")
         if self.target_settling_s > 3600.0:

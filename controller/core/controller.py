@@ -106,6 +106,7 @@ class Controller:
                     config.max_sample_dt_s,
                     config.resume_skip_ticks,
                     config.command_history,
+                    config.actuation_delay_s,
                 ),
                 make_estimator(config),
                 gain=config.x_nom,

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.core.kinematics import Pose2, sinc, wrap
+from controller.core.kinematics import Pose2, arc_step, sinc, wrap
 
 NORMALISED_MAX = 1.0e9  # the normalised residual is reported up to this (a pose jump)
 
@@ -51,19 +51,51 @@ class Residual:
     normalised: float  # ‖r_xy‖ / (|v|·Δt)
 
 
-def residual(prev: Pose2, cur: Pose2, v_mps: float, w_radps: float, dt_s: float) -> Residual:
-    """The residual of the step from `prev` to `cur` under command (v, w) for dt (> 0)."""
-    half = 0.5 * w_radps * dt_s
-    chord = v_mps * dt_s * sinc(half)
-    phi = prev.theta + half
-    hx, hy = math.cos(phi), math.sin(phi)
+def residual(
+    prev: Pose2,
+    cur: Pose2,
+    v_mps: float,
+    w_radps: float,
+    dt_s: float,
+    *,
+    before: tuple[float, float] | None = None,
+    delay_s: float = 0.0,
+) -> Residual:
+    """The residual of the step from `prev` to `cur` under command (v, w) for dt (> 0).
+
+    With `delay_s` > 0 the previous command `before` = (v, w) still acts for the first
+    `delay_s` of the step (an actuator, or a physics engine, that applies a new command late).
+    The predicted displacement D is then that of the two arcs; `along` is measured along D.
+    Under a loss of effectiveness the measured displacement is (1 − γ)·D whatever the path,
+    since the heading follows w alone, so along = −γ·|D| still.
+    """
+    if before is None or delay_s <= 0.0:
+        half = 0.5 * w_radps * dt_s
+        chord = v_mps * dt_s * sinc(half)
+        phi = prev.theta + half
+        hx, hy = math.cos(phi), math.sin(phi)
+        theta_pred = prev.theta + w_radps * dt_s
+    else:
+        lag = min(delay_s, dt_s)
+        mid = arc_step(prev, before[0], before[1], lag)
+        end = arc_step(mid, v_mps, w_radps, dt_s - lag)
+        dx, dy = end.x - prev.x, end.y - prev.y
+        length = math.hypot(dx, dy)
+        signed = before[0] * lag + v_mps * (dt_s - lag)
+        sign = 1.0 if signed >= 0.0 else -1.0
+        chord = sign * length
+        if length > 0.0:
+            hx, hy = sign * dx / length, sign * dy / length
+        else:
+            hx, hy = math.cos(prev.theta), math.sin(prev.theta)
+        theta_pred = end.theta
     rx = cur.x - prev.x - chord * hx
     ry = cur.y - prev.y - chord * hy
     along = rx * hx + ry * hy
     lateral = -rx * hy + ry * hx
     scale = abs(v_mps) * dt_s
     norm = min(math.hypot(rx, ry) / scale, NORMALISED_MAX) if scale > 0.0 else 0.0
-    return Residual(chord, along, lateral, wrap(cur.theta - prev.theta - w_radps * dt_s), norm)
+    return Residual(chord, along, lateral, wrap(cur.theta - theta_pred), norm)
 
 
 class _Segment:

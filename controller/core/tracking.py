@@ -50,6 +50,7 @@ class RobotTrack:
         "max_dt_s",
         "resume_skip",
         "history_len",
+        "delay_s",
         "session",
         "old_sessions",
         "state",
@@ -63,9 +64,16 @@ class RobotTrack:
     )
 
     def __init__(
-        self, limits: RobotLimits, period_s: float, max_dt_s: float, resume_skip: int, history: int
+        self,
+        limits: RobotLimits,
+        period_s: float,
+        max_dt_s: float,
+        resume_skip: int,
+        history: int,
+        delay_s: float = 0.0,
     ) -> None:
         self.limits = limits
+        self.delay_s = delay_s
         self.period_s = period_s
         self.max_dt_s = max_dt_s
         self.resume_skip = resume_skip
@@ -121,9 +129,15 @@ class RobotTrack:
         elif self.skip > 0:
             self.skip -= 1
             why = "settling after a resume"
+        before = self.history.get(prev.cmd_seq) if self.delay_s > 0.0 else None
+        if not why and self.delay_s > 0.0 and before is None:
+            why = "previous command unknown (needed for the actuation delay)"
         if why or cmd is None:
             return Step(arrival, None, why, v_cmd)
-        return Step(arrival, residual(prev_pose(prev), self.pose, cmd[0], cmd[1], dt), "", v_cmd)
+        r = residual(
+            prev_pose(prev), self.pose, cmd[0], cmd[1], dt, before=before, delay_s=self.delay_s
+        )
+        return Step(arrival, r, "", v_cmd)
 
     def expect_resume(self) -> None:
         """The robot comes back from STALE: skip the first samples while it catches up."""

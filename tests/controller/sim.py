@@ -45,6 +45,7 @@ class KinematicPlant:
     sigma_theta_rad: float = 0.0
     seed: int = 0
     cmd_timeout_s: float = 0.2
+    actuation_delay_s: float = 0.0  # the old wheel speeds act this long into each step
     robots: dict[str, SimRobot] = field(init=False)
     tick: int = field(init=False, default=0)
 
@@ -112,9 +113,13 @@ class KinematicPlant:
                     r.accel_clipped += 1
                     delta = math.copysign(step, delta)
                 new.append(now_w + delta)
+            v_old, w_old = self._twist(r.wheels)
             r.wheels = (new[0], new[1])
             v_act, w_act = self._twist(r.wheels)
-            r.pose = arc_step(r.pose, (1.0 - r.gamma) * v_act, w_act, dt)
+            lag = self.actuation_delay_s
+            if lag > 0.0:
+                r.pose = arc_step(r.pose, (1.0 - r.gamma) * v_old, w_old, lag)
+            r.pose = arc_step(r.pose, (1.0 - r.gamma) * v_act, w_act, dt - lag)
         self.tick += 1
 
 

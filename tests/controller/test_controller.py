@@ -312,3 +312,24 @@ def test_healthy_robot_in_the_kinematic_plant_gives_no_residual_and_no_clipping(
     assert all(r.accel_clipped == 0 for r in plant.robots.values())
     assert max(r.residual for o in trace.outputs for r in o.robots) < 1e-9
     assert trace.events() == []
+
+
+@pytest.mark.parametrize("matched", [True, False])
+def test_actuation_delay_is_predicted_when_configured(matched: bool) -> None:
+    import numpy as np
+
+    rng = np.random.default_rng(2)
+    plant = KinematicPlant(
+        {rid: Pose2(*(float(u) for u in rng.uniform(-3, 3, 3))) for rid in F.robots},
+        actuation_delay_s=0.005,
+    )
+    cfg = dataclasses.replace(CoreConfig(), actuation_delay_s=0.005 if matched else 0.0)
+    ctl = Controller(cfg, F, builtin_table(), 1)
+    trace = run_lockstep(
+        ctl, plant, 600, requests={0: (GoalRequest(GoalOp.GOAL, (Waypoint(4, 4),)),)}
+    )
+    worst = max(r.residual for o in trace.outputs for r in o.robots)
+    if matched:
+        assert worst < 1e-9 and trace.events() == []
+    else:
+        assert worst > 0.05  # accelerating robots look faulty to a predictor without the delay
