@@ -86,8 +86,9 @@ class CoreConfig:
     gamma_se_max: float = _f(
         0.02,
         "—",
-        "γ̂ is only updated when its standard error is below this; otherwise the last credible "
-        "value is held (one noisy sample alone would read anything from 0 to 1)",
+        "while no fault is declared, γ̂ is only updated when its standard error is below this; "
+        "otherwise the last credible value is held (one noisy sample alone would read anything "
+        "from 0 to 1). After a declared onset the converging estimate is shown as it is",
     )
     max_sample_dt_s: float = _f(
         0.05,

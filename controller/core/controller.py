@@ -344,8 +344,9 @@ class Controller:
             robot.gain = gain
         elif after is Mode.FAILED and trigger is not Trigger.RESUME:
             robot.gain = 0.0
+        if trigger is Trigger.CLEAR:
+            robot.est.regate()
         if trigger is Trigger.CLEAR or trigger is Trigger.RESET:
-            robot.est.candidate_run = 0
             robot.clear_run = 0
         self._events.append(
             Event(

@@ -15,7 +15,8 @@ Under a loss of effectiveness γ, along = −γ·chord and lateral = 0: the pape
   where the noise of each point is one pose's noise (the sums telescope) instead of a sum of
   many. γ̂ is the pooled slope over the window with one intercept per segment (a segment ends
   at any skipped tick), clamped to [0, 1], with its standard error; while that error is above
-  `se_max` (too few samples to tell, e.g. the first ticks under noise) the previous γ̂ is held.
+  `se_max` (too few samples to tell, e.g. the first ticks under noise) the previous γ̂ is held,
+  except after a declared onset, when the converging estimate is what there is to show.
 * Detection: for every candidate onset j in the last `span` samples of the current segment, the
   missing motion since j must reach `threshold`·(motion since j) *and* `sigma`·(noise floor) +
   `min_m`. The noise floor is the RMS of the lateral residual, which under the fault model
@@ -157,6 +158,7 @@ class LossEstimator:
     __slots__ = (
         "_window",
         "_se_max",
+        "_gated",
         "_span",
         "_threshold",
         "_sigma",
@@ -225,6 +227,7 @@ class LossEstimator:
         self._count = 0
         self._noise_sq = 0.0
         self._noise_n = 0
+        self._gated = True
         self.gamma = 0.0  # the estimate: clamped, held while not excited or not credible
         self.slope = 0.0  # the latest least-squares slope, unclamped, whatever its error
         self.se = math.inf  # the slope's standard error
@@ -302,7 +305,13 @@ class LossEstimator:
             self._drop_oldest()
         self.since_restart = len(self._samples)
         self.candidate_run = 0
+        self._gated = False  # a converging estimate of a declared fault is shown as it is
         self._estimate()
+
+    def regate(self) -> None:
+        """Back to healthy watching (a fault cleared): γ̂ updates only when credible again."""
+        self._gated = True
+        self.candidate_run = 0
 
     def add(self, chord_m: float, along_m: float, lateral_m: float) -> None:
         """One excited sample (chord ≠ 0)."""
@@ -424,5 +433,5 @@ class LossEstimator:
             self.se = math.sqrt(max(spp - slope * sqp, 0.0) / dof / sqq)
         else:
             self.se = math.inf
-        if self.se <= self._se_max:
+        if self.se <= self._se_max or not self._gated:
             self.gamma = min(max(slope, 0.0), 1.0)
