@@ -24,6 +24,16 @@ from protocol.errors import ConfigError
 from protocol.ids import name_problem
 
 DEFAULT_ROBOTS = ("L", "F1", "F2", "F3", "F4")
+# Where the default robots' spawn boxes are centred (m): staggered behind the leader like the
+# paper's two-tier V, so that robots converging on their places do not cross each other's paths
+# (a collision is, to the controller, a robot that did not move as commanded: a fault).
+DEFAULT_SPAWN_CENTRES_M = {
+    "L": (0.0, 0.0),
+    "F1": (-1.0, 1.0),
+    "F2": (-1.0, -1.0),
+    "F3": (-2.0, 2.0),
+    "F4": (-2.0, -2.0),
+}
 MAX_ROBOTS = 1000
 # Rejection sampling of initial poses gives up after this many draws per robot: the spawn area
 # is then too small for the robots, which is a scene error, not bad luck.
@@ -69,6 +79,8 @@ class RobotSpec:
     traction_force_n: float = 5000.0
     traction_torque_nm: float = 500.0
     friction: float = 0.5  # Coulomb friction coefficient of chassis-to-chassis contacts
+    spawn_x_m: float = 0.0  # centre of this robot's spawn box, world frame
+    spawn_y_m: float = 0.0
     initial_pose: InitialPose | None = None  # None: drawn by the simulator (see place_robots)
 
     def __post_init__(self) -> None:
@@ -77,8 +89,11 @@ class RobotSpec:
             raise ConfigError(f"robot id: {problem}")
         where = f"robot {self.id!r}"
         for f in fields(self):
-            if f.name not in ("id", "initial_pose", "friction"):
+            if f.name not in ("id", "initial_pose", "friction", "spawn_x_m", "spawn_y_m"):
                 _positive(where, f.name, getattr(self, f.name))
+        for name in ("spawn_x_m", "spawn_y_m"):
+            if not (math.isfinite(getattr(self, name)) and abs(getattr(self, name)) <= 1.0e6):
+                raise ConfigError(f"{where}: {name} must be finite and within ±1e6")
         if not (math.isfinite(self.friction) and self.friction >= 0.0):
             raise ConfigError(f"{where}: friction must be a finite number >= 0")
 
@@ -97,13 +112,19 @@ class RobotSpec:
 class SpawnArea:
     """Where `place_robots` draws the initial poses the scene does not give."""
 
-    half_size_m: float = 2.0  # x and y uniform in [-half_size_m, half_size_m]; heading in [-pi, pi)
+    half_size_m: float = 2.0  # x, y uniform within ±half_size_m of the robot's spawn centre
     min_gap_m: float = 0.1  # clearance between the chassis' circumscribed circles
+    heading_rad: float = 0.0  # headings are uniform in heading_rad ± heading_spread_rad
+    heading_spread_rad: float = math.pi
 
     def __post_init__(self) -> None:
         _positive("spawn", "half_size_m", self.half_size_m)
         if not (math.isfinite(self.min_gap_m) and self.min_gap_m >= 0.0):
             raise ConfigError("spawn: min_gap_m must be a finite number >= 0")
+        if not math.isfinite(self.heading_rad):
+            raise ConfigError("spawn: heading_rad must be finite")
+        if not (math.isfinite(self.heading_spread_rad) and 0.0 <= self.heading_spread_rad):
+            raise ConfigError("spawn: heading_spread_rad must be a finite number >= 0")
 
 
 @dataclass(frozen=True, slots=True)
@@ -127,9 +148,19 @@ class Scene:
         return tuple(spec.id for spec in self.robots)
 
 
+# The default spawn: within ±0.3 m of each robot's centre, headings within ±30° of +x.
+DEFAULT_SPAWN = SpawnArea(half_size_m=0.3, min_gap_m=0.1, heading_spread_rad=math.pi / 6)
+
+
+def _default_robot(robot_id: str) -> RobotSpec:
+    x, y = DEFAULT_SPAWN_CENTRES_M[robot_id]
+    return RobotSpec(robot_id, spawn_x_m=x, spawn_y_m=y)
+
+
 def default_scene() -> Scene:
-    """The leader and four followers of the paper, starting at seeded random poses."""
-    return Scene(tuple(RobotSpec(robot_id) for robot_id in DEFAULT_ROBOTS))
+    """The leader and four followers of the paper, starting at seeded random poses near the
+    origin, each near its place in the formation."""
+    return Scene(tuple(_default_robot(robot_id) for robot_id in DEFAULT_ROBOTS), DEFAULT_SPAWN)
 
 
 def numbered_scene(count: int, half_size_m: float | None = None) -> Scene:
@@ -167,9 +198,9 @@ def place_robots(scene: Scene, rng: np.random.Generator) -> tuple[InitialPose, .
             continue
         for _ in range(MAX_PLACEMENT_ATTEMPTS):
             u = rng.random(3)
-            x = float((2.0 * u[0] - 1.0) * spawn.half_size_m)
-            y = float((2.0 * u[1] - 1.0) * spawn.half_size_m)
-            theta = float((2.0 * u[2] - 1.0) * math.pi)
+            x = spec.spawn_x_m + float((2.0 * u[0] - 1.0) * spawn.half_size_m)
+            y = spec.spawn_y_m + float((2.0 * u[1] - 1.0) * spawn.half_size_m)
+            theta = spawn.heading_rad + float((2.0 * u[2] - 1.0) * spawn.heading_spread_rad)
             if not _overlaps(x, y, spec.radius_m, placed, spawn.min_gap_m):
                 break
         else:
@@ -231,16 +262,23 @@ def parse_scene(document: Mapping[str, object], origin: str = "scene") -> Scene:
     try:
         _unknown("top level", document, ("spawn", "defaults", "robot"))
         spawn_table = _table("[spawn]", document.get("spawn", {}))
-        _unknown("[spawn]", spawn_table, ("half_size_m", "min_gap_m"))
-        spawn = SpawnArea(**{k: _number("[spawn]", k, v) for k, v in spawn_table.items()})
+        _unknown(
+            "[spawn]",
+            spawn_table,
+            ("half_size_m", "min_gap_m", "heading_rad", "heading_spread_rad"),
+        )
+        spawn_values = {k: _number("[spawn]", k, v) for k, v in spawn_table.items()}
+        robots = document.get("robot")
+        # The default robots come with the default spawn layout; a scene's own robots with the
+        # generic one (one box around the origin, any heading).
+        spawn = replace(DEFAULT_SPAWN if robots is None else SpawnArea(), **spawn_values)
         defaults_table = _table("[defaults]", document.get("defaults", {}))
         _unknown("[defaults]", defaults_table, _ROBOT_FLOATS)
         defaults: dict[str, Any] = {
             k: _number("[defaults]", k, v) for k, v in defaults_table.items()
         }
-        robots = document.get("robot")
         if robots is None:
-            specs = tuple(replace(RobotSpec(i), **defaults) for i in DEFAULT_ROBOTS)
+            specs = tuple(replace(_default_robot(i), **defaults) for i in DEFAULT_ROBOTS)
         elif isinstance(robots, list):
             specs = tuple(
                 _robot(i, _table(f"robot #{i + 1}", t), defaults) for i, t in enumerate(robots)

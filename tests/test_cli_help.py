@@ -15,7 +15,7 @@ BIN = Path(sys.executable).parent
     ("program", "commands"),
     [
         ("ftc-plant", ["run", "fault"]),
-        ("ftc-controller", ["run"]),
+        ("ftc-controller", ["run", "goal", "route", "target", "status", "gains", "replay"]),
     ],
 )
 def test_help_lists_commands(program: str, commands: list[str]) -> None:

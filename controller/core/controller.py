@@ -411,8 +411,20 @@ class Controller:
             return None
         if ref.ref is None:
             return self._route.goal
-        anchor = self._robots[ref.ref].track.pose
+        anchor = self._frame(ref.ref)
         return None if anchor is None else compose(anchor, ref.offset)
+
+    def _frame(self, rid: str) -> Pose2 | None:
+        """The frame a robot's children are placed in: its measured position, and the heading
+        it is meant to have (its desired heading), not the one it has. A follower turns by tens
+        of degrees to remove a few centimetres of lateral error; in its measured frame a child
+        1.4 m away would be thrown by metres. The goal holder's frame is its measured pose."""
+        pose = self._robots[rid].track.pose
+        ref = self._refs.get(rid)
+        if pose is None or ref is None or ref.ref is None:
+            return pose
+        desired = self._desired(self._robots[rid])
+        return pose if desired is None else Pose2(pose.x, pose.y, desired.theta)
 
     def _command(self, robot: _Robot) -> Command:
         cfg = self.config

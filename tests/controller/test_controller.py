@@ -333,3 +333,27 @@ def test_actuation_delay_is_predicted_when_configured(matched: bool) -> None:
         assert worst < 1e-9 and trace.events() == []
     else:
         assert worst > 0.05  # accelerating robots look faulty to a predictor without the delay
+
+
+def test_children_are_placed_in_their_parents_desired_frame_not_its_measured_one() -> None:
+    """F1 sits on its place but is turned 0.5 rad while it removes a small error: F3's place
+    (1.4 m from F1) must not swing by 0.68 m with it. The goal holder's own heading still
+    orients its children (F1 follows L when L turns)."""
+    ctl = _ctl()
+    states = (
+        _state("L", 0, theta=0.0),
+        _state("F1", 0, x=-1.0, y=1.0, theta=0.5),
+        _state("F2", 0, x=-1.0, y=-1.0),
+        _state("F3", 0, x=-2.0, y=2.0),
+        _state("F4", 0, x=-2.0, y=-2.0),
+    )
+    rows = {r.robot: r for r in ctl.step(TickInput(0, 0.0, states)).robots}
+    assert rows["F3"].error_m == pytest.approx(0.0, abs=1e-12)
+    assert rows["F1"].error_m == pytest.approx(0.0, abs=1e-12)
+    turned = (
+        _state("L", 1, theta=math.pi / 2),
+        *(_state(s.robot, 1, x=s.pose.x, y=s.pose.y) for s in states[1:]),
+    )
+    rows = {r.robot: r for r in ctl.step(TickInput(1, 0.01, turned)).robots}
+    # In L's turned frame F1's place is (-1, -1) in the world: 2 m from where F1 is.
+    assert rows["F1"].error_m == pytest.approx(2.0, abs=1e-9)

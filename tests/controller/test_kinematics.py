@@ -8,7 +8,15 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from controller.core.kinematics import Pose2, RobotLimits, arc_step, compose, inverse, wrap
+from controller.core.kinematics import (
+    LIMIT_MARGIN,
+    Pose2,
+    RobotLimits,
+    arc_step,
+    compose,
+    inverse,
+    wrap,
+)
 from protocol.errors import ConfigError
 
 LIM = RobotLimits()
@@ -54,7 +62,10 @@ def test_arc_step_straight_is_the_papers_euler_step() -> None:
 def test_saturation_keeps_curvature_and_limits(v: float, w: float) -> None:
     sv, sw = LIM.saturate(v, w)
     assert LIM.within_speed(sv, sw)
-    if LIM.within_speed(v, w):
+    # Commands are kept a hair (LIMIT_MARGIN) inside the limit, so that the plant's own
+    # limiter, fed the same numbers, never rescales them.
+    inner = RobotLimits(wheel_speed_max_radps=LIM.wheel_speed_max_radps * (1 - LIMIT_MARGIN))
+    if inner.within_speed(v, w):
         assert (sv, sw) == (v, w)
     else:
         assert sv * w == pytest.approx(sw * v, abs=1e-9)  # same ratio

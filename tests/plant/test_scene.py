@@ -46,10 +46,32 @@ def test_placement_is_seeded_inside_the_area_and_without_overlap() -> None:
     a = place_robots(scene, np.random.default_rng(3))
     assert a == place_robots(scene, np.random.default_rng(3))
     assert a != place_robots(scene, np.random.default_rng(4))
-    for i, p in enumerate(a):
-        assert abs(p.x_m) <= 2.0 and abs(p.y_m) <= 2.0 and -math.pi <= p.theta_rad < math.pi
+    spawn = scene.spawn
+    for i, (p, spec) in enumerate(zip(a, scene.robots, strict=True)):
+        assert abs(p.x_m - spec.spawn_x_m) <= spawn.half_size_m
+        assert abs(p.y_m - spec.spawn_y_m) <= spawn.half_size_m
+        assert abs(p.theta_rad - spawn.heading_rad) <= spawn.heading_spread_rad
         for q in a[i + 1 :]:
             assert math.hypot(p.x_m - q.x_m, p.y_m - q.y_m) >= 2 * RobotSpec("R").radius_m + 0.1
+
+
+def test_default_robots_spawn_staggered_behind_the_leader() -> None:
+    """Each default robot starts near its place in the paper's V, facing roughly +x, so the
+    formation converges without robots crossing each other's paths."""
+    for seed in range(20):
+        poses = dict(
+            zip(
+                DEFAULT_ROBOTS,
+                place_robots(default_scene(), np.random.default_rng(seed)),
+                strict=True,
+            )
+        )
+        assert poses["L"].x_m > poses["F1"].x_m > poses["F3"].x_m
+        assert poses["L"].x_m > poses["F2"].x_m > poses["F4"].x_m
+        assert (
+            poses["F3"].y_m > poses["F1"].y_m > poses["L"].y_m > poses["F2"].y_m > poses["F4"].y_m
+        )
+        assert all(abs(p.theta_rad) <= math.pi / 6 for p in poses.values())
 
 
 def test_many_robots_fit_a_numbered_scene() -> None:
