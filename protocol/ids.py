@@ -6,6 +6,7 @@ expression grammar (`/`, `*`, `$`, `#`, `?`), nor whitespace. We allow a conserv
 
 from __future__ import annotations
 
+import functools
 import re
 
 NAME_MAX_LEN = 32
@@ -18,6 +19,12 @@ def name_problem(name: object) -> str | None:
     """Return why `name` is not a valid fleet name or robot id, or None when it is valid."""
     if not isinstance(name, str):
         return f"must be a string, got {type(name).__name__}"
+    return _str_problem(name)
+
+
+# Every message validates its robot id: the handful of ids a fleet has are checked once.
+@functools.lru_cache(maxsize=4096)
+def _str_problem(name: str) -> str | None:
     if not _NAME_RE.fullmatch(name):
         return (
             f"{name!r} must be 1-{NAME_MAX_LEN} characters of letters, digits, '_', '-' or '.' "

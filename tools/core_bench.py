@@ -18,7 +18,7 @@ from controller.core.api import TickInput
 from controller.core.config import CoreConfig
 from controller.core.controller import Controller, make_estimator
 from controller.core.estimator import residual
-from controller.core.formation import default_formation
+from controller.core.formation import Formation, default_formation
 from controller.core.kinematics import Pose2, arc_step
 from controller.core.table import builtin_table
 from protocol.messages import GoalOp, GoalRequest, Pose, RobotState, Twist, Waypoint
@@ -27,11 +27,14 @@ CFG = CoreConfig()
 DT = CFG.period_s
 
 
-def step_time(ticks: int = 3000) -> None:
-    """Closed loop with a minimal kinematic plant (noisy poses); times only Controller.step."""
-    formation = default_formation()
-    rng = np.random.default_rng(1)
-    poses = {rid: Pose2(*(float(u) for u in rng.uniform(-3, 3, 3))) for rid in formation.robots}
+def step_samples(formation: Formation, ticks: int, seed: int = 1) -> list[float]:
+    """Closed loop with a minimal kinematic plant (noisy poses); the time of each
+    Controller.step in µs (only the step is timed), after 100 warm-up ticks."""
+    rng = np.random.default_rng(seed)
+    spread = 3.0 + math.sqrt(len(formation.robots))
+    poses = {
+        rid: Pose2(*(float(u) for u in rng.uniform(-spread, spread, 3))) for rid in formation.robots
+    }
     twists = {rid: (0.0, 0.0) for rid in formation.robots}
     ctl = Controller(CFG, formation, builtin_table(), session=1)
     goal = (GoalRequest(GoalOp.GOAL, (Waypoint(40.0, 5.0),)),)
@@ -63,7 +66,11 @@ def step_time(ticks: int = 3000) -> None:
             poses[c.robot] = arc_step(poses[c.robot], c.twist.v, c.twist.w, DT)
             twists[c.robot] = (c.twist.v, c.twist.w)
             cmd_seq[c.robot] = c.seq
-    s = sorted(samples[100:])
+    return samples[100:]
+
+
+def step_time(ticks: int = 3000) -> None:
+    s = sorted(step_samples(default_formation(), ticks))
     print(
         f"Controller.step, 5 robots, {len(s)} ticks: median {statistics.median(s):.0f} µs, "
         f"p99 {s[int(0.99 * len(s))]:.0f} µs, max {s[-1]:.0f} µs"

@@ -125,6 +125,7 @@ class Controller:
         self._t0 = 0.0  # controller time of the first tick
         self._started = False
         self._events: list[Event] = []
+        self._desired_memo: dict[str, Pose2 | None] = {}
 
     # --- read-only views for the service ------------------------------------------------
     @property
@@ -178,7 +179,9 @@ class Controller:
         self._check_stale(inputs.plant_alive, now)
         self._update_references()
         self._advance_route()
-        commands = tuple(self._command(self._robots[rid]) for rid in self._order)
+        self._desired_memo.clear()
+        answers = self._command_tick()
+        commands = tuple(self._command(self._robots[rid], answers) for rid in self._order)
         return TickOutput(
             tick=inputs.tick,
             commands=commands,
@@ -406,13 +409,20 @@ class Controller:
             self._disturb(self._order)
 
     def _desired(self, robot: _Robot) -> Pose2 | None:
+        """Memoised within a step: a deep tree asks for each ancestor's desired pose again."""
+        if robot.id in self._desired_memo:
+            return self._desired_memo[robot.id]
         ref = self._refs.get(robot.id)
+        desired: Pose2 | None
         if ref is None:
-            return None
-        if ref.ref is None:
-            return self._route.goal
-        anchor = self._frame(ref.ref)
-        return None if anchor is None else compose(anchor, ref.offset)
+            desired = None
+        elif ref.ref is None:
+            desired = self._route.goal
+        else:
+            anchor = self._frame(ref.ref)
+            desired = None if anchor is None else compose(anchor, ref.offset)
+        self._desired_memo[robot.id] = desired
+        return desired
 
     def _frame(self, rid: str) -> Pose2 | None:
         """The frame a robot's children are placed in: its measured position, and the heading
@@ -426,7 +436,7 @@ class Controller:
         desired = self._desired(self._robots[rid])
         return pose if desired is None else Pose2(pose.x, pose.y, desired.theta)
 
-    def _command(self, robot: _Robot) -> Command:
+    def _command(self, robot: _Robot, answers: int) -> Command:
         cfg = self.config
         pose = robot.track.pose
         desired = self._desired(robot)
@@ -441,7 +451,7 @@ class Controller:
             robot.settle.reset()
         v, w = robot.track.limited(v, w)
         seq = robot.track.record(v, w)
-        return Command(robot.id, self.session, seq, self._command_tick(), Twist(v, w))
+        return Command(robot.id, self.session, seq, answers, Twist(v, w))
 
     def _command_tick(self) -> int:
         newest = -1

@@ -1,0 +1,60 @@
+"""Core step time against formation size: 5, 50 and 500 robots.
+
+    .venv/bin/python -m bench.scale [--ticks 400]
+
+Formations are binary trees (robot i follows robot (i-1)//2 at (-1, ±1) m), driven in closed
+loop by a kinematic plant with noisy poses; only `Controller.step` is timed. Prints JSON with the
+median and p99 per size, the cost per robot, and whether 500 robots fit a 10 ms tick. Goals: cost
+grows no faster than linearly; 500 robots within 10 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from controller.core.formation import Formation, FormationNode
+from tools.core_bench import step_samples
+
+SIZES = (5, 50, 500)
+
+
+def tree(n: int) -> Formation:
+    nodes = [FormationNode("R0")]
+    for i in range(1, n):
+        nodes.append(FormationNode(f"R{i}", f"R{(i - 1) // 2}", -1.0, 1.0 if i % 2 else -1.0))
+    return Formation(tuple(nodes))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--ticks", type=int, default=400)
+    args = parser.parse_args()
+    rows = {}
+    for n in SIZES:
+        ticks = args.ticks if n <= 50 else max(150, args.ticks // 4)
+        us = np.array(step_samples(tree(n), ticks))
+        rows[n] = {
+            "ticks": len(us),
+            "median_us": float(np.median(us)),
+            "p99_us": float(np.percentile(us, 99)),
+            "median_us_per_robot": float(np.median(us)) / n,
+        }
+    per_robot = [rows[n]["median_us_per_robot"] for n in SIZES]
+    print(
+        json.dumps(
+            {
+                "sizes": rows,
+                "growth_500_vs_5_per_robot": per_robot[-1] / per_robot[0],
+                "no_faster_than_linear": per_robot[-1] <= 1.5 * per_robot[0],
+                "fits_10ms_tick_500": rows[500]["p99_us"] <= 10_000.0,
+            },
+            indent=2,
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
