@@ -16,7 +16,7 @@ import typer
 from controller.service.node import ControllerNode, ServiceOptions
 from controller.service.realtime import RealtimeError, pin_cpu, set_fifo_priority
 from controller.service.recorder import Recorder
-from controller.service.setup import make_setup
+from controller.service.setup import make_setup, parse_waypoint
 from protocol.cli_options import EXIT_FAILED, EXIT_REFUSED, fail, zenoh_options
 from protocol.errors import ConfigError
 from protocol.messages import Strategy
@@ -43,6 +43,14 @@ def run(
     table: Annotated[
         Path | None, typer.Option("--table", help="Coefficient table TOML (default: Table 4).")
     ] = None,
+    goal: Annotated[
+        str | None,
+        typer.Option(
+            "--goal",
+            metavar="X,Y[,THETA]",
+            help="The leader's goal from the first tick (m, m, rad); default: hold still.",
+        ),
+    ] = None,
     lockstep: Annotated[
         bool, typer.Option("--lockstep", help="Tick on the plant's states, not the wall clock.")
     ] = False,
@@ -68,6 +76,7 @@ def run(
     session_id = secrets.randbits(64)
     try:
         setup = make_setup(
+            initial_goal=parse_waypoint(goal) if goal is not None else None,
             session=session_id,
             rate_hz=rate,
             formation_file=formation,

@@ -47,6 +47,13 @@ class CoreConfig:
         "than ε, so ε bounds the formation's precision; 2 cm is 20× the sensor noise (smaller "
         "values chatter between the two branches) and inside the 2 % band of a 1 m error",
     )
+    leader_speed_max_mps: float = _f(
+        0.5,
+        "m/s",
+        "the goal holder's speed limit, half the robots' top speed: a follower chasing a "
+        "leader at full speed could never close a gap, nor keep up when a fault takes part of "
+        "its speed (the paper's kinematic model has no speed limit at all)",
+    )
     x_nom: float = _f(1.0, "—", "nominal scalar gain x: the gains k1, k3 as given")
     x_max: float = _f(
         5.0,
@@ -200,6 +207,7 @@ class CoreConfig:
             "k1",
             "k3",
             "epsilon_m",
+            "leader_speed_max_mps",
             "x_nom",
             "x_max",
             "target_settling_s",

@@ -447,6 +447,12 @@ class Controller:
             robot.settle.update(out.distance_m)
             if robot.mode not in (Mode.STALE, Mode.FAILED):
                 v, w = out.v_mps, out.w_radps
+                ref = self._refs.get(robot.id)
+                if ref is not None and ref.ref is None and abs(v) > cfg.leader_speed_max_mps:
+                    # The goal holder drives slower than the others can, keeping the curvature,
+                    # so that followers can close up, and a faulty follower can keep up.
+                    scale = cfg.leader_speed_max_mps / abs(v)
+                    v, w = v * scale, w * scale
         else:
             robot.settle.reset()
         v, w = robot.track.limited(v, w)

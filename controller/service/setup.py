@@ -18,7 +18,7 @@ from controller.core.formation import Formation, default_formation, load_formati
 from controller.core.table import CoefficientTable, builtin_table, load_table
 from protocol.codec import from_plain, plain
 from protocol.errors import ConfigError, DecodeError
-from protocol.messages import Strategy
+from protocol.messages import Strategy, Waypoint
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,6 +63,7 @@ def make_setup(
     table_file: Path | None = None,
     strategy: Strategy | None = None,
     target_settling_s: float | None = None,
+    initial_goal: Waypoint | None = None,
     base: CoreConfig | None = None,
 ) -> CoreSetup:
     """The core for the given options (None: the documented default). Raises ConfigError."""
@@ -73,7 +74,20 @@ def make_setup(
         changes["strategy"] = strategy
     if target_settling_s is not None:
         changes["target_settling_s"] = target_settling_s
+    if initial_goal is not None:
+        changes["initial_goal"] = initial_goal
     config = dataclasses.replace(base or CoreConfig(), **changes)
     formation = load_formation(formation_file) if formation_file else default_formation()
     table = load_table(table_file) if table_file else builtin_table()
     return CoreSetup(config, formation, table, session)
+
+
+def parse_waypoint(text: str) -> Waypoint:
+    """`X,Y` or `X,Y,THETA` (m, m, rad). Raises ConfigError saying what is wrong."""
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) not in (2, 3):
+        raise ConfigError(f"--goal {text!r}: expected X,Y or X,Y,THETA")
+    try:
+        return Waypoint(*(float(p) for p in parts))
+    except ValueError as exc:
+        raise ConfigError(f"--goal {text!r}: {exc}") from None

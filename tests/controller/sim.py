@@ -170,8 +170,10 @@ def solo(
     **config: object,
 ) -> tuple[Controller, KinematicPlant]:
     """One robot `R` at the origin heading +x, driving to a goal far ahead (so it keeps moving),
-    its top speed set by the wheel speed limit."""
+    its top speed set by the wheel speed limit (alone, it has no followers to wait for: the
+    leader's speed cap is lifted unless a test sets it)."""
     limits = RobotLimits(wheel_speed_max_radps=v_max_mps / 0.05)
+    config.setdefault("leader_speed_max_mps", v_max_mps)
     cfg = dataclasses.replace(
         CoreConfig(), limits=limits, initial_goal=goal or Waypoint(1.0e4, 0.0), **config
     )

@@ -226,7 +226,7 @@ def test_failed_follower_children_re_reference_to_its_parent() -> None:
     trace = run_lockstep(
         ctl,
         plant,
-        1200,
+        2000,  # the leader drives at 0.5 m/s: 12 s to the goal, then the V closes up
         schedule=loe_at({50: {"F1": 0.97}}),
         requests={0: (GoalRequest(GoalOp.GOAL, (Waypoint(6.0, 0.0),)),)},
     )
@@ -357,3 +357,24 @@ def test_children_are_placed_in_their_parents_desired_frame_not_its_measured_one
     rows = {r.robot: r for r in ctl.step(TickInput(1, 0.01, turned)).robots}
     # In L's turned frame F1's place is (-1, -1) in the world: 2 m from where F1 is.
     assert rows["F1"].error_m == pytest.approx(2.0, abs=1e-9)
+
+
+def test_the_goal_holder_drives_slower_than_the_followers_can() -> None:
+    """The leader is held to leader_speed_max_mps (keeping curvature); followers may go faster."""
+    ctl = _ctl(leader_speed_max_mps=0.3)
+    goal = (GoalRequest(GoalOp.GOAL, waypoints=(Waypoint(50.0, 0.0),)),)
+    far = {
+        "L": (0.0, 0.0),
+        "F1": (-9.0, 1.0),
+        "F2": (-9.0, -1.0),
+        "F3": (-19.0, 2.0),
+        "F4": (-19.0, -2.0),
+    }
+    top: dict[str, float] = {}
+    for k in range(60):  # 0.6 s: up to speed (2 m/s²), before the static poses read as faults
+        states = tuple(_state(r, k, x=x, y=y) for r, (x, y) in far.items())
+        out = ctl.step(TickInput(k, k * 0.01, states, requests=goal if k == 0 else ()))
+        for c in out.commands:
+            top[c.robot] = max(top.get(c.robot, 0.0), abs(c.twist.v))
+    assert top["L"] == pytest.approx(0.3)
+    assert all(top[r] > 0.9 for r in ("F1", "F2", "F3", "F4"))
