@@ -195,7 +195,11 @@ class CoreConfig:
         0.02, "—", "settled: error below this fraction of its value at the last disturbance"
     )
     settle_floor_m: float = _f(
-        0.01, "m", "the settled band is never narrower than this (sensor noise)"
+        0.025,
+        "m",
+        "the settled band is never narrower than this: just above ε, because the law leaves "
+        "up to ε of lateral error when it switches to aligning the heading (measured on the "
+        "pymunk plant: 1.1-1.2 cm left over after a 0.5 m approach)",
     )
     command_history: int = _f(
         64, "commands", "commands remembered per robot to match `RobotState.cmd_seq`"

@@ -93,6 +93,7 @@ class Observer:
     session: zenoh.Session
     keys: Keys
     events: list[Event] = field(default_factory=list)
+    arrivals: list[float] = field(default_factory=list)  # time.monotonic() of each event
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
     def __post_init__(self) -> None:
@@ -118,10 +119,15 @@ class Observer:
             return
         with self._lock:
             self.events.append(event)
+            self.arrivals.append(time.monotonic())
 
     def event_log(self) -> list[Event]:
         with self._lock:
             return list(self.events)
+
+    def timed_events(self) -> list[tuple[float, Event]]:
+        with self._lock:
+            return list(zip(self.arrivals, self.events, strict=True))
 
     def status(self) -> Status | None:
         while (sample := self._status.try_recv()) is not None:
@@ -206,6 +212,11 @@ class Rig:
     ) -> subprocess.CompletedProcess[str]:
         argv = [str(BIN / program), *args, *self._zenoh_flags(listen=False)]
         return subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s)
+
+    def cli_local(self, program: str, *args: str) -> subprocess.CompletedProcess[str]:
+        """A command that needs no Zenoh (gains, replay)."""
+        argv = [str(BIN / program), *args]
+        return subprocess.run(argv, capture_output=True, text=True, timeout=60)
 
     def plant_cli(self, *args: str) -> subprocess.CompletedProcess[str]:
         return self.cli("ftc-plant", *args)

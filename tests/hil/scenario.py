@@ -1,0 +1,70 @@
+"""Steps shared by the HIL scenarios: start the pair, send a goal, inject a fault through the
+CLIs exactly as a user would, and wait for what the controller reports."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+
+from protocol.codec import from_plain
+from protocol.messages import ActiveFault, Event, Mode, Status
+from tests.hil.harness import Rig
+from tests.netutil import wait_for
+
+ROBOTS = ("L", "F1", "F2", "F3", "F4")
+STARTUP_S = 30.0
+
+
+def start_pair(
+    rig: Rig, plant_args: tuple[str, ...] = (), ctl_args: tuple[str, ...] = ()
+) -> Status:
+    """Plant and controller up, every robot seen and NOMINAL."""
+    rig.start_plant("--seed", "2", *plant_args)
+    rig.start_controller(*ctl_args)
+    rig.wait_alive("plant", STARTUP_S)
+    rig.wait_alive("controller", STARTUP_S)
+    return wait_status(rig, lambda s: len(s.robots) == 5 and all_in(s, Mode.NOMINAL), STARTUP_S)
+
+
+def all_in(status: Status, mode: Mode, robots: tuple[str, ...] = ROBOTS) -> bool:
+    return all(status.robot(r).mode is mode for r in robots)
+
+
+def wait_status(
+    rig: Rig, match: Callable[[Status], bool], timeout_s: float, what: str = ""
+) -> Status:
+    def probe() -> Status | None:
+        status = rig.observer.status()
+        return status if status is not None and status.robots and match(status) else None
+
+    return wait_for(probe, timeout_s, what or "a matching controller status")
+
+
+def goal(rig: Rig, x: float, y: float) -> None:
+    proc = rig.controller_cli("goal", str(x), str(y))
+    assert proc.returncode == 0, proc.stderr
+
+
+def inject(rig: Rig, robot: str, kind: str, *args: str) -> ActiveFault:
+    """`ftc-plant fault set ... --json`; the fault the plant accepted (with its start time)."""
+    proc = rig.plant_cli("fault", "set", "--robot", robot, "--kind", kind, *args, "--json")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return from_plain(ActiveFault, json.loads(proc.stdout)["fault"])
+
+
+def first_event(rig: Rig, robot: str, to: Mode, after_t: float, timeout_s: float) -> Event:
+    return rig.observer.wait_event(
+        lambda e: e.robot == robot and e.to_mode is to and e.t >= after_t,
+        timeout_s,
+        f"{robot} -> {to.value} after t={after_t:.2f}",
+    )
+
+
+def settled(status: Status, robots: tuple[str, ...] = ROBOTS, error_m: float = 0.05) -> bool:
+    return all(status.robot(r).settled and status.robot(r).error_m < error_m for r in robots)
+
+
+def gains_cli(rig: Rig, gamma: float) -> float:
+    proc = rig.cli_local("ftc-controller", "gains", "--gamma", repr(gamma), "--json")
+    assert proc.returncode == 0, proc.stderr
+    return float(json.loads(proc.stdout)["x"])
