@@ -15,6 +15,7 @@ from protocol.errors import ConfigError
 TWO_PI = 2.0 * math.pi
 # The core keeps its commands this fraction inside every limit, so that the robot's own limiter,
 # recomputing wheel speeds from (v, w) in its own floating point, never finds them over the limit.
+DRIVE_TOL = 1e-9  # the plant's actuator passes values within this relative margin of a limit
 LIMIT_MARGIN = 1.0e-9
 
 
@@ -142,6 +143,29 @@ class RobotLimits:
         peak = max(abs(right), abs(left))
         step = self.wheel_accel_max_radps2 * dt_s * (1.0 - LIMIT_MARGIN)
         if peak <= step:
+            return v_mps, w_radps
+        scale = step / peak
+        return prev_v_mps + (v_mps - prev_v_mps) * scale, prev_w_radps + (
+            w_radps - prev_w_radps
+        ) * scale
+
+    def deliver(
+        self, v_mps: float, w_radps: float, prev_v_mps: float, prev_w_radps: float, dt_s: float
+    ) -> tuple[float, float]:
+        """What a drive with these limits delivers for a command, from the motion it delivered
+        the step before: the plant's actuator rule (docs/PLANT.md), with its tolerance (a limit
+        is exceeded only beyond 1e-9 relative). The predictor needs it when the plant applied
+        a command that this core's limiter did not shape from the plant's last one (the plant
+        skips a command when two arrive within one of its steps)."""
+        right, left = self.wheel_speeds(v_mps, w_radps)
+        peak = max(abs(right), abs(left))
+        if peak > self.wheel_speed_max_radps * (1.0 + DRIVE_TOL):
+            scale = self.wheel_speed_max_radps / peak
+            v_mps, w_radps = v_mps * scale, w_radps * scale
+        right, left = self.wheel_speeds(v_mps - prev_v_mps, w_radps - prev_w_radps)
+        peak = max(abs(right), abs(left))
+        step = self.wheel_accel_max_radps2 * dt_s
+        if peak <= step * (1.0 + DRIVE_TOL):
             return v_mps, w_radps
         scale = step / peak
         return prev_v_mps + (v_mps - prev_v_mps) * scale, prev_w_radps + (

@@ -61,6 +61,7 @@ class RobotTrack:
         "history",
         "cmd_v",
         "cmd_w",
+        "drive",
     )
 
     def __init__(
@@ -88,6 +89,9 @@ class RobotTrack:
         self.history: dict[int, tuple[float, float]] = {}
         self.cmd_v = 0.0  # last command sent: the acceleration limiter's base
         self.cmd_w = 0.0
+        # The motion the plant's drive delivered in the last step, as modelled from the
+        # commands it reported applying (None: not known, e.g. after a gap).
+        self.drive: tuple[float, float] | None = None
 
     def ingest(self, state: RobotState, now: float) -> Step | None:
         """Take a state; None when it is old or repeated (nothing changes)."""
@@ -133,10 +137,16 @@ class RobotTrack:
         if not why and self.delay_s > 0.0 and before is None:
             why = "previous command unknown (needed for the actuation delay)"
         if why or cmd is None:
+            self.drive = None
             return Step(arrival, None, why, v_cmd)
-        r = residual(
-            prev_pose(prev), self.pose, cmd[0], cmd[1], dt, before=before, delay_s=self.delay_s
-        )
+        # Predict with what the drive delivers for this command from what it delivered before:
+        # identical to the command unless the plant skipped one of ours (two arrived within
+        # one of its steps) and its acceleration limit then shaped the jump.
+        # Without a model yet, the drive's last output is what the robot measured it doing.
+        base = self.drive or (float(prev.twist.v), float(prev.twist.w))
+        v, w = self.limits.deliver(*cmd, *base, self.period_s)
+        self.drive = (v, w)
+        r = residual(prev_pose(prev), self.pose, v, w, dt, before=before, delay_s=self.delay_s)
         return Step(arrival, r, "", v_cmd)
 
     def expect_resume(self) -> None:
@@ -147,6 +157,7 @@ class RobotTrack:
     def rebase(self) -> None:
         """Limit acceleration from what the robot measures it is doing, not from the last
         command sent: after a (re)start, a stale period or a command timeout the two differ."""
+        self.drive = None
         if self.state is not None:
             twist = self.state.twist
             self.cmd_v, self.cmd_w = self.limits.saturate(float(twist.v), float(twist.w))

@@ -43,3 +43,74 @@ def test_loe_on_a_follower_is_detected_estimated_and_compensated(rig: Rig) -> No
     others = [e for e in rig.observer.event_log() if e.robot != "F1"]
     assert not others, others
     assert_clean_exit(rig.stop_all(), rig.programs)
+
+
+def test_several_faults_at_different_times_including_the_leader(rig: Rig) -> None:
+    start_pair(rig)
+    goal(rig, 5.0, 0.0)
+    wait_status(rig, lambda s: s.robot("L").v > 0.3, 10.0, "the leader moving")
+    now = rig.observer.status()
+    assert now is not None
+    # Absolute plant times, one second apart, all sent now: the plant schedules them itself.
+    t0 = _plant_time(rig)
+    plan = {"L": (0.3, t0 + 1.5), "F2": (0.2, t0 + 2.5), "F4": (0.4, t0 + 3.5)}
+    faults = {
+        r: inject(rig, r, "loe", "--gamma", str(g), "--at", f"{at:.3f}")
+        for r, (g, at) in plan.items()
+    }
+    for robot, fault in faults.items():
+        assert fault.start_t == pytest.approx(plan[robot][1], abs=0.011)
+        detected = first_event(rig, robot, Mode.DETECTED, fault.start_t, 10.0)
+        assert detected.t - fault.start_t <= 0.1, (robot, detected.t, fault.start_t)
+        done = rig.observer.wait_event(
+            lambda e, r=robot, t=fault.start_t: (
+                e.robot == r and e.t >= t and e.to_mode in (Mode.COMPENSATED, Mode.SATURATED)
+            ),
+            10.0,
+            f"{robot} compensated",
+        )
+        assert abs(done.gamma_est - plan[robot][0]) <= 0.05, (robot, done)
+    healthy = [e for e in rig.observer.event_log() if e.robot not in plan]
+    assert not healthy, healthy
+    wait_status(rig, settled, 50.0, "the formation settled with three faulty robots")
+    assert_clean_exit(rig.stop_all(), rig.programs)
+
+
+def test_fault_clear_returns_the_robot_to_nominal_and_x_nom(rig: Rig) -> None:
+    start_pair(rig)
+    goal(rig, 6.0, 0.0)
+    wait_status(rig, lambda s: s.robot("F2").v > 0.3, 10.0, "F2 moving")
+    fault = inject(rig, "F2", "loe", "--gamma", "0.3")
+    first_event(rig, "F2", Mode.COMPENSATED, fault.start_t, 5.0)
+    status = wait_status(rig, lambda s: s.robot("F2").mode is Mode.COMPENSATED, 5.0)
+    assert status.robot("F2").gain > 1.0
+    proc = rig.plant_cli("fault", "clear", "--robot", "F2")
+    assert proc.returncode == 0, proc.stderr
+    back = first_event(rig, "F2", Mode.NOMINAL, fault.start_t, 10.0)
+    assert back.gain == 1.0 and back.gamma_est < 0.025
+    status = wait_status(rig, lambda s: s.robot("F2").mode is Mode.NOMINAL, 5.0)
+    assert status.robot("F2").gain == 1.0
+    assert_clean_exit(rig.stop_all(), rig.programs)
+
+
+def test_severe_fault_fails_the_robot_and_its_child_re_references(rig: Rig) -> None:
+    start_pair(rig)
+    goal(rig, 4.0, 0.0)
+    wait_status(rig, lambda s: s.robot("F1").v > 0.3, 10.0, "F1 moving")
+    fault = inject(rig, "F1", "loe", "--gamma", "0.95")
+    failed = first_event(rig, "F1", Mode.FAILED, fault.start_t, 5.0)
+    assert failed.gain == 0.0 and failed.gamma_est >= 0.9
+    status = wait_status(rig, lambda s: s.robot("F3").ref == "L", 5.0, "F3 re-referenced to L")
+    assert status.robot("F1").ref is None
+    rest = ("L", "F2", "F3", "F4")
+    final = wait_status(rig, lambda s: settled(s, rest), 50.0, "the rest of the formation settled")
+    assert final.robot("F1").mode is Mode.FAILED and final.robot("F1").v == 0.0
+    assert_clean_exit(rig.stop_all(), rig.programs)
+
+
+def _plant_time(rig: Rig) -> float:
+    import json
+
+    proc = rig.plant_cli("fault", "list", "--json")
+    assert proc.returncode == 0, proc.stderr
+    return float(json.loads(proc.stdout)["t"])
