@@ -18,10 +18,11 @@ STARTUP_S = 30.0
 def start_pair(
     rig: Rig, plant_args: tuple[str, ...] = (), ctl_args: tuple[str, ...] = ()
 ) -> Status:
-    """Plant and controller up, every robot seen and NOMINAL."""
+    """Plant and controller up, every robot seen and NOMINAL. The observer subscribes before
+    the controller starts, so it sees every event the controller ever publishes."""
     rig.start_plant("--seed", "2", *plant_args)
-    rig.start_controller(*ctl_args)
     rig.wait_alive("plant", STARTUP_S)
+    rig.start_controller(*ctl_args)
     rig.wait_alive("controller", STARTUP_S)
     return wait_status(rig, lambda s: len(s.robots) == 5 and all_in(s, Mode.NOMINAL), STARTUP_S)
 
