@@ -96,7 +96,6 @@ class PlantNode:
         self.options = options
         self._log = log
         self._known = frozenset(sim.robots)
-        self._only = {robot: frozenset((robot,)) for robot in sim.robots}
         self._rejected: Counter[RejectReason] = Counter()
         self._late_steps = 0
         self._lockstep_timeouts = 0
@@ -126,10 +125,12 @@ class PlantNode:
         self._status_pub = session.declare_publisher(
             keys.plant_status, encoding=MSGPACK, congestion_control=drop
         )
-        self._cmd_subs = [
-            (r, session.declare_subscriber(keys.cmd(r), zenoh.handlers.RingChannel(1)))
-            for r in sim.robots
-        ]
+        # One ring for every command key, drained each step: newest wins (the simulator keeps
+        # the newest per robot), a stalled step drops old commands instead of blocking Zenoh,
+        # and nothing sent on a command key goes unseen, so every bad message is counted.
+        self._cmd_sub = session.declare_subscriber(
+            keys.all_cmds, zenoh.handlers.RingChannel(max(64, 8 * len(sim.robots)))
+        )
         self._any_cmd = (
             session.declare_subscriber(keys.all_cmds, zenoh.handlers.Callback(self._on_command))
             if options.lockstep
@@ -163,23 +164,24 @@ class PlantNode:
         self._rejected[reason] += 1
 
     def _take_commands(self) -> bool:
-        """Offer the newest command of each robot to the simulator; True if any was new."""
+        """Offer every command that arrived to the simulator; True if any was new."""
         fresh = False
-        for robot, sub in self._cmd_subs:
-            sample = sub.try_recv()
-            if sample is None:
-                continue
+        while (sample := self._cmd_sub.try_recv()) is not None:
             fresh = True
+            robot = self.keys.robot_of(str(sample.key_expr))
             try:
-                cmd = decode(sample.payload.to_bytes(), Command, robots=self._only[robot])
+                cmd = decode(sample.payload.to_bytes(), Command, robots=self._known)
             except DecodeError as exc:
                 self._reject(exc.reason)
+                continue
+            if cmd.robot != robot:  # a command naming another robot than its key does
+                self._reject(RejectReason.UNKNOWN_ROBOT)
                 continue
             refused = self.sim.command(cmd)
             if refused is not None:
                 self._reject(refused)
-            elif cmd.tick > self._answered[robot]:
-                self._answered[robot] = cmd.tick
+            elif cmd.tick > self._answered[cmd.robot]:
+                self._answered[cmd.robot] = cmd.tick
         return fresh
 
     def _serve_queries(self) -> None:
@@ -310,7 +312,7 @@ class PlantNode:
             *((self._controller_token,) if self._controller_token is not None else ()),
             self._queries,
             *((self._any_cmd,) if self._any_cmd is not None else ()),
-            *(sub for _, sub in self._cmd_subs),
+            self._cmd_sub,
             self._status_pub,
             *self._truth_pubs.values(),
             *self._state_pubs.values(),
