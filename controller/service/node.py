@@ -159,7 +159,13 @@ class ControllerNode:
             self._gc.collect_in_slack(pacer.deadline_ns(slot.tick + 1) - done_ns)
 
     def _run_lockstep(self, stop: threading.Event) -> None:
+        """A tick per plant tick. The states of a tick prove the plant was alive when it sent
+        them, so those ticks run with plant_alive=True whenever its token's DELETE happens to
+        arrive (that keeps two runs identical); a DELETE with no states left to answer runs
+        one more tick, with plant_alive=False, so the robots still go STALE at once."""
         answered = -1
+        last_t = 0.0
+        mourned = False
         first_seen: float | None = None
         started = time.monotonic()
         while not stop.is_set():
@@ -173,6 +179,10 @@ class ControllerNode:
             fresh = [s for s in states if s.tick > answered]
             if not fresh:
                 first_seen = None
+                if not self._plant_alive and not mourned and answered >= 0:
+                    answered += 1
+                    self._tick(answered, last_t, None, (), plant_alive=False)
+                    mourned = True
                 continue
             k = max(s.tick for s in fresh)
             complete = len(states) == len(self._core.robots) and all(s.tick >= k for s in states)
@@ -180,9 +190,9 @@ class ControllerNode:
             first_seen = now if first_seen is None else first_seen
             if not complete and now - first_seen < self._options.lockstep_wait_s:
                 continue
-            t = max(s.t for s in fresh if s.tick == k)
-            self._tick(k, t, None, states)
-            answered, first_seen = k, None
+            last_t = max(s.t for s in fresh if s.tick == k)
+            self._tick(k, last_t, None, states, plant_alive=True)
+            answered, first_seen, mourned = k, None, False
 
     def _end_tick(self) -> int | None:
         if self._options.duration_s is None:
@@ -190,14 +200,18 @@ class ControllerNode:
         return max(1, round(self._options.duration_s * self._options.rate_hz))
 
     def _tick(
-        self, tick: int, t: float, slot: TickSlot | None, states: tuple[RobotState, ...]
+        self,
+        tick: int,
+        t: float,
+        slot: TickSlot | None,
+        states: tuple[RobotState, ...],
+        plant_alive: bool | None = None,
     ) -> None:
         begin = time.perf_counter_ns()
         self._poll_liveliness()
         requests = self._goals.collect(tick, self._core.target_settling_s)
-        inputs = TickInput(
-            tick=tick, t=t, states=states, plant_alive=self._plant_alive, requests=requests
-        )
+        alive = self._plant_alive if plant_alive is None else plant_alive
+        inputs = TickInput(tick=tick, t=t, states=states, plant_alive=alive, requests=requests)
         out = self._core.step(inputs)
         for cmd in out.commands:
             self._cmd_pubs[cmd.robot].put(encode(cmd))

@@ -114,3 +114,23 @@ def _plant_time(rig: Rig) -> float:
     proc = rig.plant_cli("fault", "list", "--json")
     assert proc.returncode == 0, proc.stderr
     return float(json.loads(proc.stdout)["t"])
+
+
+def test_a_weak_wheel_outside_the_papers_model_is_seen_as_about_half_its_loss(rig: Rig) -> None:
+    """A wheel delivering (1 - γ) of its speed is not the paper's fault: it takes γ/2 of the
+    translation when driving straight, and it turns the robot toward the weak side. The
+    residual sees the translation deficit, so the controller detects it as a loss of about γ/2
+    and compensates that; the heading feedback (k3) corrects the turn. See docs/HIL.md."""
+    start_pair(rig)
+    goal(rig, 4.0, 0.0)
+    wait_status(rig, lambda s: s.robot("F2").v > 0.3, 10.0, "F2 moving")
+    fault = inject(rig, "F2", "wheel", "--gamma", "0.4", "--side", "left")
+    detected = first_event(rig, "F2", Mode.DETECTED, fault.start_t, 5.0)
+    assert detected.t - fault.start_t <= 0.25  # slower than loe when the robot is turning
+    compensated = first_event(rig, "F2", Mode.COMPENSATED, fault.start_t, 5.0)
+    # γ/2 = 0.2 driving straight; less while turning toward the strong side, more the other way
+    assert 0.08 <= compensated.gamma_est <= 0.32, compensated
+    final = wait_status(rig, settled, 45.0, "the formation settled with a weak wheel")
+    assert final.robot("F2").mode is Mode.COMPENSATED
+    assert not [e for e in rig.observer.event_log() if e.robot != "F2"]
+    assert_clean_exit(rig.stop_all(), rig.programs)

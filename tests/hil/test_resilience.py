@@ -1,0 +1,107 @@
+"""HIL scenarios 6 and 7: either program killed with SIGKILL, and a new one taking over."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+import zenoh
+
+from protocol.codec import decode
+from protocol.messages import Mode, RobotState, StateFlag
+from tests.hil.harness import Rig, assert_clean_exit
+from tests.hil.scenario import (
+    ROBOTS,
+    all_in,
+    first_event,
+    goal,
+    inject,
+    start_pair,
+    wait_status,
+)
+from tests.netutil import wait_for
+
+pytestmark = [pytest.mark.hil, pytest.mark.timeout(90)]
+CMD_TIMEOUT_S = 0.2  # ftc-plant run's default
+
+
+def test_plant_killed_makes_every_robot_stale_and_a_new_plant_resets_estimators(rig: Rig) -> None:
+    before = start_pair(rig)
+    goal(rig, 4.0, 0.0)
+    wait_status(rig, lambda s: s.robot("F2").v > 0.3, 10.0, "F2 moving")
+    fault = inject(rig, "F2", "loe", "--gamma", "0.3")
+    first_event(rig, "F2", Mode.COMPENSATED, fault.start_t, 5.0)
+    plant = next(p for p in rig.programs if p.name == "plant")
+    seen = len(rig.observer.event_log())
+    killed_at = time.monotonic()
+    plant.kill()
+
+    def all_stale() -> list[float] | None:
+        stale = {
+            e.robot: at for at, e in rig.observer.timed_events()[seen:] if e.to_mode is Mode.STALE
+        }
+        return [stale[r] for r in ROBOTS] if set(stale) == set(ROBOTS) else None
+
+    arrivals = wait_for(all_stale, 5.0, "every robot STALE")
+    assert max(arrivals) - killed_at <= 0.1, [round(a - killed_at, 4) for a in arrivals]
+
+    rig.start_plant("--seed", "3")
+    resumed = wait_status(
+        rig,
+        lambda s: s.plant_session not in (None, before.plant_session) and all_in(s, Mode.NOMINAL),
+        20.0,
+        "operation resumed on the new plant",
+    )
+    # F2's estimator was reset with the new session: no loss, nominal gain.
+    assert resumed.robot("F2").gamma_est == 0.0 and resumed.robot("F2").gain == 1.0
+    goal(rig, 1.0, 1.0)
+    wait_status(rig, lambda s: s.robot("L").v > 0.1, 10.0, "the leader driving again")
+    assert_clean_exit(rig.stop_all(), [p for p in rig.programs if p is not plant])
+
+
+def test_controller_killed_the_plant_stops_every_robot_and_a_new_controller_takes_over(
+    rig: Rig,
+) -> None:
+    before = start_pair(rig)
+    goal(rig, 6.0, 0.0)
+    wait_for(
+        lambda: True if all(abs(t.twist.v) > 0.2 for t in rig.observer.truths().values()) else None,
+        15.0,
+        "every robot driving",
+    )
+    flags: dict[str, int] = {}
+    rig.observer.session.declare_subscriber(rig.keys.all_states, lambda s: _flag(s, flags))
+    controller = next(p for p in rig.programs if p.name == "controller")
+    killed_at = time.monotonic()
+    controller.kill()
+
+    def stopped() -> float | None:
+        truths = rig.observer.truths()
+        still = [t for t in truths.values() if abs(t.twist.v) > 1e-3 or abs(t.twist.w) > 1e-3]
+        return time.monotonic() if len(truths) == 5 and not still else None
+
+    stopped_at = wait_for(stopped, 5.0, "every robot stopped by the plant")
+    assert stopped_at - killed_at <= CMD_TIMEOUT_S + 0.1 + 0.05  # + the observer's own polling
+    wait_for(lambda: True if len(flags) == 5 else None, 2.0, "cmd_timeout in every state")
+
+    rig.start_controller()
+    taken = wait_status(
+        rig,
+        lambda s: s.session != before.session and all_in(s, Mode.NOMINAL),
+        20.0,
+        "the new controller in charge",
+    )
+    assert taken.plant_session == before.plant_session  # the same plant, never restarted
+    goal(rig, 2.0, 2.0)
+    wait_for(
+        lambda: True if abs(rig.observer.truths()["L"].twist.v) > 0.1 else None,
+        10.0,
+        "the leader driving for the new controller",
+    )
+    assert_clean_exit(rig.stop_all(), [p for p in rig.programs if p is not controller])
+
+
+def _flag(sample: zenoh.Sample, flags: dict[str, int]) -> None:
+    state = decode(sample.payload.to_bytes(), RobotState)
+    if state.state_flags & StateFlag.CMD_TIMEOUT:
+        flags[state.robot] = state.flags
