@@ -448,16 +448,26 @@ class Controller:
             if robot.mode not in (Mode.STALE, Mode.FAILED):
                 v, w = out.v_mps, out.w_radps
                 ref = self._refs.get(robot.id)
-                if ref is not None and ref.ref is None and abs(v) > cfg.leader_speed_max_mps:
+                cap = self._leader_cap(robot)
+                if ref is not None and ref.ref is None and abs(v) > cap:
                     # The goal holder drives slower than the others can, keeping the curvature,
                     # so that followers can close up, and a faulty follower can keep up.
-                    scale = cfg.leader_speed_max_mps / abs(v)
+                    scale = cap / abs(v)
                     v, w = v * scale, w * scale
         else:
             robot.settle.reset()
         v, w = robot.track.limited(v, w)
         seq = robot.track.record(v, w)
         return Command(robot.id, self.session, seq, answers, Twist(v, w))
+
+    def _leader_cap(self, robot: _Robot) -> float:
+        """The goal holder's commanded-speed cap. Compensating a loss γ̂ raises it to
+        cap/(1 − γ̂), so the speed the robot delivers is the cap again: the cap is this
+        project's addition and must not undo the paper's compensation of a faulty leader."""
+        cap = self.config.leader_speed_max_mps
+        if robot.mode in (Mode.COMPENSATED, Mode.SATURATED) and robot.est.gamma < 1.0:
+            cap /= 1.0 - robot.est.gamma
+        return min(cap, self.config.limits.v_max_mps)
 
     def _command_tick(self) -> int:
         newest = -1

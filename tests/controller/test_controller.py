@@ -378,3 +378,14 @@ def test_the_goal_holder_drives_slower_than_the_followers_can() -> None:
             top[c.robot] = max(top.get(c.robot, 0.0), abs(c.twist.v))
     assert top["L"] == pytest.approx(0.3)
     assert all(top[r] > 0.9 for r in ("F1", "F2", "F3", "F4"))
+
+
+def test_a_compensated_leader_may_command_more_to_deliver_its_cap() -> None:
+    """With γ̂ = 0.4 compensated, the leader commands up to 0.5 / 0.6 m/s, delivering 0.5."""
+    ctl, plant = solo(leader_speed_max_mps=0.5)
+    trace = run_lockstep(ctl, plant, 400, schedule=loe_at({100: {"R": 0.4}}))
+    assert trace.outputs[-1].robots[0].mode is Mode.COMPENSATED
+    gamma = trace.outputs[-1].robots[0].gamma_est
+    top = max(abs(o.commands[0].twist.v) for o in trace.outputs[-50:])
+    assert top == pytest.approx(0.5 / (1.0 - gamma), rel=1e-6)
+    assert max(abs(o.commands[0].twist.v) for o in trace.outputs[50:100]) == pytest.approx(0.5)
