@@ -10,8 +10,6 @@ fails, also when the test fails.
 
 from __future__ import annotations
 
-import os
-import signal
 import subprocess
 import sys
 import threading
@@ -29,61 +27,9 @@ from protocol.keys import Keys
 from protocol.messages import Event, Mode, PlantStatus, RobotTruth, Status
 from protocol.session import Role, ZenohSettings, open_session
 from tests.netutil import endpoint, free_port, wait_for
+from tools.fleet import BIN, STOP_BOUND_S, Program, launch
 
-BIN = Path(sys.executable).parent
-STOP_BOUND_S = 2.0  # the programs promise exit 0 within 2 s of SIGINT
 T = TypeVar("T")
-
-
-@dataclass
-class Program:
-    name: str
-    argv: list[str]
-    log: Path
-    proc: subprocess.Popen[bytes]
-    stopped: bool = False
-
-    @property
-    def pid(self) -> int:
-        return self.proc.pid
-
-    def alive(self) -> bool:
-        return self.proc.poll() is None
-
-    def tail(self, lines: int = 40) -> str:
-        text = self.log.read_text(errors="replace") if self.log.exists() else ""
-        return "\n".join(text.splitlines()[-lines:])
-
-    def interrupt(self, bound_s: float = STOP_BOUND_S) -> tuple[int, float]:
-        """SIGINT, wait for exit; returns (exit code, seconds taken). Kills on timeout."""
-        start = time.monotonic()
-        if self.alive():
-            self.proc.send_signal(signal.SIGINT)
-        try:
-            code = self.proc.wait(timeout=bound_s + 3.0)
-        except subprocess.TimeoutExpired:
-            self.kill()
-            raise AssertionError(
-                f"{self.name} ignored SIGINT for {bound_s + 3.0} s\n{self.tail()}"
-            ) from None
-        self.stopped = True
-        return code, time.monotonic() - start
-
-    def kill(self) -> None:
-        """SIGKILL the program's whole process group and reap it."""
-        try:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        self.proc.wait(timeout=10)
-        self.stopped = True
-
-    def group_gone(self) -> bool:
-        try:
-            os.killpg(self.proc.pid, 0)
-        except ProcessLookupError:
-            return True
-        return False
 
 
 @dataclass
@@ -191,13 +137,7 @@ class Rig:
 
     def start(self, name: str, program: str, args: Sequence[str], listen: bool) -> Program:
         log = self.workdir / f"{name}-{len(self.programs)}.log"
-        argv = [str(BIN / program), *args, *self._zenoh_flags(listen)]
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        with log.open("wb") as out:
-            proc = subprocess.Popen(
-                argv, stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True
-            )
-        prog = Program(name, argv, log, proc)
+        prog = launch(name, [str(BIN / program), *args, *self._zenoh_flags(listen)], log)
         self.programs.append(prog)
         return prog
 
@@ -263,7 +203,7 @@ class Rig:
                 if not prog.stopped:
                     try:
                         prog.interrupt()
-                    except AssertionError:
+                    except TimeoutError:
                         pass
         finally:
             for prog in self.programs:
