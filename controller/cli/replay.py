@@ -8,9 +8,6 @@ from typing import Annotated
 import msgpack
 import typer
 
-from controller.core.api import TickInput
-from controller.service.recorder import Recording, RecordingError
-from controller.service.setup import CoreSetup
 from protocol.cli_options import EXIT_FAILED, fail
 from protocol.codec import from_plain, plain
 from protocol.errors import ConfigError, DecodeError
@@ -28,6 +25,11 @@ def replay(
     file: Annotated[Path, typer.Argument(help="A recording made with `run --record FILE`.")],
 ) -> None:
     """Re-run the core on every recorded tick; exit 0 only if every output matches exactly."""
+    # Imported here, not at the top: the other commands must start fast (no numpy).
+    from controller.core.api import TickInput
+    from controller.service.recorder import Recording, RecordingError
+    from controller.service.setup import CoreSetup
+
     try:
         with Recording(file) as recording:
             core = CoreSetup.from_plain(recording.setup).build()

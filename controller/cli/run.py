@@ -13,10 +13,6 @@ from typing import Annotated
 
 import typer
 
-from controller.service.node import ControllerNode, ServiceOptions
-from controller.service.realtime import RealtimeError, pin_cpu, set_fifo_priority
-from controller.service.recorder import Recorder
-from controller.service.setup import make_setup, parse_waypoint
 from protocol.cli_options import EXIT_FAILED, EXIT_REFUSED, fail, zenoh_options
 from protocol.errors import ConfigError
 from protocol.messages import Strategy
@@ -68,6 +64,12 @@ def run(
     link: ZenohSettings,
 ) -> None:
     """Run the formation controller until SIGINT/SIGTERM (or --duration)."""
+    # Imported here, not at the top: the other commands must start fast (no numpy).
+    from controller.service.node import ControllerNode, ServiceOptions
+    from controller.service.realtime import RealtimeError, pin_cpu, set_fifo_priority
+    from controller.service.recorder import Recorder
+    from controller.service.setup import make_setup, parse_waypoint
+
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     if not 1.0 <= rate <= 1000.0:
         raise fail(f"--rate must be in [1, 1000] Hz, got {rate:g}", EXIT_REFUSED)

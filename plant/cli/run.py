@@ -6,11 +6,8 @@ with the reason), prints one start-up line on stderr, runs until SIGINT, SIGTERM
 protocol's messages beyond handing them to the node.
 """
 
-# No `from __future__ import annotations` here: typer reads the options from the evaluated
-# `Annotated[...]` hints of the signature that `zenoh_options` rebuilds.
+from __future__ import annotations
 
-import math
-import secrets
 import signal
 import sys
 from pathlib import Path
@@ -19,69 +16,11 @@ from typing import Annotated
 
 import typer
 
-from plant.node import NodeOptions, PlantNode
-from plant.scene import Scene, default_scene, load_scene
-from plant.schedule import check_schedule, load_fault_schedule
-from plant.sim import Simulator
-from plant.world import joint_demand
 from protocol.cli_options import fail, zenoh_options
 from protocol.errors import ConfigError
-from protocol.messages import FaultSpec
 from protocol.session import Role, ZenohSettings, build_config, describe, open_session
 
 app = typer.Typer()
-
-
-def _positive(name: str, value: float) -> None:
-    if not (math.isfinite(value) and value > 0.0):
-        raise ConfigError(f"{name} must be a number > 0, got {value!r}")
-
-
-def _warn_weak_joints(sim: Simulator) -> None:
-    for spec in sim.scene.robots:
-        demand = joint_demand(spec, sim.world.substeps)
-        if spec.traction_force_n < demand.force_n or spec.traction_torque_nm < demand.torque_nm:
-            sys.stderr.write(
-                f"ftc-plant: warning: robot {spec.id!r}: traction limits below "
-                f"{demand.force_n:.0f} N / {demand.torque_nm:.0f} N m: it will lag its commands "
-                "when accelerating hard (see docs/PLANT.md)\n"
-            )
-
-
-def _prepare(
-    scene_file: Path | None,
-    schedule_file: Path | None,
-    seed: int,
-    rate_hz: float,
-    physics_dt_s: float,
-    cmd_timeout_s: float,
-    lockstep_timeout_s: float,
-    duration_s: float | None,
-) -> tuple[Simulator, tuple[FaultSpec, ...]]:
-    _positive("--rate", rate_hz)
-    _positive("--lockstep-timeout", lockstep_timeout_s)
-    if duration_s is not None:
-        _positive("--duration", duration_s)
-    scene: Scene = default_scene() if scene_file is None else load_scene(scene_file)
-    schedule: tuple[FaultSpec, ...] = ()
-    if schedule_file is not None:
-        schedule = load_fault_schedule(schedule_file)
-        try:
-            check_schedule(schedule, scene.ids)
-        except ConfigError as exc:
-            raise ConfigError(f"--fault-schedule {schedule_file}: {exc}") from None
-    sim = Simulator(
-        scene,
-        seed=seed,
-        # Not from the seed: two incarnations with the same seed must still tell apart.
-        session=secrets.randbits(64),
-        control_period_s=1.0 / rate_hz,
-        physics_dt_s=physics_dt_s,
-        cmd_timeout_s=cmd_timeout_s,
-    )
-    for spec in schedule:
-        sim.faults.set(spec, 0.0)
-    return sim, schedule
 
 
 @app.command()
@@ -114,14 +53,18 @@ def run(
     ] = None,
 ) -> None:
     """Run the simulated robots until SIGINT/SIGTERM (or --duration)."""
+    # Imported here, not at the top: `ftc-plant fault ...` must start fast (no numpy, pymunk).
+    from plant.launch import prepare, warn_weak_joints
+    from plant.node import NodeOptions, PlantNode
+
     try:
-        sim, schedule = _prepare(
+        sim, schedule = prepare(
             scene, fault_schedule, seed, rate, physics_dt, cmd_timeout, lockstep_timeout, duration
         )
         conf_line = describe(build_config(link, Role.LISTENER))
     except ConfigError as exc:
         raise fail(str(exc), 2) from None
-    _warn_weak_joints(sim)
+    warn_weak_joints(sim)
     stopping: list[int] = []
 
     def on_signal(signum: int, _frame: FrameType | None) -> None:

@@ -1,0 +1,55 @@
+"""`python -m tools.demo [--duration S] [--seed N] [--lockstep] [--out DIR]`: `make demo`.
+
+Starts `ftc-plant run` and `ftc-controller run` as two processes on a free loopback port, sends
+the leader along a route with `ftc-controller route`, injects the paper's Figure 2 faults with
+`ftc-plant fault set` while both run (leader γ = 0.5 at 1 s, F1 0.1 at 2 s, F2 0.2 at 3 s, F3 0.1
+at 4 s, F4 0.5 at 5 s, counted from the route), shows the controller's events and modes live,
+stops both cleanly, and writes the run to runs/<timestamp>/: the controller's recording, the
+programs' logs, report.md with the per-robot table, and PNG plots.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from datetime import datetime
+from pathlib import Path
+
+from tools.demo.report import analyse, write_report
+from tools.demo.scenario import DemoOptions, run_demo
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="make demo ARGS=...", description=__doc__.split("\n\n")[0]
+    )
+    parser.add_argument(
+        "--duration", type=float, default=15.0, help="seconds after the route starts (default 15)"
+    )
+    parser.add_argument("--seed", type=int, default=2, help="the plant's seed (initial poses)")
+    parser.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="plant and controller in lockstep (faults from a schedule file)",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, help="run directory (default runs/<timestamp>)"
+    )
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    args = parser.parse_args(argv)
+    if args.duration < 6.0:
+        parser.error("--duration must be at least 6 s: the last fault comes at 5 s")
+    out = args.out or Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
+    out.mkdir(parents=True, exist_ok=True)
+    options = DemoOptions(duration_s=args.duration, seed=args.seed, lockstep=args.lockstep, out=out)
+    run = run_demo(options)
+    result = analyse(run)
+    report = write_report(run, result, plots=not args.no_plots)
+    print()
+    print(result.table_markdown())
+    print(f"\nrun written to {out}/ (report: {report})")
+    return 0 if run.clean_exit else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
