@@ -51,6 +51,7 @@ def write_plots(series: Series, run: DemoRun, out: Path) -> list[str]:
         ylabel="estimated loss γ̂",
         title="Fault estimates (dotted: injected γ and onset)",
         ylim=(-0.02, 1.0),
+        xlim=(-1.0, float(t[-1])),
     )
     ax.legend(ncol=5, fontsize=8)
     save(fig, "gamma.png")

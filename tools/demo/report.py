@@ -70,6 +70,16 @@ def _f(value: float, digits: int) -> str:
     return "—" if math.isnan(value) else f"{value:.{digits}f}"
 
 
+def route_start(run: DemoRun) -> float:
+    """The plant time of the tick that applied the route (the scenario's t = 0, measured)."""
+    with Recording(run.recording) as recording:
+        for record in recording.ticks():
+            if any(r["op"] == "route" for r in record.inputs["requests"]):
+                states = record.inputs["states"]
+                return max(s["t"] for s in states) if states else run.route_t0
+    return run.route_t0
+
+
 def _series(run: DemoRun) -> Series:
     times: list[float] = []
     cols: dict[str, dict[str, list[float]]] = {
@@ -120,6 +130,7 @@ def _settled_since(t: np.ndarray, settled: np.ndarray) -> float:
 
 
 def analyse(run: DemoRun) -> DemoResult:
+    run.route_t0 = route_start(run)
     series = _series(run)
     rows = []
     for robot in ROBOTS:

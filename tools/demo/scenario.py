@@ -186,7 +186,8 @@ def run_demo(options: DemoOptions) -> DemoRun:
                 # from a route start a few seconds ahead, then send the route at that time.
                 asked = time.monotonic()
                 now_t, now_wall, _ = _plant_now(endpoint)
-                lead_s = max(ROUTE_LEAD_S, 3.0 * (now_wall - asked))  # slower on a busy machine
+                # Five commands side by side and the route: slower on a busy machine.
+                lead_s = max(ROUTE_LEAD_S, 2.0 + 5.0 * (now_wall - asked))
                 run.route_t0 = now_t + lead_s
                 run.faults = _inject(endpoint, run.route_t0)
                 route_latency_s = now_wall - asked
