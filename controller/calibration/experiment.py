@@ -1,0 +1,279 @@
+"""One experiment of the paper's method, in-process: the plant's physics and the controller core in
+lockstep, tick by tick, and the settling time of every robot measured from the error series.
+
+    setup = Setup(default_scene(), default_formation())
+    result = run_trial(setup, Trial(gamma=0.4, gain=2.0, seed=0))
+    result.settling_s        # per robot, formation order; NaN: never settled within the horizon
+    result.formation_s       # max over robots; NaN if any robot never settled
+
+A calibration trial (§9.2, §13 of the paper) has the loss of effectiveness γ on every robot from
+t = 0 and the scalar gain held at x for the whole run (strategy `off`, x_nom = x): the formation
+starts from the scene's seeded poses and the leader drives to a goal `goal_ahead_m` straight ahead
+of its initial pose, keeping its heading. A compensation trial (`run_compensation`) first drives
+the healthy formation to such a goal until it has settled, then, at the same tick, gives the
+leader a second goal and injects the fault, with the strategy under test.
+
+Settling time (paper §11): the time after which a robot's error stays within `settle_fraction` of
+its value at the start of the leg (the first tick, with the goal already set), never narrower
+than `settle_floor_m` (default: the law's precision ε, see docs/CALIBRATION.md); NaN when the
+error is still outside at the end of the leg. A leg ends at its horizon, or earlier once every
+robot has been inside its band and at rest for `REST_S`: nothing can then move it out again.
+
+This module does not know Zenoh, the wall clock, processes, the command line or the fitting.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from controller.core.api import TickInput, TickOutput
+from controller.core.config import CoreConfig
+from controller.core.controller import Controller
+from controller.core.formation import Formation
+from controller.core.kinematics import Pose2, compose, wrap
+from controller.core.settling import settling_time
+from controller.core.table import CoefficientTable, builtin_table
+from plant.scene import Scene
+from plant.sim import Simulator
+from protocol.errors import ConfigError
+from protocol.messages import (
+    FaultKind,
+    FaultSpec,
+    GoalOp,
+    GoalRequest,
+    Mode,
+    RobotStatus,
+    Strategy,
+    Waypoint,
+)
+
+PLANT_SESSION = 1  # fixed ids: a trial is a function of its inputs
+CONTROLLER_SESSION = 2
+# At rest: every commanded |v| and |w| below these for REST_S while every error is in its band.
+REST_V_MPS = 0.005
+REST_W_RADPS = 0.02
+REST_S = 0.5
+
+
+@dataclass(frozen=True, slots=True)
+class Setup:
+    """What every trial of a sweep shares. Raises ConfigError when it cannot describe a trial."""
+
+    scene: Scene
+    formation: Formation
+    base: CoreConfig = field(default_factory=CoreConfig)  # every field but the gain, strategy
+    horizon_s: float = 20.0  # length of the measured leg
+    goal_ahead_m: float = 1.0  # the leader's goal: this far straight ahead, same heading
+    settle_fraction: float = 0.02  # the paper's 2 % rule
+    settle_floor_m: float | None = None  # narrowest band; None: base.epsilon_m; 0: paper exactly
+    physics_dt_s: float = 0.001
+
+    def __post_init__(self) -> None:
+        if set(self.scene.ids) != set(self.formation.robots):
+            raise ConfigError(
+                f"the scene's robots ({', '.join(self.scene.ids)}) are not the formation's "
+                f"({', '.join(self.formation.robots)})"
+            )
+        _check(self.horizon_s, "horizon", 0.1, 3600.0, "s")
+        _check(self.goal_ahead_m, "goal distance", 0.05, 1000.0, "m")
+        _check(self.settle_fraction, "settle fraction", 1e-6, 1.0, "")
+        if self.settle_floor_m is not None:
+            _check(self.settle_floor_m, "settle floor", 0.0, 10.0, "m")
+
+    @property
+    def floor_m(self) -> float:
+        return self.base.epsilon_m if self.settle_floor_m is None else self.settle_floor_m
+
+    @property
+    def ticks(self) -> int:
+        return max(1, round(self.horizon_s / self.base.period_s))
+
+
+@dataclass(frozen=True, slots=True)
+class Trial:
+    """One calibration run: loss γ on every robot from t = 0, gain fixed at x."""
+
+    gamma: float
+    gain: float
+    seed: int
+
+    def __post_init__(self) -> None:
+        _check(self.gamma, "fault level", 0.0, 1.0, "")
+        _check(self.gain, "gain", 1e-3, 1e3, "")
+        if self.seed < 0:
+            raise ConfigError(f"seed must be >= 0, got {self.seed}")
+
+
+@dataclass(frozen=True, slots=True)
+class Leg:
+    """The measured part of a run: per robot, its settling time and what its modes were."""
+
+    robots: tuple[str, ...]  # formation order
+    settling_s: tuple[float, ...]  # NaN: still outside its band when the leg ended
+    initial_error_m: tuple[float, ...]  # error at the leg's first tick (the 2 % reference)
+    final_error_m: tuple[float, ...]
+    modes: tuple[frozenset[Mode], ...]  # every mode each robot was in during the leg
+    max_gain: tuple[float, ...]  # the largest gain in force during the leg, per robot
+    duration_s: float  # how long the leg ran (the horizon, or less when it came to rest)
+    at_rest: bool  # it ended because every robot was in its band and at rest
+
+    @property
+    def failed(self) -> tuple[str, ...]:
+        """Robots that went FAILED during the leg."""
+        return tuple(r for r, m in zip(self.robots, self.modes, strict=True) if Mode.FAILED in m)
+
+    @property
+    def stale(self) -> tuple[str, ...]:
+        """Robots that went STALE during the leg."""
+        return tuple(r for r, m in zip(self.robots, self.modes, strict=True) if Mode.STALE in m)
+
+    @property
+    def formation_s(self) -> float:
+        """Settling time of the formation: the slowest robot's; NaN if any never settled."""
+        return max(self.settling_s) if all(math.isfinite(s) for s in self.settling_s) else math.nan
+
+    @property
+    def mean_s(self) -> float:
+        """Mean of the robots' settling times; NaN if any never settled."""
+        return math.fsum(self.settling_s) / len(self.settling_s)
+
+
+@dataclass(frozen=True, slots=True)
+class TrialResult:
+    trial: Trial
+    leg: Leg
+
+
+def settling_time_banded(
+    times_s: Sequence[float], errors: Sequence[float], fraction: float, floor_m: float
+) -> float:
+    """The paper's rule with a band of max(fraction·|errors[0]|, floor_m); see settling_time."""
+    if not errors:
+        return math.nan
+    e0 = abs(errors[0])
+    if e0 > 0.0:
+        return settling_time(times_s, errors, max(fraction, floor_m / e0))
+    if len(times_s) != len(errors):
+        raise ValueError(f"times_s has {len(times_s)} samples, errors {len(errors)}")
+    outside = [i for i, e in enumerate(errors) if not abs(e) <= floor_m]
+    if not outside:
+        return 0.0
+    last = outside[-1]
+    return math.nan if last == len(errors) - 1 else float(times_s[last + 1] - times_s[0])
+
+
+class Rig:
+    """A simulator and a controller core in lockstep; `leg` runs one measured leg."""
+
+    def __init__(self, setup: Setup, config: CoreConfig, table: CoefficientTable, seed: int):
+        self.setup = setup
+        self.sim = Simulator(
+            setup.scene,
+            seed=seed,
+            session=PLANT_SESSION,
+            control_period_s=config.period_s,
+            physics_dt_s=setup.physics_dt_s,
+        )
+        self.core = Controller(config, setup.formation, table, CONTROLLER_SESSION)
+
+    def goal_ahead(self) -> Waypoint:
+        """`goal_ahead_m` straight ahead of the leader's measured pose, with its heading."""
+        root = self.setup.formation.root
+        state = next(s for s in self.sim.states() if s.robot == root)
+        here = Pose2(state.pose.x, state.pose.y, state.pose.theta)
+        goal = compose(here, Pose2(self.setup.goal_ahead_m, 0.0, 0.0))
+        return Waypoint(goal.x, goal.y, wrap(goal.theta))
+
+    @property
+    def period_s(self) -> float:
+        return self.sim.control_period_s
+
+    def _step(self, requests: tuple[GoalRequest, ...] = ()) -> TickOutput:
+        sim = self.sim
+        out = self.core.step(TickInput(sim.tick, sim.t, sim.states(), True, requests))
+        for cmd in out.commands:
+            sim.command(cmd)
+        sim.step()
+        return out
+
+    def leg(
+        self, goal: Waypoint, faults: Sequence[FaultSpec] = (), max_s: float | None = None
+    ) -> Leg:
+        """Set the faults (acting from this tick's step on), send the goal, run until at rest
+        or for `max_s` (default: the setup's horizon), and measure every robot.
+
+        errors[i][k] is robot i's error in the core's output for the k-th state of the leg,
+        taken k periods after the leg started.
+        """
+        setup = self.setup
+        for spec in faults:
+            self.sim.set_fault(spec)
+        ticks = setup.ticks if max_s is None else max(1, round(max_s / self.period_s))
+        rest_ticks = max(1, round(REST_S / self.period_s))
+        out = self._step((GoalRequest(GoalOp.GOAL, (goal,)),))
+        robots = tuple(r.robot for r in out.robots)
+        bands = [max(setup.settle_fraction * r.error_m, setup.floor_m) for r in out.robots]
+        errors = [[r.error_m] for r in out.robots]
+        max_gain = [r.gain for r in out.robots]
+        modes: list[set[Mode]] = [{r.mode} for r in out.robots]
+        at_rest = 0
+        for _ in range(ticks):
+            if at_rest >= rest_ticks:
+                break
+            out = self._step()
+            for i, r in enumerate(out.robots):
+                errors[i].append(r.error_m)
+                max_gain[i] = max(max_gain[i], r.gain)
+                modes[i].add(r.mode)
+            at_rest = at_rest + 1 if _resting(out.robots, bands) else 0
+        times = [k * self.period_s for k in range(len(errors[0]))]
+        return Leg(
+            robots=robots,
+            settling_s=tuple(
+                settling_time_banded(times, e, setup.settle_fraction, setup.floor_m) for e in errors
+            ),
+            initial_error_m=tuple(e[0] for e in errors),
+            final_error_m=tuple(e[-1] for e in errors),
+            modes=tuple(frozenset(m) for m in modes),
+            max_gain=tuple(max_gain),
+            duration_s=times[-1],
+            at_rest=at_rest >= rest_ticks,
+        )
+
+
+def _resting(robots: Sequence[RobotStatus], bands: Sequence[float]) -> bool:
+    return all(
+        r.error_m <= band and abs(r.v) <= REST_V_MPS and abs(r.w) <= REST_W_RADPS
+        for r, band in zip(robots, bands, strict=True)
+    )
+
+
+def loe_everywhere(robots: Sequence[str], gamma: float) -> tuple[FaultSpec, ...]:
+    """A loss of effectiveness γ on each robot, from now on (none when γ = 0)."""
+    if gamma == 0.0:
+        return ()
+    return tuple(FaultSpec(robot, FaultKind.LOE, gamma=gamma) for robot in robots)
+
+
+def trial_config(setup: Setup, gain: float) -> CoreConfig:
+    """The core for a calibration trial: gain held at x (strategy off, x_nom = x)."""
+    return dataclasses.replace(
+        setup.base, x_nom=gain, x_max=max(gain, setup.base.x_max), strategy=Strategy.OFF
+    )
+
+
+def run_trial(setup: Setup, trial: Trial) -> TrialResult:
+    """One calibration run (module docstring). Deterministic: a function of its arguments."""
+    rig = Rig(setup, trial_config(setup, trial.gain), builtin_table(), trial.seed)
+    leg = rig.leg(rig.goal_ahead(), loe_everywhere(setup.formation.robots, trial.gamma))
+    return TrialResult(trial, leg)
+
+
+def _check(value: float, what: str, lo: float, hi: float, unit: str) -> None:
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise ConfigError(
+            f"{what} must be in [{lo:g}, {hi:g}] {unit}".rstrip() + f", got {value!r}"
+        )

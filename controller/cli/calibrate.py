@@ -1,0 +1,157 @@
+"""`ftc-controller calibrate`: measure this plant's settling time against gain at each fault level
+and fit the coefficient table that `run --table` and `gains --table` load (docs/CALIBRATION.md).
+
+In-process (plant physics and controller core in lockstep), no Zenoh, no wall clock.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+
+from controller.calibration.fit import FitError
+from controller.calibration.plots import PlotError, plot_calibration
+from controller.calibration.report import calibration_plain, table_2, versus_table_4
+from controller.calibration.sweep import Calibration, FitRange, Grid, Metric, calibrate
+from controller.cli._calibration import (
+    FormationFile,
+    GoalAhead,
+    Horizon,
+    Jobs,
+    JsonOut,
+    Levels,
+    PlotDir,
+    SceneFile,
+    Seeds,
+    SettleFloor,
+    check_counts,
+    echo_json,
+    make_setup,
+    parse_gains,
+    parse_levels,
+    progress_bar,
+)
+from controller.core.table import dump_table
+from protocol.cli_options import EXIT_FAILED, EXIT_REFUSED, fail
+from protocol.errors import ConfigError
+
+app = typer.Typer()
+
+DEFAULT_LEVELS = "0.2,0.4,0.6,0.8"
+DEFAULT_GAINS = "0.5:6:0.25"
+DEFAULT_SEEDS = 2  # 4 levels × 23 gains × 2 seeds in about a minute on 2 cores
+DEFAULT_HORIZON_S = 20.0
+DEFAULT_GOAL_AHEAD_M = 1.0
+
+
+@app.command("calibrate")
+def calibrate_command(
+    levels: Levels = DEFAULT_LEVELS,
+    gains: Annotated[
+        str,
+        typer.Option("--gains", help="Gains x: start:stop:step (stop included) or a,b,c."),
+    ] = DEFAULT_GAINS,
+    seeds: Seeds = DEFAULT_SEEDS,
+    horizon: Horizon = DEFAULT_HORIZON_S,
+    goal_ahead: GoalAhead = DEFAULT_GOAL_AHEAD_M,
+    settle_floor: SettleFloor = None,
+    metric: Annotated[
+        Metric, typer.Option("--metric", help="Settling time fitted: the formation's or mean.")
+    ] = Metric.FORMATION,
+    fit_range: Annotated[
+        FitRange,
+        typer.Option("--fit-range", help="falling: only gains up to the best one; all: every."),
+    ] = FitRange.FALLING,
+    scene: SceneFile = None,
+    formation: FormationFile = None,
+    jobs: Jobs = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Write the coefficient table TOML here.")
+    ] = None,
+    plot: PlotDir = None,
+    json_out: JsonOut = False,
+) -> None:
+    """Sweep gains × fault levels × seeds, fit y = a·e^(−b·x) + c per level, write the table."""
+    try:
+        level_values = parse_levels(levels)
+        gain_values = parse_gains(gains)
+        workers = check_counts(seeds, jobs)
+        setup = make_setup(
+            scene=scene,
+            formation=formation,
+            horizon_s=horizon,
+            goal_ahead_m=goal_ahead,
+            settle_floor_m=settle_floor,
+        )
+    except ConfigError as exc:
+        raise fail(str(exc), EXIT_REFUSED) from None
+    grid = Grid(level_values, gain_values, seeds)
+    with progress_bar("calibrating", json_out) as progress:
+        cal = calibrate(
+            setup, grid, metric=metric, fit_range=fit_range, jobs=workers, progress=progress
+        )
+    source = _source(cal, levels, gains, horizon, goal_ahead, setup.floor_m, scene, formation)
+    toml = dump_table(cal.table(source)) if cal.ok else None
+    if toml is not None and out is not None:
+        try:
+            out.write_text(toml, encoding="utf-8")
+        except OSError as exc:
+            raise fail(f"cannot write {out}: {exc.strerror or exc}", EXIT_FAILED) from None
+    if json_out:
+        echo_json(calibration_plain(cal, setup, toml, str(out) if out and toml else None))
+    else:
+        _print(cal, setup.floor_m, out if toml else None)
+    if plot is not None:
+        try:
+            paths = plot_calibration(cal, plot)
+        except PlotError as exc:
+            raise fail(str(exc), EXIT_FAILED) from None
+        if not json_out:
+            typer.echo(f"figures: {', '.join(str(p) for p in paths)}")
+    if not cal.ok:
+        bad = next(lv for lv in cal.levels if lv.fit is None)
+        raise fail(str(FitError(f"level γ = {bad.gamma:g}: {bad.error}")), EXIT_FAILED)
+
+
+def _print(cal: Calibration, floor_m: float, out: Path | None) -> None:
+    console = Console()
+    title = (
+        f"Settling time vs gain on this plant ({cal.metric.value} settling time, "
+        f"2 % rule, band ≥ {floor_m:g} m; {cal.grid.seeds} seed(s))"
+    )
+    console.print(table_2(cal, title))
+    if cal.ok:
+        console.print(versus_table_4(cal.table("")))
+    for lv in cal.levels:
+        if lv.failed_runs or lv.stale_runs:
+            console.print(
+                f"warning: γ = {lv.gamma:g}: {lv.failed_runs} run(s) with a robot FAILED, "
+                f"{lv.stale_runs} with a robot STALE (their settling times are NaN or late)"
+            )
+    if out is not None:
+        console.print(f"table written to {out}")
+    elif cal.ok:
+        console.print("table not written (use --out FILE)")
+
+
+def _source(
+    cal: Calibration,
+    levels: str,
+    gains: str,
+    horizon_s: float,
+    goal_ahead_m: float,
+    floor_m: float,
+    scene: Path | None,
+    formation: Path | None,
+) -> str:
+    """How the table was made, without a date, so the same inputs give the same bytes."""
+    return (
+        f"ftc-controller calibrate: levels {levels}; gains {gains} ({len(cal.grid.gains)}); "
+        f"seeds 0-{cal.grid.seeds - 1}; horizon {horizon_s:g} s; goal {goal_ahead_m:g} m "
+        f"ahead; loe on every robot from t = 0, gain held; {cal.metric.value} settling time, "
+        f"2 % rule, band >= {floor_m:g} m; fit range {cal.fit_range.value}; "
+        f"scene {scene or 'built-in'}; formation {formation or 'built-in'}"
+    )
