@@ -122,6 +122,7 @@ def _bars(
         bars = ax.bar(pos, heights, width, label=name)
         for bar, v in zip(bars, values, strict=True):
             if not math.isfinite(v):
+                bar.set_edgecolor(bar.get_facecolor())
                 bar.set_fill(False)
                 bar.set_hatch("//")
     ax.set_xticks(np.arange(len(groups)), groups)

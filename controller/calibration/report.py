@@ -67,31 +67,44 @@ def _leg(leg: Leg) -> dict[str, Any]:
 
 
 def table_2(cal: Calibration, title: str) -> Table:
-    """The layout of the paper's Table 2, with what our plant adds."""
+    """The layout of the paper's Table 2, with what our plant adds: the points left out, and the
+    gain x* with the lowest settling time (beyond it more gain did not help)."""
     t = Table(title=title)
-    for name in ("γ", "a", "b", "c", "SSE", "RMSE", "points", "never settled", "above x*"):
+    for name in ("γ", "a", "b", "c", "SSE", "RMSE", "points", "never", "above x*", "x*"):
         t.add_column(name, justify="right")
-    t.add_column("x* (best)", justify="right")
-    t.add_column("note")
     for lv in cal.levels:
         f = lv.fit
-        note = lv.error or ("b at the search bound: degenerate fit" if f and f.b_at_bound else "")
-        if lv.failed_runs or lv.stale_runs:
-            note = f"{note}; {lv.failed_runs} run(s) FAILED, {lv.stale_runs} STALE".lstrip("; ")
+        coefficients = (
+            (cell(f.a, 4), cell(f.b, 4), cell(f.c, 4), cell(f.sse, 4), cell(f.rmse, 4))
+            if f
+            else ("—",) * 5
+        )
         t.add_row(
             f"{lv.gamma:g}",
-            cell(f.a, 4) if f else "—",
-            cell(f.b, 4) if f else "—",
-            cell(f.c, 4) if f else "—",
-            cell(f.sse, 4) if f else "—",
-            cell(f.rmse, 4) if f else "—",
+            *coefficients,
             str(lv.used),
             str(lv.never_settled),
             str(lv.past_cut),
             cell(lv.best_gain),
-            note,
         )
     return t
+
+
+def table_2_notes(cal: Calibration) -> list[str]:
+    """What the table cannot show: levels that did not fit, degenerate fits, FAILED runs."""
+    notes = []
+    for lv in cal.levels:
+        g = f"γ = {lv.gamma:g}"
+        if lv.fit is None:
+            notes.append(f"{g}: no fit: {lv.error}")
+        elif lv.fit.b_at_bound:
+            notes.append(f"{g}: b is at the edge of the searched range: a degenerate fit")
+        if lv.failed_runs or lv.stale_runs:
+            notes.append(
+                f"warning: {g}: {lv.failed_runs} run(s) with a robot FAILED, {lv.stale_runs} "
+                "with a robot STALE (a FAILED robot is stopped: that run's time is NaN or late)"
+            )
+    return notes
 
 
 def versus_table_4(table: CoefficientTable) -> Table:

@@ -158,5 +158,12 @@ def progress_bar(description: str, quiet: bool) -> Iterator[ProgressFn]:
         yield update
 
 
+def console() -> Console:
+    """stdout; 120 columns wide when it is not a terminal (a file, a pipe), so that the tables
+    keep the paper's layout instead of wrapping at rich's default of 80."""
+    out = Console()
+    return out if out.is_terminal else Console(width=120)
+
+
 def echo_json(data: Any) -> None:
     typer.echo(json.dumps(data, indent=2, allow_nan=False))

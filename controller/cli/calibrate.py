@@ -10,11 +10,15 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.console import Console
 
 from controller.calibration.fit import FitError
 from controller.calibration.plots import PlotError, plot_calibration
-from controller.calibration.report import calibration_plain, table_2, versus_table_4
+from controller.calibration.report import (
+    calibration_plain,
+    table_2,
+    table_2_notes,
+    versus_table_4,
+)
 from controller.calibration.sweep import Calibration, FitRange, Grid, Metric, calibrate
 from controller.cli._calibration import (
     FormationFile,
@@ -28,6 +32,7 @@ from controller.cli._calibration import (
     Seeds,
     SettleFloor,
     check_counts,
+    console,
     echo_json,
     make_setup,
     parse_gains,
@@ -117,24 +122,20 @@ def calibrate_command(
 
 
 def _print(cal: Calibration, floor_m: float, out: Path | None) -> None:
-    console = Console()
+    out_console = console()
     title = (
         f"Settling time vs gain on this plant ({cal.metric.value} settling time, "
         f"2 % rule, band ≥ {floor_m:g} m; {cal.grid.seeds} seed(s))"
     )
-    console.print(table_2(cal, title))
+    out_console.print(table_2(cal, title))
     if cal.ok:
-        console.print(versus_table_4(cal.table("")))
-    for lv in cal.levels:
-        if lv.failed_runs or lv.stale_runs:
-            console.print(
-                f"warning: γ = {lv.gamma:g}: {lv.failed_runs} run(s) with a robot FAILED, "
-                f"{lv.stale_runs} with a robot STALE (their settling times are NaN or late)"
-            )
+        out_console.print(versus_table_4(cal.table("")))
+    for note in table_2_notes(cal):
+        out_console.print(note)
     if out is not None:
-        console.print(f"table written to {out}")
+        out_console.print(f"table written to {out}")
     elif cal.ok:
-        console.print("table not written (use --out FILE)")
+        out_console.print("table not written (use --out FILE)")
 
 
 def _source(

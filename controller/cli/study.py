@@ -12,7 +12,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.console import Console
 
 from controller.calibration.plots import PlotError, plot_compensation, plot_loss
 from controller.calibration.report import (
@@ -33,6 +32,7 @@ from controller.cli._calibration import (
     Seeds,
     SettleFloor,
     check_counts,
+    console,
     echo_json,
     make_setup,
     parse_levels,
@@ -94,7 +94,7 @@ def loss(
             f"Settling time (s) against actuation loss at gain {gain:g}, median of {seeds} "
             f"seed(s), NaN: never within {horizon:g} s; beside the paper's Table 5"
         )
-        Console().print(table_5(rows, title))
+        console().print(table_5(rows, title))
         for row in rows:
             if row.failed_runs or row.stale_runs:
                 typer.echo(
@@ -168,7 +168,7 @@ def compensation(
             f"Settling time (s) after a loe fault on {', '.join(faulty)} and a new goal, "
             f"median of {seeds} seed(s); y_target {target:g} s, x_max {x_max:g}"
         )
-        Console().print(compensation_table(cells, title))
+        console().print(compensation_table(cells, title))
     _plot(lambda d: plot_compensation(cells, d), plot, json_out)
 
 

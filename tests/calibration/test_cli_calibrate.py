@@ -1,0 +1,123 @@
+"""`ftc-controller calibrate` end to end: a small sweep over two processes writes a table that the
+controller loads, byte for byte the same when run again; bad input is a clear error."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from controller.cli import app
+from controller.cli._calibration import parse_gains, parse_levels
+from controller.core.table import load_table
+from controller.service.setup import make_setup
+from protocol.errors import ConfigError
+
+BIN = Path(sys.executable).parent
+runner = CliRunner()
+SMALL = ["--levels", "0.2,0.4", "--gains", "1,1.5,2,2.5,3", "--seeds", "1", "--horizon", "15"]
+
+
+@pytest.fixture(scope="module")
+def small_table(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("calib") / "table.toml"
+    result = runner.invoke(app, ["calibrate", *SMALL, "--jobs", "2", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "table written to" in result.stdout
+    return out
+
+
+def test_small_calibration_writes_a_table_the_controller_loads(small_table: Path) -> None:
+    table = load_table(small_table)
+    assert table.gammas == (0.2, 0.4)
+    for lv in table.levels:
+        assert lv.points is not None and lv.points >= 4
+        assert lv.sse is not None and lv.rmse is not None
+        assert lv.settling_s(1.0) > lv.settling_s(3.0) > lv.c  # falls with gain toward c
+    assert "levels 0.2,0.4" in table.source and "seeds 0-0" in table.source
+    # what `ftc-controller run --table` builds its core from
+    setup = make_setup(session=1, rate_hz=100.0, table_file=small_table)
+    assert setup.table == table
+    setup.build()
+
+
+def test_gains_command_accepts_the_table(small_table: Path) -> None:
+    result = runner.invoke(
+        app, ["gains", "--gamma", "0.3", "--target", "8", "--table", str(small_table), "--json"]
+    )
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.stdout)["x"] >= 1.0
+
+
+def test_same_seeds_same_file_with_any_number_of_jobs(small_table: Path, tmp_path: Path) -> None:
+    again = tmp_path / "again.toml"
+    result = runner.invoke(app, ["calibrate", *SMALL, "--jobs", "1", "--out", str(again)])
+    assert result.exit_code == 0, result.output
+    assert again.read_bytes() == small_table.read_bytes()
+
+
+def test_json_and_plots(tmp_path: Path) -> None:
+    args = ["--levels", "0.4", "--gains", "2,3,4,5", "--seeds", "1", "--horizon", "12"]
+    result = runner.invoke(
+        app, ["calibrate", *args, "--jobs", "1", "--json", "--plot", str(tmp_path)]
+    )
+    assert result.exit_code == 0, result.output
+    out = json.loads(result.stdout)
+    assert out["ok"] is True and out["out"] is None
+    (level,) = out["levels"]
+    assert level["gamma"] == 0.4 and level["points"] == 4 and level["never_settled"] == 0
+    assert len(level["runs"]) == 4 and len(level["runs"][0]["settling_s"]) == 5
+    assert out["table_toml"].startswith("source = ")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "calibration_all.png",
+        "calibration_gamma_0.4.png",
+    ]
+
+
+def test_too_few_settled_points_is_a_clear_error_not_a_traceback() -> None:
+    # nothing settles at γ = 0.8 in 4 s: no table, exit 1, the reason on stderr
+    proc = subprocess.run(
+        [str(BIN / "ftc-controller"), "calibrate", "--levels", "0.8", "--gains", "0.5,1,1.5",
+         "--seeds", "1", "--horizon", "4", "--jobs", "1", "--out", "never.toml"],
+        capture_output=True, text=True, timeout=60, cwd=Path(__file__).parent,
+    )  # fmt: skip
+    assert proc.returncode == 1
+    assert "error: level γ = 0.8: 0 points, need at least 4" in proc.stderr
+    assert "0 of 3 runs settled" in proc.stderr
+    assert "Traceback" not in proc.stderr + proc.stdout
+    assert not (Path(__file__).parent / "never.toml").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--levels", "0.2,1.5"], "--levels: 1.5 is not in [0, 1]"),
+        (["--levels", "a"], "'a' is not a number"),
+        (["--gains", "3:1:0.5"], "stop >= start"),
+        (["--gains", "1:2"], "not start:stop:step"),
+        (["--seeds", "0"], "--seeds must be in"),
+        (["--jobs", "0"], "--jobs must be in"),
+        (["--horizon", "-1"], "horizon must be in"),
+        (["--scene", "/nonexistent.toml"], "nonexistent"),
+    ],
+)
+def test_bad_arguments(args: list[str], message: str) -> None:
+    result = runner.invoke(app, ["calibrate", *args])
+    assert result.exit_code == 2, result.output
+    assert message in result.stderr
+    assert result.exception is None or isinstance(result.exception, SystemExit)
+
+
+def test_parsers() -> None:
+    gains = parse_gains("0.5:6:0.25")
+    assert len(gains) == 23 and gains[0] == 0.5 and gains[-1] == 6.0 and gains[1] == 0.75
+    assert parse_gains("1, 2,3") == (1.0, 2.0, 3.0)
+    assert parse_levels("0.2,0.4,0.6,0.8") == (0.2, 0.4, 0.6, 0.8)
+    with pytest.raises(ConfigError, match="twice"):
+        parse_levels("0.2,0.2")
+    with pytest.raises(ConfigError, match="empty"):
+        parse_gains(",")
