@@ -226,6 +226,7 @@ def compensation_table(cells: Sequence[CompensationCell], title: str) -> Table:
     t.add_column("strategy")
     for r in robots:
         t.add_column(f"{r} s", justify="right")
+    t.add_column("formation s", justify="right")
     t.add_column("max gain", justify="right")
     t.add_column("detected", justify="right")
     for c in cells:
@@ -235,6 +236,7 @@ def compensation_table(cells: Sequence[CompensationCell], title: str) -> Table:
             f"{c.gamma:g}",
             c.arm,
             *(cell(v) for v in c.median_s),
+            cell(c.formation_s),
             cell(max(c.max_gain)),
             f"{detected}/{total}",
         )
@@ -253,6 +255,7 @@ def compensation_plain(
                 "gamma": c.gamma,
                 "strategy": c.arm,
                 "median_s": [num(v) for v in c.median_s],
+                "formation_s": num(c.formation_s),
                 "max_gain": list(c.max_gain),
                 "runs": [
                     {

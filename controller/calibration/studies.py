@@ -162,6 +162,11 @@ class CompensationCell:
         return tuple(median_settling([r.leg.settling_s[i] for r in self.results]) for i in range(n))
 
     @property
+    def formation_s(self) -> float:
+        """Median over seeds of the slowest robot's settling time (NaN as in median_s)."""
+        return median_settling([r.leg.formation_s for r in self.results])
+
+    @property
     def max_gain(self) -> tuple[float, ...]:
         n = len(self.results[0].leg.robots)
         return tuple(max(r.leg.max_gain[i] for r in self.results) for i in range(n))
