@@ -148,7 +148,7 @@ def _level_plain(lv: LevelFit, cal: Calibration) -> dict[str, Any]:
         "stale_runs": lv.stale_runs,
         "error": lv.error or None,
         "runs": [
-            {"gain": r.trial.gain, "seed": r.trial.seed, "settling_s": num(y), **_leg(r.leg)}
+            {"gain": r.trial.gain, "seed": r.trial.seed, "fitted_s": num(y), **_leg(r.leg)}
             for r, y in zip(runs, lv.settling_s, strict=True)
         ],
     }

@@ -151,12 +151,17 @@ def run_all(
         return out
     context = multiprocessing.get_context("spawn")
     results: dict[int, R] = {}
-    with ProcessPoolExecutor(max_workers=min(jobs, total), mp_context=context) as pool:
+    pool = ProcessPoolExecutor(max_workers=min(jobs, total), mp_context=context)
+    try:
         futures: dict[Future[R], int] = {pool.submit(fn, item): i for i, item in enumerate(items)}
         for done, future in enumerate(as_completed(futures), start=1):
             results[futures[future]] = future.result()
             if progress is not None:
                 progress(done, total)
+    except BaseException:  # a failed trial or Ctrl-C: do not wait for the queued ones
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
     return [results[i] for i in range(total)]
 
 

@@ -137,3 +137,14 @@ def test_plot_without_matplotlib_is_a_clear_error(monkeypatch: pytest.MonkeyPatc
     monkeypatch.setitem(sys.modules, "matplotlib", None)
     with pytest.raises(plots.PlotError, match=r"pip install 'ftc-formation\[plot\]'"):
         plots._pyplot()
+
+
+def _fails_on_two(item: int) -> int:
+    if item == 2:
+        raise ValueError("trial 2 broke")
+    return item
+
+
+def test_a_failing_trial_is_raised_in_the_caller() -> None:
+    with pytest.raises(ValueError, match="trial 2 broke"):
+        run_all(_fails_on_two, list(range(6)), jobs=2)
