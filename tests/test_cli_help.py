@@ -15,7 +15,10 @@ BIN = Path(sys.executable).parent
     ("program", "commands"),
     [
         ("ftc-plant", ["run", "fault"]),
-        ("ftc-controller", ["run", "goal", "route", "target", "status", "gains", "replay"]),
+        (
+            "ftc-controller",
+            ["run", "goal", "route", "target", "status", "gains", "replay", "calibrate", "study"],
+        ),
     ],
 )
 def test_help_lists_commands(program: str, commands: list[str]) -> None:
