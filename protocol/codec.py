@@ -27,8 +27,6 @@ MAX_PAYLOAD_BYTES = 64 * 1024
 M = TypeVar("M", bound=Message)
 T = TypeVar("T")
 _Decoder = Callable[[object, str], object]
-_Encoder = Callable[[Any], object]
-
 _BY_TYPE: dict[str, type[Message]] = {cls.TYPE: cls for cls in MESSAGE_TYPES}
 
 
@@ -164,19 +162,65 @@ def _decoder_for(hint: object) -> _Decoder:
     return decoder
 
 
+_Encoder = Callable[[Any], object]
+_ENCODERS: dict[type, _Encoder] = {}
+
+
+def _identity(value: object) -> object:
+    return value
+
+
+def _encoder_for(hint: object) -> _Encoder:
+    """A function turning a value of type `hint` into plain msgpack-able values, compiled once
+    per type from the dataclass annotations (as the decoders are): encoding is on the loop's
+    hot path, one Command per robot per tick."""
+    args = typing.get_args(hint)
+    if hint in (bool, int, float, str):
+        return _identity
+    if isinstance(hint, type) and issubclass(hint, enum.Enum):
+        return lambda value: value.value
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+        return _dataclass_encoder(hint)
+    if isinstance(hint, types.UnionType) and len(args) == 2 and type(None) in args:
+        inner = _encoder_for(next(a for a in args if a is not type(None)))
+        return lambda value: None if value is None else inner(value)
+    if typing.get_origin(hint) is tuple and len(args) == 2 and args[1] is Ellipsis:
+        item = _encoder_for(args[0])
+        return lambda value: [item(v) for v in value]
+    raise TypeError(f"codec cannot handle the annotation {hint!r}")  # pragma: no cover
+
+
+def _dataclass_encoder(cls: type) -> _Encoder:
+    cached = _ENCODERS.get(cls)
+    if cached is not None:
+        return cached
+    hints = typing.get_type_hints(cls)
+    # (name, encoder or None for values that go to msgpack as they are), in field order.
+    fields = [
+        (f.name, None if (enc := _encoder_for(hints[f.name])) is _identity else enc)
+        for f in dataclasses.fields(cls)
+    ]
+
+    def encoder(value: Any) -> object:
+        out: dict[str, object] = {}
+        for name, enc in fields:
+            raw = getattr(value, name)
+            out[name] = raw if enc is None else enc(raw)
+        return out
+
+    _ENCODERS[cls] = encoder
+    return encoder
+
+
 def plain(value: Any) -> object:
     """Any message or part of one as plain msgpack-able values (maps, lists, scalars)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return _dataclass_encoder(type(value))(value)
     if isinstance(value, enum.Enum):
         return value.value
-    if isinstance(value, bool | int | str) or value is None:
-        return value
-    if isinstance(value, float):
-        return value
     if isinstance(value, tuple):
         return [plain(item) for item in value]
-    if dataclasses.is_dataclass(value):
-        return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    raise TypeError(f"codec cannot encode {type(value).__name__}")  # pragma: no cover
+    return value
 
 
 def from_plain(cls: type[T], obj: object) -> T:
