@@ -12,7 +12,6 @@ which robot follows which.
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -22,6 +21,7 @@ import numpy as np
 
 from protocol.errors import ConfigError
 from protocol.ids import name_problem
+from protocol.tomlfile import read_toml
 
 DEFAULT_ROBOTS = ("L", "F1", "F2", "F3", "F4")
 # Where the default robots' spawn boxes are centred (m): staggered behind the leader like the
@@ -292,12 +292,4 @@ def parse_scene(document: Mapping[str, object], origin: str = "scene") -> Scene:
 
 def load_scene(path: Path) -> Scene:
     """Read a scene TOML file. Raises ConfigError for a missing, unreadable or invalid file."""
-    try:
-        document = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"--scene {path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"--scene {path}: cannot read: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"--scene {path}: invalid TOML: {exc}") from None
-    return parse_scene(document, f"--scene {path}")
+    return parse_scene(read_toml(path, "--scene"), f"--scene {path}")

@@ -17,7 +17,6 @@ This module does not know pymunk, Zenoh or the clock.
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import fields
 from pathlib import Path
@@ -25,6 +24,7 @@ from typing import Any
 
 from protocol.errors import ConfigError, InvalidMessage
 from protocol.messages import FaultKind, FaultSpec, WheelSide
+from protocol.tomlfile import read_toml
 
 _FLOAT_KEYS = tuple(f.name for f in fields(FaultSpec) if f.name not in ("robot", "kind", "side"))
 _KEYS = ("robot", "kind", "side", *_FLOAT_KEYS)
@@ -81,14 +81,7 @@ def parse_fault_schedule(document: Mapping[str, object]) -> tuple[FaultSpec, ...
 def load_fault_schedule(path: Path) -> tuple[FaultSpec, ...]:
     """Read a schedule file. Raises ConfigError for a missing, unreadable or invalid file."""
     origin = f"--fault-schedule {path}"
-    try:
-        document = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{origin}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{origin}: cannot read: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{origin}: invalid TOML: {exc}") from None
+    document = read_toml(path, "--fault-schedule")
     try:
         return parse_fault_schedule(document)
     except ConfigError as exc:

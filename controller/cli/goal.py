@@ -2,17 +2,17 @@
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
 from controller.cli._output import as_json, describe_goal_reply
 from protocol.cli_options import EXIT_FAILED, EXIT_REFUSED, ask_or_exit, fail, zenoh_options
-from protocol.errors import InvalidMessage
+from protocol.errors import ConfigError, InvalidMessage
 from protocol.messages import GoalOp, GoalReply, GoalRequest, Waypoint
 from protocol.session import ZenohSettings
+from protocol.tomlfile import read_toml
 
 app = typer.Typer()
 # Negative coordinates must not be mistaken for options: `goal -2 1.5` is a goal.
@@ -47,11 +47,9 @@ def goal(
 def load_route(path: Path) -> tuple[Waypoint, ...]:
     """Waypoints from a TOML file of `[[waypoint]]` tables with x, y and optional theta."""
     try:
-        data: dict[str, Any] = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise fail(f"{path}: {exc.strerror or exc}", EXIT_FAILED) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise fail(f"{path}: not valid TOML: {exc}", EXIT_FAILED) from None
+        data = read_toml(path, "route")
+    except ConfigError as exc:
+        raise fail(str(exc), EXIT_FAILED) from None
     entries = data.get("waypoint")
     if not isinstance(entries, list) or not entries:
         raise fail(f"{path}: expected one or more [[waypoint]] tables", EXIT_FAILED)

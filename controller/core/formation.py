@@ -18,7 +18,6 @@ This module knows nothing of modes, gains or messages; `load_formation` is its o
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +25,7 @@ from pathlib import Path
 from controller.core.kinematics import Pose2, compose, inverse
 from protocol.errors import ConfigError
 from protocol.ids import name_problem
+from protocol.tomlfile import read_toml
 
 
 @dataclass(frozen=True, slots=True)
@@ -228,16 +228,7 @@ def formation_from_mapping(data: Mapping[str, object], where: str = "formation")
 
 def load_formation(path: Path | str) -> Formation:
     """Read a formation from a TOML file. Raises ConfigError saying which file and why."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"formation {p}: cannot read: {exc.strerror or exc}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"formation {p}: invalid TOML: {exc}") from None
-    return formation_from_mapping(data, f"formation {p}")
+    return formation_from_mapping(read_toml(path, "formation"), f"formation {Path(path)}")
 
 
 def dump_formation(formation: Formation) -> str:

@@ -23,12 +23,12 @@ import bisect
 import enum
 import json
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 from protocol.errors import ConfigError
+from protocol.tomlfile import read_toml
 
 
 class OutOfRangePolicy(enum.StrEnum):
@@ -208,16 +208,8 @@ def table_from_mapping(data: Mapping[str, object], where: str = "table") -> Coef
 
 def load_table(path: Path | str) -> CoefficientTable:
     """Read a table from a TOML file. Raises ConfigError saying which file and what is wrong."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"coefficient table {p}: cannot read: {exc.strerror or exc}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"coefficient table {p}: invalid TOML: {exc}") from None
-    return table_from_mapping(data, f"coefficient table {p}")
+    where = f"coefficient table {Path(path)}"
+    return table_from_mapping(read_toml(path, "coefficient table"), where)
 
 
 def dump_table(table: CoefficientTable) -> str:

@@ -142,8 +142,12 @@ class RobotTrack:
         # Predict with what the drive delivers for this command from what it delivered before:
         # identical to the command unless the plant skipped one of ours (two arrived within
         # one of its steps) and its acceleration limit then shaped the jump.
-        # Without a model yet, the drive's last output is what the robot measured it doing.
-        base = self.drive or (float(prev.twist.v), float(prev.twist.w))
+        # Without a model (after a gap), assume the drive delivered the command in effect
+        # during the previous step. Not the measured twist: under a loss of effectiveness that
+        # is (1 - γ) of what the drive's limiter started from, and the prediction would then
+        # shrink with γ (γ̂ 0.25 for a true 0.4 when the controller misses plant ticks).
+        before_cmd = self.history.get(prev.cmd_seq)
+        base = self.drive or before_cmd or (float(prev.twist.v), float(prev.twist.w))
         v, w = self.limits.deliver(*cmd, *base, self.period_s)
         self.drive = (v, w)
         r = residual(prev_pose(prev), self.pose, v, w, dt, before=before, delay_s=self.delay_s)

@@ -130,5 +130,5 @@ def test_load_errors(tmp_path: Path, text: str, message: str) -> None:
 
 
 def test_load_missing_file(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match="cannot read"):
+    with pytest.raises(ConfigError, match="none.toml: no such file"):
         load_formation(tmp_path / "none.toml")

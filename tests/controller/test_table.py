@@ -119,5 +119,5 @@ def test_load_errors_are_clear(tmp_path: Path, text: str, message: str) -> None:
 
 
 def test_missing_file(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match="cannot read"):
+    with pytest.raises(ConfigError, match="nope.toml: no such file"):
         load_table(tmp_path / "nope.toml")

@@ -12,20 +12,35 @@ from controller.core.formation import default_formation
 from controller.core.table import builtin_table
 from plant.scene import default_scene
 from plant.sim import Simulator
-from protocol.messages import Event, GoalOp, GoalRequest, Mode, Waypoint
+from protocol.messages import Event, FaultKind, FaultSpec, GoalOp, GoalRequest, Mode, Waypoint
 
 pytestmark = pytest.mark.timeout(120)
 GOAL = (GoalRequest(GoalOp.GOAL, waypoints=(Waypoint(4.0, 0.0),)),)
 
 
-def _run(seed: int, ticks: int, double_every: int = 0) -> tuple[list[Event], Controller]:
+def _run(
+    seed: int,
+    ticks: int,
+    double_every: int = 0,
+    miss_every: int = 0,
+    fault: tuple[int, FaultSpec] | None = None,
+) -> tuple[list[Event], Controller]:
+    """Lockstep, except that every `double_every`-th plant step the core runs twice (the plant
+    skips the first command) and every `miss_every`-th it does not run at all (the plant holds
+    the last command for two steps and the core never sees one state): what real time does."""
     sim = Simulator(default_scene(), seed=seed, session=1)
     core = Controller(CoreConfig(), default_formation(), builtin_table(), 7)
     events: list[Event] = []
+    tick = 0
     for k in range(ticks):
+        if fault is not None and k == fault[0]:
+            sim.set_fault(fault[1])
         steps = 2 if double_every and k % double_every == 0 else 1
+        if miss_every and k % miss_every == miss_every - 1:
+            steps = 0
         for _ in range(steps):
-            out = core.step(TickInput(k, sim.t, sim.states(), True, GOAL if k == 0 else ()))
+            out = core.step(TickInput(tick, sim.t, sim.states(), True, GOAL if k == 0 else ()))
+            tick += 1
             for cmd in out.commands:
                 sim.command(cmd)  # the plant keeps the newest: the first of two is skipped
             events.extend(out.events)
@@ -46,3 +61,13 @@ def test_commands_the_plant_skips_are_not_mistaken_for_a_fault() -> None:
     predictor models that (tracking.RobotTrack.drive), or this reads as a loss of ~7 %."""
     events, _ = _run(2, 600, double_every=3)
     assert [e for e in events if e.to_mode is Mode.DETECTED] == []
+
+
+def test_a_fault_is_estimated_exactly_when_the_core_misses_and_doubles_ticks() -> None:
+    """After a gap the drive model restarts from the command in effect, not from the measured
+    twist (which a loss of effectiveness shrinks): γ̂ stays on the truth at high gain."""
+    spec = FaultSpec("F4", FaultKind.LOE, gamma=0.4)
+    _, core = _run(2, 700, double_every=7, miss_every=5, fault=(300, spec))
+    assert core.mode("F4") is Mode.COMPENSATED
+    resolution = core.resolution("F4")
+    assert resolution is not None and abs(resolution.gamma - 0.4) <= 0.01
