@@ -61,7 +61,7 @@ def loss(
         float, typer.Option("--gain", help="The gain x held for every run.")
     ] = _DEFAULTS.x_nom,
     seeds: Seeds = 3,
-    horizon: Horizon = 20.0,
+    horizon: Horizon = 30.0,  # at 0.8 the leader (0.5 m/s cap, gain 1) needs about 21 s
     goal_ahead: GoalAhead = 1.0,
     settle_floor: SettleFloor = None,
     scene: SceneFile = None,
