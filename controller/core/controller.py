@@ -446,7 +446,7 @@ class Controller:
             robot.error_m = out.distance_m
             robot.settle.update(out.distance_m)
             if robot.mode not in (Mode.STALE, Mode.FAILED):
-                v, w = out.v_mps, out.w_radps
+                v, w = self._stoppable(robot, out.v_mps, out.w_radps, out.distance_m, out.psi_rad)
                 ref = self._refs.get(robot.id)
                 cap = self._leader_cap(robot)
                 if ref is not None and ref.ref is None and abs(v) > cap:
@@ -459,6 +459,28 @@ class Controller:
         v, w = robot.track.limited(v, w)
         seq = robot.track.record(v, w)
         return Command(robot.id, self.session, seq, answers, Twist(v, w))
+
+    def _stoppable(
+        self, robot: _Robot, v: float, w: float, distance_m: float, psi_rad: float
+    ) -> tuple[float, float]:
+        """Never faster than the robot can stop from within what is left to go: |v| ≤
+        √(2·a·d/(1 − γ̂)) for the distance (keeping the curvature) and |w| ≤ √(2·α·|ψ|) for the
+        heading error, a and α the decelerations the wheels allow, with a margin for the
+        discrete steps. The law alone brakes too late at high gain: v = x·k1·e asks for full
+        speed until 1/x metres from the goal, the acceleration limit cannot stop in that, and
+        the robot overshoots and loops (measured on the pymunk plant: at γ = 0.2 the formation
+        settled in 4.8 s at x = 3.75 but in 10.6 s at x = 5 and never at x = 6)."""
+        lim = self.config.limits
+        wheel = lim.wheel_accel_max_radps2 * lim.wheel_radius_m * STOP_MARGIN  # m/s² per wheel
+        gamma = robot.est.gamma if robot.mode in (Mode.COMPENSATED, Mode.SATURATED) else 0.0
+        v_cap = math.sqrt(2.0 * wheel * distance_m / max(1.0 - gamma, 0.05))
+        if abs(v) > v_cap:
+            scale = v_cap / abs(v)
+            v, w = v * scale, w * scale
+        w_cap = math.sqrt(2.0 * (2.0 * wheel / lim.track_m) * abs(psi_rad))
+        if abs(w) > w_cap:
+            w = math.copysign(w_cap, w)
+        return v, w
 
     def _leader_cap(self, robot: _Robot) -> float:
         """The goal holder's commanded-speed cap. Compensating a loss γ̂ raises it to
@@ -499,6 +521,9 @@ class Controller:
 
     def _clock_t(self) -> float:
         return _clamp_t(self._t)
+
+
+STOP_MARGIN = 0.8  # of the wheels' deceleration, for a stop made of discrete 10 ms steps
 
 
 def _clamp_t(t: float) -> float:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import pytest
 
+from controller.calibration.experiment import Setup, Trial, run_trial
 from controller.core.api import TickInput
 from controller.core.config import CoreConfig
 from controller.core.controller import Controller
@@ -71,3 +72,13 @@ def test_a_fault_is_estimated_exactly_when_the_core_misses_and_doubles_ticks() -
     assert core.mode("F4") is Mode.COMPENSATED
     resolution = core.resolution("F4")
     assert resolution is not None and abs(resolution.gamma - 0.4) <= 0.01
+
+
+def test_more_gain_never_settles_slower() -> None:
+    """The paper's premise — settling time falls toward a floor as the gain rises — holds on
+    the real plant only because commands never ask for more speed than the robot can shed in
+    the distance (or heading) left: without that cap, x = 5 overshot and looped (10.6 s against
+    4.8 s at x = 3.75) and x = 6 never settled."""
+    setup = Setup(default_scene(), default_formation())
+    times = [run_trial(setup, Trial(0.2, x, 0)).leg.formation_s for x in (2.0, 3.75, 5.0, 6.0)]
+    assert all(b <= a + 0.05 for a, b in zip(times, times[1:], strict=False)), times
