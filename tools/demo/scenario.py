@@ -184,14 +184,21 @@ def run_demo(options: DemoOptions) -> DemoRun:
                 _wait("the robots", lambda: (s := watch.poll()) is not None and len(s.robots) == 5)
                 # Schedule the faults first (each CLI call takes ~0.5 s), at plant times counted
                 # from a route start a few seconds ahead, then send the route at that time.
+                # How long a goal request takes to reach the controller: time a harmless one
+                # (the target it already has), so that the route can be sent that much early.
                 asked = time.monotonic()
+                target = f"{watch.poll().target_settling_s:g}"  # type: ignore[union-attr]
+                _must(_cli("ftc-controller", "target", target, endpoint=endpoint), "target")
+                route_latency_s = time.monotonic() - asked
                 now_t, now_wall, _ = _plant_now(endpoint)
-                # Five commands side by side and the route: slower on a busy machine.
-                lead_s = max(ROUTE_LEAD_S, 2.0 + 5.0 * (now_wall - asked))
+                # Five commands side by side, then the route: slower on a busy machine.
+                lead_s = max(ROUTE_LEAD_S, 2.0 + 5.0 * route_latency_s)
                 run.route_t0 = now_t + lead_s
                 run.faults = _inject(endpoint, run.route_t0)
-                route_latency_s = now_wall - asked
-                time.sleep(max(0.0, now_wall + lead_s - route_latency_s / 2 - time.monotonic()))
+                # The request lands about three quarters into the command's run (it then closes
+                # its session): send it that much before the route is due.
+                early_s = 0.75 * route_latency_s
+                time.sleep(max(0.0, now_wall + lead_s - early_s - time.monotonic()))
                 _must(_cli("ftc-controller", "route", str(route), endpoint=endpoint), "route")
             print(f"demo: leader on its route {' -> '.join(str(w[:2]) for w in ROUTE)}")
             for robot, fault in run.faults.items():
