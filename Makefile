@@ -6,8 +6,10 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 ARGS   ?=
+# Names and addresses the trial certificates are valid for (every host a peer dials by).
+CERT_HOSTS ?= localhost 127.0.0.1
 
-.PHONY: demo test lint typecheck unit bench clean
+.PHONY: demo test lint typecheck unit bench certs clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "ftc needs Python >= 3.11, found " + sys.version.split()[0])'
@@ -18,6 +20,11 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/python -m tools.demo $(ARGS)
+
+# A throw-away CA and certificates for plant, controller, operator and guest in deploy/certs/
+# (git-ignored), for trials of the configs in deploy/ (docs/DEPLOY.md). Replaces any there.
+certs: $(STAMP)
+	$(BIN)/python deploy/gen_certs.py --out deploy/certs $(foreach h,$(CERT_HOSTS),--host $(h))
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -20,7 +20,7 @@ from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
-IDENTITIES = ("plant", "controller", "operator")
+IDENTITIES = ("plant", "controller", "operator", "guest")
 VALID_DAYS = 30
 
 
