@@ -155,7 +155,7 @@ def zenoh_options(func: Callable[..., R]) -> Callable[..., R]:
 # Exit codes shared by every command that talks to a running program.
 EXIT_FAILED = 1  # a local failure (bad file, cannot open the session)
 EXIT_REFUSED = 2  # bad arguments, or the peer refused the request (its reason is printed)
-EXIT_NO_ANSWER = 3  # nobody answered: the program is not running or not reachable
+EXIT_NO_ANSWER = 3  # nobody answered: not running, not reachable, or its ACL refused us
 
 
 def ask_or_exit(
@@ -175,6 +175,8 @@ def ask_or_exit(
         raise fail(str(exc), EXIT_FAILED) from None
     if reply is None:
         raise fail(
-            f"no {what} answered on {key} within {timeout_s:g} s: is it running?", EXIT_NO_ANSWER
+            f"no {what} answered on {key} within {timeout_s:g} s "
+            "(not running, unreachable, or access denied)",
+            EXIT_NO_ANSWER,
         )
     return reply

@@ -102,11 +102,25 @@ def _is_unset(conf: zenoh.Config, key: str) -> bool:
     return value is None or isinstance(value, dict)
 
 
+def _takes_string(conf: zenoh.Config, key: str, value: str) -> bool:
+    """Whether `value`, refused as JSON5, would be accepted quoted (the shell ate the quotes)."""
+    try:
+        conf.insert_json5(key, json.dumps(value))  # conf is being refused anyway
+    except zenoh.ZError:
+        return False
+    return True
+
+
 def _insert(conf: zenoh.Config, key: str, value_json5: str, origin: str) -> None:
     try:
         conf.insert_json5(key, value_json5)
     except zenoh.ZError as exc:
-        raise ConfigError(f"{origin}: cannot set {key} to {value_json5}: {clean(exc)}") from None
+        hint = ""
+        if origin.startswith("--cfg") and _takes_string(conf, key, value_json5):
+            hint = f" (a string needs JSON5 quotes: --cfg '{key}:\"{value_json5}\"')"
+        raise ConfigError(
+            f"{origin}: cannot set {key} to {value_json5}: {clean(exc)}{hint}"
+        ) from None
 
 
 def _get(conf: zenoh.Config, key: str) -> object:
@@ -242,7 +256,7 @@ def check(conf: zenoh.Config) -> None:
 
 def clean(exc: BaseException) -> str:
     """Zenoh's error text without the Rust source locations it appends."""
-    return _RUST_LOCATION.sub("", str(exc)).strip()
+    return " ".join(_RUST_LOCATION.sub("", str(exc)).replace("\\n", " ").split())
 
 
 def describe(conf: zenoh.Config) -> str:

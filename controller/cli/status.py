@@ -56,7 +56,8 @@ def status(
             first = _next_status(sub, WAIT_S)
             if first is None:
                 raise fail(
-                    f"no controller status on {key} within {WAIT_S:g} s: is it running?",
+                    f"no controller status on {key} within {WAIT_S:g} s "
+                    "(not running, unreachable, or access denied)",
                     EXIT_NO_ANSWER,
                 )
             if watch:

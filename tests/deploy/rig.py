@@ -1,0 +1,219 @@
+"""Programs started as a user starts them on a deployment: the shipped `deploy/` configs (copied
+beside freshly generated trial certificates), any endpoints, optionally inside a network
+namespace; plus the peers a test needs around them (an operator's observer, intruders).
+
+Reuses the HIL harness's `Program` (own process group, SIGINT then SIGKILL, always reaped).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from protocol import Keys, decode, encode
+from protocol.messages import Command, PlantStatus, RobotState, Twist
+from tests.hil.harness import Program
+from tests.netutil import wait_for
+
+REPO = Path(__file__).resolve().parents[2]
+DEPLOY = REPO / "deploy"
+BIN = Path(sys.executable).parent
+# Commands an intruder sends carry seq numbers from here: a state whose cmd_seq is this large
+# proves an intruder's command reached a robot.
+ROGUE_SEQ = 10**12
+ROGUE_SESSION = 0xBAD
+
+
+def make_certs(out: Path, hosts: Sequence[str]) -> Path:
+    """Run deploy/gen_certs.py as a user would; returns the folder."""
+    argv = [sys.executable, str(DEPLOY / "gen_certs.py"), "--out", str(out)]
+    for host in hosts:
+        argv += ["--host", host]
+    subprocess.run(argv, check=True, capture_output=True, timeout=60)
+    return out
+
+
+def deploy_copy(dest: Path, certs: Path) -> Path:
+    """The shipped configs and dictionary in `dest`, with the certificates in `dest/certs`."""
+    dest.mkdir(parents=True, exist_ok=True)
+    for pattern in ("*.json5", "*.txt"):
+        for path in DEPLOY.glob(pattern):
+            shutil.copy(path, dest / path.name)
+    shutil.copytree(certs, dest / "certs", dirs_exist_ok=True)
+    return dest
+
+
+class Programs:
+    """Every program a test starts, reaped at exit; logs in `workdir`, run from `workdir` (not
+    the repository: relative paths in the configs must not depend on the current directory)."""
+
+    def __init__(self, workdir: Path) -> None:
+        self.workdir = workdir
+        self.programs: list[Program] = []
+
+    def start(self, name: str, argv: Sequence[str], prefix: Sequence[str] = ()) -> Program:
+        log = self.workdir / f"{name}-{len(self.programs)}.log"
+        full = [*prefix, str(BIN / argv[0]), *argv[1:]]
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        with log.open("wb") as out:
+            proc = subprocess.Popen(
+                full,
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                env=env,
+                cwd=self.workdir,
+                start_new_session=True,
+            )
+        prog = Program(name, full, log, proc)
+        self.programs.append(prog)
+        return prog
+
+    def run(
+        self, argv: Sequence[str], prefix: Sequence[str] = (), timeout_s: float = 30.0
+    ) -> subprocess.CompletedProcess[str]:
+        full = [*prefix, str(BIN / argv[0]), *argv[1:]]
+        return subprocess.run(
+            full, capture_output=True, text=True, timeout=timeout_s, cwd=self.workdir
+        )
+
+    def stop_all(self) -> dict[str, int]:
+        """SIGINT every program still running, controller first; their exit codes."""
+        codes: dict[str, int] = {}
+        for prog in sorted(self.programs, key=lambda p: p.name != "controller"):
+            if not prog.stopped:
+                codes[prog.name], _ = prog.interrupt()
+        return codes
+
+    def __enter__(self) -> Programs:
+        return self
+
+    def __exit__(self, exc_type: object, *_: object) -> None:
+        try:
+            for prog in self.programs:
+                if not prog.stopped:
+                    try:
+                        prog.interrupt()
+                    except AssertionError:
+                        pass
+        finally:
+            for prog in self.programs:
+                if not prog.group_gone():
+                    prog.kill()
+        if exc_type is not None:
+            for prog in self.programs:
+                sys.stderr.write(f"--- {prog.name} ({' '.join(prog.argv)})\n{prog.tail()}\n")
+
+
+def wait_log(prog: Program, text: str, timeout_s: float = 20.0) -> str:
+    """The first line of the program's log containing `text`."""
+
+    def probe() -> str | None:
+        if not prog.alive() and text not in prog.tail(400):
+            raise AssertionError(f"{prog.name} exited {prog.proc.returncode}:\n{prog.tail()}")
+        return next((line for line in prog.tail(400).splitlines() if text in line), None)
+
+    return wait_for(probe, timeout_s, f"{text!r} in the log of {prog.name}", every_s=0.05)
+
+
+class JsonLines:
+    """A streaming CLI (e.g. `ftc-controller status --watch --json`) read line by line."""
+
+    def __init__(self, proc: subprocess.Popen[str]) -> None:
+        self.proc = proc
+        self.items: list[dict[str, Any]] = []
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            if line.startswith("{"):
+                with self._lock:
+                    self.items.append(json.loads(line))
+
+    def latest(self) -> dict[str, Any] | None:
+        with self._lock:
+            return self.items[-1] if self.items else None
+
+    def wait(self, match: Callable[[dict[str, Any]], bool], timeout_s: float, what: str) -> Any:
+        def probe() -> dict[str, Any] | None:
+            with self._lock:
+                return next((item for item in reversed(self.items) if match(item)), None)
+
+        return wait_for(probe, timeout_s, what, every_s=0.05)
+
+
+class Counting:
+    """Counts every sample a session receives on some keys (an intruder listening in)."""
+
+    def __init__(self, session: zenoh.Session, keys: Sequence[str]) -> None:
+        self.count = 0
+        self._lock = threading.Lock()
+        self._subs = [session.declare_subscriber(k, self._on) for k in keys]
+
+    def _on(self, _sample: zenoh.Sample) -> None:
+        with self._lock:
+            self.count += 1
+
+
+def attack(session: zenoh.Session, keys: Keys, robot: str, duration_s: float) -> int:
+    """Drive `robot` hard with valid commands (seq >= ROGUE_SEQ) and garbage, at 50 Hz."""
+    pub = session.declare_publisher(keys.cmd(robot))
+    sent = 0
+    deadline = time.monotonic() + duration_s
+    while time.monotonic() < deadline:
+        cmd = Command(robot, ROGUE_SESSION, ROGUE_SEQ + sent, 10**9, Twist(0.8, 2.0))
+        pub.put(encode(cmd))
+        pub.put(b"\xc1 not msgpack")
+        sent += 1
+        time.sleep(0.02)
+    pub.undeclare()
+    return sent
+
+
+class StateWatch:
+    """The newest PlantStatus and the largest cmd_seq seen in one robot's states."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys, robot: str) -> None:
+        self.max_cmd_seq = -1
+        self.states = 0
+        self._lock = threading.Lock()
+        self._status: PlantStatus | None = None
+        self._state_sub = session.declare_subscriber(keys.state(robot), self._on_state)
+        self._status_sub = session.declare_subscriber(keys.plant_status, self._on_status)
+
+    def _on_state(self, sample: zenoh.Sample) -> None:
+        state = decode(sample.payload.to_bytes(), RobotState)
+        with self._lock:
+            self.states += 1
+            self.max_cmd_seq = max(self.max_cmd_seq, state.cmd_seq)
+
+    def _on_status(self, sample: zenoh.Sample) -> None:
+        status = decode(sample.payload.to_bytes(), PlantStatus)
+        with self._lock:
+            self._status = status
+
+    def fresh_status(self, timeout_s: float = 5.0) -> PlantStatus:
+        """A PlantStatus published after this call (the plant publishes at 2 Hz)."""
+        with self._lock:
+            self._status = None
+
+        def probe() -> PlantStatus | None:
+            with self._lock:
+                return self._status
+
+        return wait_for(probe, timeout_s, "a fresh plant status", every_s=0.05)
+
+    def rejected(self, timeout_s: float = 5.0) -> dict[str, int]:
+        return {r.reason.value: r.count for r in self.fresh_status(timeout_s).rejected}
