@@ -8,6 +8,7 @@ Reuses the HIL harness's `Program` (own process group, SIGINT then SIGKILL, alwa
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -21,8 +22,8 @@ from typing import Any
 import zenoh
 
 from protocol import Keys, decode, encode
-from protocol.messages import Command, PlantStatus, RobotState, Twist
-from tests.hil.harness import Program
+from protocol.messages import Command, PlantStatus, RobotState, Status, Twist
+from tests.hil.harness import Observer, Program
 from tests.netutil import wait_for
 
 REPO = Path(__file__).resolve().parents[2]
@@ -217,3 +218,24 @@ class StateWatch:
 
     def rejected(self, timeout_s: float = 5.0) -> dict[str, int]:
         return {r.reason.value: r.count for r in self.fresh_status(timeout_s).rejected}
+
+
+def formation_reaches(observer: Observer, x: float, y: float, timeout_s: float) -> Status:
+    """Wait until the leader's true position is within 5 cm of (x, y) and every robot is within
+    10 cm of its place in the formation; the Status that showed it."""
+
+    def probe() -> Status | None:
+        truth = observer.truths().get("L")
+        status = observer.status()
+        if truth is None or status is None or not status.robots:
+            return None
+        if math.hypot(truth.pose.x - x, truth.pose.y - y) > 0.05:
+            return None
+        return status if all(r.error_m < 0.10 for r in status.robots) else None
+
+    return wait_for(probe, timeout_s, f"the formation at ({x:.2f}, {y:.2f})", every_s=0.05)
+
+
+def leader_position(observer: Observer, timeout_s: float = 10.0) -> tuple[float, float]:
+    truth = wait_for(lambda: observer.truths().get("L"), timeout_s, "the leader's truth")
+    return truth.pose.x, truth.pose.y
