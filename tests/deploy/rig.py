@@ -112,45 +112,60 @@ class Programs:
                     prog.kill()
         if exc_type is not None:
             for prog in self.programs:
-                sys.stderr.write(f"--- {prog.name} ({' '.join(prog.argv)})\n{prog.tail()}\n")
+                tail = prog.tail(20)[-3000:]
+                sys.stderr.write(f"--- {prog.name} ({' '.join(prog.argv)})\n{tail}\n")
 
 
-def wait_log(prog: Program, text: str, timeout_s: float = 20.0) -> str:
-    """The first line of the program's log containing `text`."""
+def wait_log(
+    prog: Program,
+    text: str,
+    timeout_s: float = 20.0,
+    match: Callable[[str], bool] = lambda _line: True,
+) -> str:
+    """The first line of the program's log that contains `text` and satisfies `match`."""
 
     def probe() -> str | None:
-        if not prog.alive() and text not in prog.tail(400):
+        tail = prog.tail(2000)
+        found = next((ln for ln in tail.splitlines() if text in ln and match(ln)), None)
+        if found is None and not prog.alive():
             raise AssertionError(f"{prog.name} exited {prog.proc.returncode}:\n{prog.tail()}")
-        return next((line for line in prog.tail(400).splitlines() if text in line), None)
+        return found
 
     return wait_for(probe, timeout_s, f"{text!r} in the log of {prog.name}", every_s=0.05)
 
 
 class JsonLines:
-    """A streaming CLI (e.g. `ftc-controller status --watch --json`) read line by line."""
+    """The JSON lines a streaming CLI (`ftc-controller status --watch --json`) writes to its log,
+    read as they come."""
 
-    def __init__(self, proc: subprocess.Popen[str]) -> None:
-        self.proc = proc
+    def __init__(self, prog: Program) -> None:
+        self.prog = prog
         self.items: list[dict[str, Any]] = []
-        self._lock = threading.Lock()
-        self._thread = threading.Thread(target=self._read, daemon=True)
-        self._thread.start()
+        self._offset = 0
+        self._partial = ""
+        self._cursor = 0
 
-    def _read(self) -> None:
-        assert self.proc.stdout is not None
-        for line in self.proc.stdout:
-            if line.startswith("{"):
-                with self._lock:
-                    self.items.append(json.loads(line))
-
-    def latest(self) -> dict[str, Any] | None:
-        with self._lock:
-            return self.items[-1] if self.items else None
+    def poll(self) -> list[dict[str, Any]]:
+        if self.prog.log.exists():
+            with self.prog.log.open("r", errors="replace") as f:
+                f.seek(self._offset)
+                chunk = f.read()
+                self._offset = f.tell()
+            lines = (self._partial + chunk).split("\n")
+            self._partial = lines.pop()
+            self.items += [json.loads(line) for line in lines if line.startswith("{")]
+        return self.items
 
     def wait(self, match: Callable[[dict[str, Any]], bool], timeout_s: float, what: str) -> Any:
+        """The first line after the one the previous wait returned that matches."""
+
         def probe() -> dict[str, Any] | None:
-            with self._lock:
-                return next((item for item in reversed(self.items) if match(item)), None)
+            items = self.poll()
+            for index in range(self._cursor, len(items)):
+                if match(items[index]):
+                    self._cursor = index + 1
+                    return items[index]
+            return None
 
         return wait_for(probe, timeout_s, what, every_s=0.05)
 

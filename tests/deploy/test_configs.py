@@ -71,10 +71,10 @@ def test_relative_paths_are_taken_from_the_config_folder(
 
 def test_the_lease_is_short_so_a_dead_host_is_noticed_in_about_a_second(deploy: Path) -> None:
     for name in SHIPPED:
-        if not name.startswith("operator"):
-            conf = build_config(ZenohSettings(config_file=deploy / name), _role(name))
-            assert conf.get_json("transport/link/tx/lease") == "1000", name
-            assert conf.get_json("transport/link/tx/keep_alive") == "4", name
+        conf = build_config(ZenohSettings(config_file=deploy / name), _role(name))
+        assert conf.get_json("transport/link/tx/lease") == "1000", name
+        assert conf.get_json("transport/link/tx/keep_alive") == "4", name
+        assert conf.get_json("transport/unicast/open_timeout") == "1000", name
 
 
 def test_missing_certificates_are_refused_naming_the_key_and_the_fix(tmp_path: Path) -> None:
