@@ -292,9 +292,11 @@ def open_session(settings: ZenohSettings, role: Role) -> zenoh.Session:
     """Open a session; use it as a context manager so it is always closed.
 
     Raises ConfigError for a bad configuration and when Zenoh refuses to open (e.g. the listen
-    port is taken), with Zenoh's reason.
+    port is taken), with Zenoh's reason. With RUST_LOG set (e.g. `RUST_LOG=zenoh=debug`), Zenoh
+    logs to stderr, including why a link could not be opened.
     """
     conf = build_config(settings, role)
+    zenoh.try_init_log_from_env()  # RUST_LOG=... shows Zenoh's own log (e.g. why a link fails)
     try:
         return zenoh.open(conf)
     except zenoh.ZError as exc:
