@@ -296,7 +296,7 @@ def open_session(settings: ZenohSettings, role: Role) -> zenoh.Session:
     logs to stderr, including why a link could not be opened.
     """
     conf = build_config(settings, role)
-    zenoh.try_init_log_from_env()  # RUST_LOG=... shows Zenoh's own log (e.g. why a link fails)
+    zenoh.try_init_log_from_env()  # type: ignore[no-untyped-call]  # RUST_LOG: Zenoh's log
     try:
         return zenoh.open(conf)
     except zenoh.ZError as exc:

@@ -165,3 +165,10 @@ def test_programs_refuse_bad_configs_with_a_message_not_a_traceback(
             assert out.returncode == code, (argv, out.stderr)
             assert out.stderr.startswith("error: ") and text in out.stderr, out.stderr
             assert "Traceback" not in out.stderr and ".rs:" not in out.stderr, out.stderr
+
+
+def test_a_plain_endpoint_beside_tls_is_reported_as_partial(deploy: Path) -> None:
+    settings = ZenohSettings(
+        config_file=deploy / "plant-mtls.json5", listen=("tls/127.0.0.1:1", "tcp/127.0.0.1:2")
+    )
+    assert "tls=partial (mutual)" in describe(build_config(settings, Role.LISTENER))
