@@ -179,5 +179,8 @@ def test_two_hosts_control_detect_and_notice_a_cut(
         )
         noticed_s = float(gone.split()[0]) - cut_at
         assert 0.5 < noticed_s < 2.5, f"noticed after {noticed_s:.2f} s (lease 1 s)"
+        # Stopping while a program still holds its link to the vanished host (inside the lease)
+        # stalls Zenoh's close for 10 s (eclipse-zenoh/zenoh#2675): let every lease run out.
+        time.sleep(max(0.0, cut_at + 3.0 - time.monotonic()))
         codes = programs.stop_all()
     assert codes == {"controller": 0, "plant": 0, "alive": 0}, codes
