@@ -21,11 +21,13 @@ of what a program does with its session.
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import json
 import os
 import re
-from collections.abc import Sequence
+import sys
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -303,3 +305,23 @@ def open_session(settings: ZenohSettings, role: Role) -> zenoh.Session:
         raise ConfigError(
             f"cannot open the Zenoh session ({describe(conf)}): {clean(exc)}"
         ) from None
+
+
+@contextlib.contextmanager
+def closing(session: zenoh.Session, program: str) -> Iterator[zenoh.Session]:
+    """Use an open session and close it at the end without letting Zenoh's close raise.
+
+    Closing within a lease of a peer host vanishing stalls for the lease and then raises
+    "close operation timed out" (eclipse-zenoh/zenoh#2675); the program is stopping anyway, so
+    that is a warning on stderr, not a traceback and a failed exit.
+    """
+    try:
+        yield session
+    finally:
+        try:
+            session.close()  # type: ignore[no-untyped-call]
+        except zenoh.ZError as exc:
+            sys.stderr.write(
+                f"{program}: warning: the Zenoh session did not close cleanly ({clean(exc)}); "
+                "a peer's host probably vanished less than a lease ago\n"
+            )

@@ -16,7 +16,14 @@ import typer
 from protocol.cli_options import EXIT_FAILED, EXIT_REFUSED, fail, zenoh_options
 from protocol.errors import ConfigError
 from protocol.messages import Strategy
-from protocol.session import Role, ZenohSettings, build_config, describe, open_session
+from protocol.session import (
+    Role,
+    ZenohSettings,
+    build_config,
+    closing,
+    describe,
+    open_session,
+)
 
 app = typer.Typer()
 log = logging.getLogger("ftc-controller")
@@ -106,7 +113,7 @@ def run(
     options = ServiceOptions(rate_hz=rate, lockstep=lockstep, duration_s=duration)
     recorder = Recorder(record, setup.to_plain()) if record else None
     try:
-        with open_session(link, Role.CONNECTOR) as session:
+        with closing(open_session(link, Role.CONNECTOR), "ftc-controller") as session:
             node = ControllerNode(
                 session, link.keys, setup.build(), session_id, options, sink=recorder
             )

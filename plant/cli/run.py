@@ -18,7 +18,14 @@ import typer
 
 from protocol.cli_options import fail, zenoh_options
 from protocol.errors import ConfigError
-from protocol.session import Role, ZenohSettings, build_config, describe, open_session
+from protocol.session import (
+    Role,
+    ZenohSettings,
+    build_config,
+    closing,
+    describe,
+    open_session,
+)
 
 app = typer.Typer()
 
@@ -76,7 +83,7 @@ def run(
             session = open_session(link, Role.LISTENER)
         except ConfigError as exc:
             raise fail(str(exc), 1) from None
-        with session:
+        with closing(session, "ftc-plant"):
             sys.stderr.write(
                 f"ftc-plant: {len(sim.robots)} robots ({', '.join(sim.robots)}), seed {seed}, "
                 f"session {sim.session:#018x}, {rate:g} Hz "
