@@ -87,3 +87,19 @@ class Program:
         except ProcessLookupError:
             return True
         return False
+
+
+def reap(programs: Sequence[Program]) -> None:
+    """Stop every program still running (SIGINT, then SIGKILL of its group if it hangs) and
+    make sure no process of their groups is left. Never raises: for teardown paths."""
+    try:
+        for prog in programs:
+            if not prog.stopped:
+                try:
+                    prog.interrupt()
+                except TimeoutError:
+                    pass  # interrupt() has killed it
+    finally:
+        for prog in programs:
+            if not prog.group_gone():
+                prog.kill()

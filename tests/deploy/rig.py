@@ -25,6 +25,7 @@ from protocol import Keys, decode, encode
 from protocol.messages import Command, PlantStatus, RobotState, Status, Twist
 from tests.hil.harness import Observer, Program
 from tests.netutil import wait_for
+from tools.fleet import reap
 
 REPO = Path(__file__).resolve().parents[2]
 DEPLOY = REPO / "deploy"
@@ -99,17 +100,7 @@ class Programs:
         return self
 
     def __exit__(self, exc_type: object, *_: object) -> None:
-        try:
-            for prog in self.programs:
-                if not prog.stopped:
-                    try:
-                        prog.interrupt()
-                    except AssertionError:
-                        pass
-        finally:
-            for prog in self.programs:
-                if not prog.group_gone():
-                    prog.kill()
+        reap(self.programs)
         if exc_type is not None:
             for prog in self.programs:
                 tail = prog.tail(20)[-3000:]

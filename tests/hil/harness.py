@@ -27,7 +27,7 @@ from protocol.keys import Keys
 from protocol.messages import Event, Mode, PlantStatus, RobotTruth, Status
 from protocol.session import Role, ZenohSettings, open_session
 from tests.netutil import endpoint, free_port, wait_for
-from tools.fleet import BIN, STOP_BOUND_S, Program, launch
+from tools.fleet import BIN, STOP_BOUND_S, Program, launch, reap
 
 T = TypeVar("T")
 
@@ -199,16 +199,8 @@ class Rig:
 
     def __exit__(self, exc_type: object, *_: object) -> None:
         try:
-            for prog in self.programs:
-                if not prog.stopped:
-                    try:
-                        prog.interrupt()
-                    except TimeoutError:
-                        pass
+            reap(self.programs)
         finally:
-            for prog in self.programs:
-                if not prog.group_gone():
-                    prog.kill()
             if self._observer_session is not None:
                 self._observer_session.close()
         if exc_type is not None:

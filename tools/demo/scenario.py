@@ -19,7 +19,7 @@ from protocol.errors import DecodeError
 from protocol.keys import Keys
 from protocol.messages import ActiveFault, Event, Status
 from protocol.session import Role, ZenohSettings, open_session
-from tools.fleet import BIN, Program, free_port, launch
+from tools.fleet import BIN, Program, free_port, launch, reap
 
 FLEET = "demo"
 # The paper's Figure 2 pattern: (robot, γ, seconds after the route starts).
@@ -214,9 +214,7 @@ def run_demo(options: DemoOptions) -> DemoRun:
             run.clean_exit = codes == [0, 0]
             print(f"demo: stopped both (exit codes: controller {codes[0]}, plant {codes[1]})")
     finally:
-        for prog in programs:
-            if not prog.group_gone():
-                prog.kill()
+        reap(programs)
     return run
 
 
