@@ -25,7 +25,7 @@ from protocol import Keys, decode, encode
 from protocol.messages import Command, PlantStatus, RobotState, Status, Twist
 from tests.hil.harness import Observer, Program
 from tests.netutil import wait_for
-from tools.fleet import reap
+from tools.fleet import STOP_BOUND_S, reap
 
 REPO = Path(__file__).resolve().parents[2]
 DEPLOY = REPO / "deploy"
@@ -88,12 +88,12 @@ class Programs:
             full, capture_output=True, text=True, timeout=timeout_s, cwd=self.workdir
         )
 
-    def stop_all(self) -> dict[str, int]:
+    def stop_all(self, bound_s: float = STOP_BOUND_S) -> dict[str, int]:
         """SIGINT every program still running, controller first; their exit codes."""
         codes: dict[str, int] = {}
         for prog in sorted(self.programs, key=lambda p: p.name != "controller"):
             if not prog.stopped:
-                codes[prog.name], _ = prog.interrupt()
+                codes[prog.name], _ = prog.interrupt(bound_s)
         return codes
 
     def __enter__(self) -> Programs:
