@@ -17,7 +17,7 @@ import numpy as np
 from controller.core.api import TickInput
 from controller.core.config import CoreConfig
 from controller.core.controller import Controller, make_estimator
-from controller.core.estimator import residual
+from controller.core.estimator import LossEstimator, residual
 from controller.core.formation import Formation, default_formation
 from controller.core.kinematics import Pose2, arc_step
 from controller.core.table import builtin_table
@@ -77,33 +77,53 @@ def step_time(ticks: int = 3000) -> None:
     )
 
 
-def _run(v: float, gamma: float, onset: int, ticks: int, noise: bool, seed: int):  # type: ignore[no-untyped-def]
+SIGMA_POS_M = 1.0e-3  # the issue's pose noise: 1 mm and 0.2 degrees
+SIGMA_THETA_RAD = math.radians(0.2)
+
+
+def drive_slalom(
+    est: LossEstimator,
+    ticks: int,
+    v: float,
+    *,
+    gamma: float = 0.0,
+    onset: int = 10**9,
+    noise: bool = False,
+    seed: int = 0,
+) -> tuple[int | None, dict[int, float]]:
+    """Feed `est` the residuals of a robot driving a slalom (w = 2 sin(0.3 t)) at command v,
+    with a loss γ from sample `onset`. Returns the sample at which a fault was declared (the
+    controller's rule) and γ̂ per sample. Shared by the detector benchmark and its tests."""
     rng = np.random.default_rng(seed)
-    est = make_estimator(CFG)
-    q = Pose2(0.0, 0.0, 0.0)
 
-    def meas(p: Pose2) -> Pose2:
+    def measure(q: Pose2) -> Pose2:
         if not noise:
-            return p
-        n = rng.normal(0.0, [1e-3, 1e-3, math.radians(0.2)])
-        return Pose2(p.x + n[0], p.y + n[1], p.theta + n[2])
+            return q
+        n = rng.normal(0.0, [SIGMA_POS_M, SIGMA_POS_M, SIGMA_THETA_RAD])
+        return Pose2(q.x + n[0], q.y + n[1], q.theta + n[2])
 
-    prev = meas(q)
-    declared = None
-    at50 = math.nan
+    q = Pose2(0.0, 0.0, 0.0)
+    prev = measure(q)
+    declared: int | None = None
+    gammas: dict[int, float] = {}
     for k in range(ticks):
         w = 2.0 * math.sin(0.3 * k * DT)
         q = arc_step(q, (1.0 - (gamma if k >= onset else 0.0)) * v, w, DT)
-        cur = meas(q)
+        cur = measure(q)
         r = residual(prev, cur, v, w, DT)
         prev = cur
         est.add(r.chord_m, r.along_m, r.lateral_m)
         if declared is None and est.evidence_held(CFG.detect_ticks):
             declared = k
             est.restart(est.locate_onset())
-        if k == onset + 49:
-            at50 = est.gamma
-    return declared, at50
+        gammas[k] = est.gamma
+    return declared, gammas
+
+
+def _run(v: float, gamma: float, onset: int, ticks: int, noise: bool, seed: int):  # type: ignore[no-untyped-def]
+    est = make_estimator(CFG)
+    declared, gammas = drive_slalom(est, ticks, v, gamma=gamma, onset=onset, noise=noise, seed=seed)
+    return declared, gammas.get(onset + 49, math.nan)
 
 
 def detector(seeds: int = 100) -> None:

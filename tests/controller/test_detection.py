@@ -11,67 +11,25 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 
 from controller.core.config import CoreConfig
 from controller.core.controller import make_estimator
-from controller.core.estimator import LossEstimator, residual
 from controller.core.gains import resolve_gain
-from controller.core.kinematics import Pose2, arc_step
 from controller.core.table import builtin_table
 from protocol.messages import Mode
 from tests.controller.sim import loe_at, run_lockstep, solo
+from tools.core_bench import SIGMA_POS_M, SIGMA_THETA_RAD, drive_slalom
 
-SIGMA_POS_M = 1.0e-3
-SIGMA_THETA_RAD = math.radians(0.2)
 DT = 0.01
 CFG = CoreConfig()
-
-
-def _drive(
-    est: LossEstimator,
-    ticks: int,
-    v: float,
-    *,
-    gamma: float = 0.0,
-    onset: int = 10**9,
-    noise: bool = False,
-    seed: int = 0,
-) -> tuple[int | None, dict[int, float]]:
-    """Feed `est` the residuals of a robot driving a slalom (w = 2 sin(0.3 t)) at command v.
-    Returns the sample at which a fault was declared (controller's rule) and γ̂ per sample."""
-    rng = np.random.default_rng(seed)
-
-    def measure(q: Pose2) -> Pose2:
-        if not noise:
-            return q
-        n = rng.normal(0.0, [SIGMA_POS_M, SIGMA_POS_M, SIGMA_THETA_RAD])
-        return Pose2(q.x + n[0], q.y + n[1], q.theta + n[2])
-
-    q = Pose2(0.0, 0.0, 0.0)
-    prev = measure(q)
-    declared: int | None = None
-    gammas: dict[int, float] = {}
-    for k in range(ticks):
-        w = 2.0 * math.sin(0.3 * k * DT)
-        q = arc_step(q, (1.0 - (gamma if k >= onset else 0.0)) * v, w, DT)
-        cur = measure(q)
-        r = residual(prev, cur, v, w, DT)
-        prev = cur
-        est.add(r.chord_m, r.along_m, r.lateral_m)
-        if declared is None and est.evidence_held(CFG.detect_ticks):
-            declared = k
-            est.restart(est.locate_onset())
-        gammas[k] = est.gamma
-    return declared, gammas
 
 
 @pytest.mark.parametrize("v", [0.1, 0.2, 0.5, 1.0])
 @pytest.mark.parametrize("noise", [False, True], ids=["clean", "noisy"])
 def test_estimator_no_false_alarm_10000_ticks(v: float, noise: bool) -> None:
     est = make_estimator(CFG)
-    declared, gammas = _drive(est, 10_000, v, noise=noise, seed=int(v * 10))
+    declared, gammas = drive_slalom(est, 10_000, v, noise=noise, seed=int(v * 10))
     assert declared is None
     assert max(gammas.values()) < CFG.detect_threshold
 
@@ -81,7 +39,7 @@ def test_estimator_no_false_alarm_10000_ticks(v: float, noise: bool) -> None:
 def test_estimator_detects_within_3_ticks_and_estimates(gamma: float, v: float) -> None:
     est = make_estimator(CFG)
     onset = 200  # first faulty sample
-    declared, gammas = _drive(est, 300, v, gamma=gamma, onset=onset)
+    declared, gammas = drive_slalom(est, 300, v, gamma=gamma, onset=onset)
     assert declared is not None and onset <= declared <= onset + 2  # the 3rd faulty sample
     assert gammas[onset + 49] == pytest.approx(gamma, abs=0.01)
 
@@ -91,7 +49,7 @@ def test_estimator_detects_within_3_ticks_and_estimates(gamma: float, v: float) 
 def test_estimator_under_noise(gamma: float, seed: int) -> None:
     est = make_estimator(CFG)
     onset = 200
-    declared, gammas = _drive(est, 300, 0.2, gamma=gamma, onset=onset, noise=True, seed=seed)
+    declared, gammas = drive_slalom(est, 300, 0.2, gamma=gamma, onset=onset, noise=True, seed=seed)
     assert declared is not None and onset <= declared < onset + 50
     assert gammas[onset + 49] == pytest.approx(gamma, abs=0.03)
 
