@@ -9,7 +9,7 @@ ARGS   ?=
 # Names and addresses the trial certificates are valid for (every host a peer dials by).
 CERT_HOSTS ?= localhost 127.0.0.1
 
-.PHONY: demo test lint typecheck unit bench certs clean
+.PHONY: demo test lint typecheck unit bench certs clean stress
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "ftc needs Python >= 3.11, found " + sys.version.split()[0])'
@@ -37,6 +37,14 @@ unit: $(STAMP)
 	$(BIN)/pytest
 
 test: lint typecheck unit
+
+# Run tests many times, optionally beside CPU-bound load, and report every failure with its
+# output (tools/stress.py): make stress TESTS=tests/hil N=20 LOAD=1
+TESTS ?= tests
+N     ?= 5
+LOAD  ?= 0
+stress: $(STAMP)
+	$(BIN)/python -m tools.stress $(TESTS) -n $(N) --load $(LOAD)
 
 clean:
 	rm -rf $(VENV) .mypy_cache .pytest_cache .ruff_cache .hypothesis

@@ -28,7 +28,7 @@ import zenoh
 
 from protocol.codec import decode, encode
 from protocol.keys import Keys
-from protocol.messages import Command, Pose, RobotState, Twist
+from protocol.messages import Command, Pose, RobotState, TickDone, Twist
 from protocol.session import Role, ZenohSettings, open_session
 
 BIN = Path(sys.executable).parent
@@ -64,6 +64,8 @@ def ftc_round_trips(
     z: zenoh.Session, keys: Keys, robots: tuple[str, ...], ticks: int
 ) -> list[float]:
     pubs = {r: z.declare_publisher(keys.state(r)) for r in robots}
+    # A lockstep controller answers a tick once the plant says all its states are out.
+    done_pub = z.declare_publisher(keys.plant_tick)
     cmds = z.declare_subscriber(keys.all_cmds, zenoh.handlers.FifoChannel(1024))
     session = secrets.randbits(64)
     rtts: list[float] = []
@@ -76,6 +78,7 @@ def ftc_round_trips(
                 r, session, k, k, t, Pose(0.1 * k, 0.0, 0.0), Twist(0.0, 0.0), last_cmd.get(r, -1)
             )
             pubs[r].put(encode(state))
+        done_pub.put(encode(TickDone(session, k, t, robots)))
         answered: set[str] = set()
         deadline = sent + 1.0
         while len(answered) < len(robots) and time.perf_counter() < deadline:

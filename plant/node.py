@@ -16,7 +16,7 @@ Real time: tick k's commands are taken and its states published at start + k * T
 step to k+1 is computed and the loop sleeps until k+1 is due; late ticks are counted.
 Lockstep: before tick 0 the plant waits for the controller's liveliness token `alive/controller`
 (a controller declares its state subscribers before its token, so no state is lost), then for
-each tick publishes the states and waits until every robot holds a command with `tick` >= k, or
+each tick publishes the states and a `TickDone` listing them, and waits until every robot holds a command with `tick` >= k, or
 `lockstep_timeout_s` (counted), before stepping.
 
 Nothing a peer sends can stop the loop: payloads go through the codec (which raises only
@@ -42,7 +42,7 @@ from plant.fault_service import answer
 from plant.pacing import SLICE_S, Deadlines
 from plant.sim import Simulator
 from protocol import DecodeError, Keys, RejectReason, decode, encode
-from protocol.messages import Command, PlantStatus, RejectCount
+from protocol.messages import Command, PlantStatus, RejectCount, TickDone
 
 MSGPACK = zenoh.Encoding("application/msgpack")
 QUERY_RING = 32  # fault queries buffered between two steps
@@ -124,6 +124,18 @@ class PlantNode:
         }
         self._status_pub = session.declare_publisher(
             keys.plant_status, encoding=MSGPACK, congestion_control=drop
+        )
+        # Same priority as the states, so it reaches the controller after them; BLOCK, so the
+        # controller never waits for a barrier that congestion dropped.
+        self._tick_pub = (
+            session.declare_publisher(
+                keys.plant_tick,
+                encoding=MSGPACK,
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                priority=zenoh.Priority.REAL_TIME,
+            )
+            if options.lockstep
+            else None
         )
         # One ring for every command key, drained each step: newest wins (the simulator keeps
         # the newest per robot), a stalled step drops old commands instead of blocking Zenoh,
@@ -223,8 +235,13 @@ class PlantNode:
         )
 
     def _publish_tick(self) -> None:
+        sent: list[str] = []
         for state in self.sim.states():
             self._state_pubs[state.robot].put(encode(state))
+            sent.append(state.robot)
+        if self._tick_pub is not None:
+            done = TickDone(self.sim.session, self.sim.tick, self.sim.t, tuple(sent))
+            self._tick_pub.put(encode(done))
         # Ground truth is for analysis tools, usually absent: skip the encoding nobody reads.
         for truth in self.sim.truths():
             pub = self._truth_pubs[truth.robot]
@@ -314,6 +331,7 @@ class PlantNode:
             *((self._any_cmd,) if self._any_cmd is not None else ()),
             self._cmd_sub,
             self._status_pub,
+            *((self._tick_pub,) if self._tick_pub is not None else ()),
             *self._truth_pubs.values(),
             *self._state_pubs.values(),
         )

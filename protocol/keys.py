@@ -61,6 +61,11 @@ class Keys:
         return f"{self.prefix}/plant/status"
 
     @property
+    def plant_tick(self) -> str:
+        """Plant -> controller, lockstep only: `TickDone` after each tick's states."""
+        return f"{self.prefix}/plant/tick"
+
+    @property
     def controller_status(self) -> str:
         return f"{self.prefix}/controller/status"
 

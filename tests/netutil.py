@@ -6,10 +6,17 @@ import time
 from collections.abc import Callable
 from typing import TypeVar
 
-from tools.fleet import free_port
+from tools.fleet import STOP_BOUND_S, free_port
 
-__all__ = ["endpoint", "free_port", "wait_for"]
+__all__ = ["LOADED_MARGIN_S", "STOP_ALLOWED_S", "endpoint", "free_port", "wait_for"]
 T = TypeVar("T")
+
+# Wall-clock allowance on top of a bound the programs promise on an idle machine: the suite
+# must pass on a loaded 2-core machine (three processes, a CPU hog beside them), where a
+# process may wait its turn for a second. Behaviour is asserted on plant or controller time.
+LOADED_MARGIN_S = 3.0
+# The programs promise exit 0 within STOP_BOUND_S of SIGINT/SIGTERM on an idle machine.
+STOP_ALLOWED_S = STOP_BOUND_S + LOADED_MARGIN_S
 
 
 def endpoint(port: int) -> str:

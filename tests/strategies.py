@@ -28,6 +28,7 @@ from protocol.messages import (
     RobotTruth,
     Status,
     Strategy,
+    TickDone,
     Twist,
     Waypoint,
     WheelSide,
@@ -183,6 +184,9 @@ events = st.builds(
     floats(0, 100),
 )
 plant_statuses = st.builds(PlantStatus, u64, i63, times, st.booleans(), i63, i63, i63, rejected)
+tick_dones = st.builds(
+    TickDone, u64, i63, times, st.lists(names, max_size=5, unique=True).map(tuple)
+)
 
 messages: st.SearchStrategy[Message] = st.one_of(
     robot_states,
@@ -195,4 +199,5 @@ messages: st.SearchStrategy[Message] = st.one_of(
     statuses,
     events,
     plant_statuses,
+    tick_dones,
 )

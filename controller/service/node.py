@@ -3,7 +3,7 @@
 Per tick: take the newest state of every robot without blocking, collect goal requests, run the
 core once, publish one Command per robot (congestion DROP), the tick's Events (BLOCK: never
 dropped) and the goal replies; Status at 10 Hz; optionally record the tick. Real time runs on
-absolute deadlines (`pacing`); lockstep runs a tick whenever the plant's next tick has arrived.
+absolute deadlines (`pacing`); lockstep runs a tick whenever the plant announces (`TickDone`) that a tick's states are out.
 This module owns time and the wire; every decision about robots belongs to the core.
 """
 
@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -23,9 +24,10 @@ from controller.service.inbox import StateInbox
 from controller.service.pacing import Pacer, SystemClock, TickSlot
 from controller.service.realtime import GcPolicy
 from controller.service.stats import LoopStatistics
-from protocol.codec import encode
+from protocol.codec import decode, encode
+from protocol.errors import DecodeError
 from protocol.keys import Keys
-from protocol.messages import Command, Event, RobotState, Status, Strategy, Twist
+from protocol.messages import Command, Event, RobotState, Status, Strategy, TickDone, Twist
 from protocol.query import ENCODING
 from protocol.receive import RejectCounters
 
@@ -57,9 +59,9 @@ class TickSink(Protocol):
 class ServiceOptions:
     rate_hz: float = 100.0
     lockstep: bool = False
-    # Lockstep: once the first state of a new plant tick is in, how long to wait for the others
-    # (a robot whose state is lost, e.g. under a `drop` fault, must not stall the fleet).
-    lockstep_wait_s: float = 0.05
+    # Lockstep: how long to wait for a state the plant's TickDone lists but that has not arrived
+    # (never, with an ordered link; a guard, logged, so a broken plant cannot hang the loop).
+    lockstep_wait_s: float = 5.0
     duration_s: float | None = None
     status_hz: float = 10.0
 
@@ -114,10 +116,13 @@ class ControllerNode:
         self._liveliness = session.liveliness().declare_subscriber(
             keys.alive_plant, zenoh.handlers.RingChannel(16), history=True
         )
-        # Lockstep wakes on arrival instead of polling; the callback only sets a flag.
+        # Lockstep ticks on the plant's TickDone; the callback only keeps its bytes and wakes
+        # the loop (a bounded deque: a flood cannot grow it).
+        self._robots = frozenset(core.robots)
         self._arrived = threading.Event()
+        self._tick_done: deque[bytes] = deque(maxlen=64)
         self._wakeup = (
-            session.declare_subscriber(keys.all_states, lambda _s: self._arrived.set())
+            session.declare_subscriber(keys.plant_tick, self._on_tick_done)
             if options.lockstep
             else None
         )
@@ -159,14 +164,15 @@ class ControllerNode:
             self._gc.collect_in_slack(pacer.deadline_ns(slot.tick + 1) - done_ns)
 
     def _run_lockstep(self, stop: threading.Event) -> None:
-        """A tick per plant tick. The states of a tick prove the plant was alive when it sent
+        """A tick per plant tick, started by the plant's `TickDone` for it, never by a timer:
+        whatever the machine's load, tick k sees exactly the states the plant sent for k, so
+        two runs are identical. The states of a tick prove the plant was alive when it sent
         them, so those ticks run with plant_alive=True whenever its token's DELETE happens to
-        arrive (that keeps two runs identical); a DELETE with no states left to answer runs
-        one more tick, with plant_alive=False, so the robots still go STALE at once."""
+        arrive; a DELETE with no tick left to answer runs one more tick, with
+        plant_alive=False, so the robots still go STALE at once."""
         answered = -1
         last_t = 0.0
         mourned = False
-        first_seen: float | None = None
         started = time.monotonic()
         while not stop.is_set():
             if self._options.duration_s is not None:
@@ -174,25 +180,58 @@ class ControllerNode:
                     break
             self._arrived.wait(timeout=0.05)
             self._arrived.clear()
-            states = self._inbox.drain()
             self._poll_liveliness()
-            fresh = [s for s in states if s.tick > answered]
-            if not fresh:
-                first_seen = None
+            done = self._newest_tick_done(answered)
+            if done is None:
                 if not self._plant_alive and not mourned and answered >= 0:
                     answered += 1
                     self._tick(answered, last_t, None, (), plant_alive=False)
                     mourned = True
                 continue
-            k = max(s.tick for s in fresh)
-            complete = len(states) == len(self._core.robots) and all(s.tick >= k for s in states)
-            now = time.monotonic()
-            first_seen = now if first_seen is None else first_seen
-            if not complete and now - first_seen < self._options.lockstep_wait_s:
+            states = self._states_of(done, stop)
+            last_t = done.t
+            self._tick(done.tick, done.t, None, states, plant_alive=True)
+            answered, mourned = done.tick, False
+
+    def _newest_tick_done(self, answered: int) -> TickDone | None:
+        """The newest valid `TickDone` after tick `answered`; bad ones are counted."""
+        newest: TickDone | None = None
+        while self._tick_done:
+            payload = self._tick_done.popleft()
+            try:
+                done = decode(payload, TickDone)
+            except DecodeError as exc:
+                self.counters.count(exc.reason)
                 continue
-            last_t = max(s.t for s in fresh if s.tick == k)
-            self._tick(k, last_t, None, states, plant_alive=True)
-            answered, first_seen, mourned = k, None, False
+            if done.tick > answered and (newest is None or done.tick > newest.tick):
+                newest = done
+        return newest
+
+    def _states_of(self, done: TickDone, stop: threading.Event) -> tuple[RobotState, ...]:
+        """The inbox once it holds every state `done` lists for this formation. They were
+        received before `done` (same link, same priority), so this is immediate; the bounded
+        wait only guards against a plant that breaks that order, and is logged."""
+        wanted = [r for r in done.robots if r in self._robots]
+        deadline = time.monotonic() + self._options.lockstep_wait_s
+        while True:
+            states = self._inbox.drain()
+            ticks = {s.robot: s.tick for s in states}
+            if all(ticks.get(r, -1) >= done.tick for r in wanted) or stop.is_set():
+                return states
+            if time.monotonic() >= deadline:
+                log.warning(
+                    "lockstep: tick %d: states of %s announced but not received after %g s",
+                    done.tick,
+                    ", ".join(r for r in wanted if ticks.get(r, -1) < done.tick),
+                    self._options.lockstep_wait_s,
+                )
+                return states
+            time.sleep(0.0005)
+
+    def _on_tick_done(self, sample: zenoh.Sample) -> None:
+        # Zenoh's thread: only keep the bytes (bounded) and wake the loop.
+        self._tick_done.append(sample.payload.to_bytes())
+        self._arrived.set()
 
     def _end_tick(self) -> int | None:
         if self._options.duration_s is None:

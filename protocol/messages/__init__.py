@@ -10,7 +10,15 @@ from protocol.messages.fault import (
     WheelSide,
 )
 from protocol.messages.goal import GoalOp, GoalReply, GoalRequest, Waypoint
-from protocol.messages.robot import Command, Pose, RobotState, RobotTruth, StateFlag, Twist
+from protocol.messages.robot import (
+    Command,
+    Pose,
+    RobotState,
+    RobotTruth,
+    StateFlag,
+    TickDone,
+    Twist,
+)
 from protocol.messages.status import (
     Event,
     LoopStats,
@@ -33,6 +41,7 @@ Message = (
     | Status
     | Event
     | PlantStatus
+    | TickDone
 )
 
 MESSAGE_TYPES: tuple[type[Message], ...] = (
@@ -46,6 +55,7 @@ MESSAGE_TYPES: tuple[type[Message], ...] = (
     Status,
     Event,
     PlantStatus,
+    TickDone,
 )
 
 __all__ = [
@@ -73,6 +83,7 @@ __all__ = [
     "StateFlag",
     "Status",
     "Strategy",
+    "TickDone",
     "Twist",
     "Waypoint",
     "WheelSide",

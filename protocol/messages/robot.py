@@ -114,3 +114,28 @@ class RobotTruth:
         check.integer("session", self.session, 0, check.UINT64_MAX)
         check.integer("tick", self.tick, 0, check.INT64_MAX)
         check.finite("t", self.t, 0.0, check.TIME_LIMIT_S)
+
+
+@dataclass(frozen=True, slots=True)
+class TickDone:
+    """Lockstep only: the plant has published every state of tick `tick` (plant -> controller).
+
+    It follows the states on the same link and priority, so a receiver holding it holds those
+    states too. `robots` lists whose states were sent: a robot under a `drop` fault is absent,
+    and the controller must not wait for it (nor fall back to a wall-clock timeout).
+    """
+
+    TYPE: ClassVar[str] = "tick_done"
+
+    session: int  # plant incarnation
+    tick: int
+    t: float  # plant time of the tick's states, s
+    robots: tuple[str, ...]  # the robots whose state of this tick was published
+
+    def __post_init__(self) -> None:
+        check.integer("session", self.session, 0, check.UINT64_MAX)
+        check.integer("tick", self.tick, 0, check.INT64_MAX)
+        check.finite("t", self.t, 0.0, check.TIME_LIMIT_S)
+        for robot in self.robots:
+            check.name("robots", robot)
+        check.unique("robots", list(self.robots))

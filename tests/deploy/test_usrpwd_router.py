@@ -11,7 +11,7 @@ import pytest
 from protocol import Keys
 from protocol.session import Role, ZenohSettings, open_session
 from tests.deploy.rig import REPO, Counting, Programs, wait_log
-from tests.netutil import free_port
+from tests.netutil import free_port, wait_for
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.hil, pytest.mark.slow, pytest.mark.timeout(90)]
 
@@ -91,7 +91,15 @@ def test_a_fleet_of_clients_through_the_router(tmp_path: Path) -> None:
         for prog in (plant, controller):
             line = wait_log(prog, "zenoh mode=")
             assert f"mode=client listen=none (client mode) connect=['{router_ep}']" in line, line
-        time.sleep(1.0)
+
+        # Both programs reach each other through the router once the controller reports states.
+        def controlling() -> bool | None:
+            out = programs.run(["ftc-controller", "status", "--once", "--json", *flags])
+            return (
+                True if out.returncode == 0 and '"plant_session": null' not in out.stdout else None
+            )
+
+        wait_for(controlling, 30.0, "the controller driving the plant through the router")
         for argv in (
             ["ftc-controller", "goal", "1", "0"],
             ["ftc-plant", "fault", "list"],

@@ -26,8 +26,8 @@ from protocol.errors import DecodeError
 from protocol.keys import Keys
 from protocol.messages import Event, Mode, PlantStatus, RobotTruth, Status
 from protocol.session import Role, ZenohSettings, open_session
-from tests.netutil import endpoint, free_port, wait_for
-from tools.fleet import BIN, STOP_BOUND_S, Program, launch, reap
+from tests.netutil import STOP_ALLOWED_S, endpoint, free_port, wait_for
+from tools.fleet import BIN, Program, launch, reap
 
 T = TypeVar("T")
 
@@ -191,7 +191,7 @@ class Rig:
             if not prog.stopped:
                 code, took = prog.interrupt()
                 codes[f"{prog.name}-{prog.pid}"] = code
-                assert took <= STOP_BOUND_S + 1.0, f"{prog.name} took {took:.2f} s to stop"
+                assert took <= STOP_ALLOWED_S, f"{prog.name} took {took:.2f} s to stop"
         return codes
 
     def __enter__(self) -> Rig:

@@ -48,9 +48,15 @@ def goal(rig: Rig, x: float, y: float) -> None:
 
 def inject(rig: Rig, robot: str, kind: str, *args: str) -> ActiveFault:
     """`ftc-plant fault set ... --json`; the fault the plant accepted (with its start time)."""
+    return inject_reply(rig, robot, kind, *args)[0]
+
+
+def inject_reply(rig: Rig, robot: str, kind: str, *args: str) -> tuple[ActiveFault, float]:
+    """As `inject`, with the plant time at which the plant handled the request."""
     proc = rig.plant_cli("fault", "set", "--robot", robot, "--kind", kind, *args, "--json")
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    return from_plain(ActiveFault, json.loads(proc.stdout)["fault"])
+    reply = json.loads(proc.stdout)
+    return from_plain(ActiveFault, reply["fault"]), float(reply["t"])
 
 
 def first_event(rig: Rig, robot: str, to: Mode, after_t: float, timeout_s: float) -> Event:
@@ -59,6 +65,16 @@ def first_event(rig: Rig, robot: str, to: Mode, after_t: float, timeout_s: float
         timeout_s,
         f"{robot} -> {to.value} after t={after_t:.2f}",
     )
+
+
+FAULT_MODES = (Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED, Mode.FAILED)
+
+
+def fault_events(rig: Rig, robots: tuple[str, ...] = ROBOTS) -> list[Event]:
+    """Every event that moved one of `robots` into a fault mode. A stall of a loaded machine
+    may take a robot STALE and back (link events, reported as such); a fault mode is a claim
+    about the robot, and a healthy robot must never get one."""
+    return [e for e in rig.observer.event_log() if e.robot in robots and e.to_mode in FAULT_MODES]
 
 
 def settled(status: Status, robots: tuple[str, ...] = ROBOTS, error_m: float = 0.05) -> bool:

@@ -7,10 +7,13 @@ import pytest
 from protocol.messages import Mode
 from tests.hil.harness import Rig, assert_clean_exit
 from tests.hil.scenario import (
+    ROBOTS,
+    fault_events,
     first_event,
     gains_cli,
     goal,
     inject,
+    inject_reply,
     settled,
     start_pair,
     wait_status,
@@ -24,7 +27,7 @@ def test_nominal_formation_converges_without_any_detection(rig: Rig) -> None:
     goal(rig, 3.0, 0.0)
     final = wait_status(rig, settled, 40.0, "the formation settled on the goal")
     assert final.robot("L").error_m < 0.05
-    assert not [e for e in rig.observer.event_log() if e.to_mode is Mode.DETECTED]
+    assert not fault_events(rig)
     assert_clean_exit(rig.stop_all(), rig.programs)
 
 
@@ -40,7 +43,7 @@ def test_loe_on_a_follower_is_detected_estimated_and_compensated(rig: Rig) -> No
     assert compensated.gain == pytest.approx(gains_cli(rig, compensated.gamma_est), rel=1e-9)
     assert compensated.gain > 1.0
     wait_status(rig, settled, 45.0, "the formation settled again")
-    others = [e for e in rig.observer.event_log() if e.robot != "F1"]
+    others = fault_events(rig, ("L", "F2", "F3", "F4"))
     assert not others, others
     assert_clean_exit(rig.stop_all(), rig.programs)
 
@@ -54,12 +57,16 @@ def test_several_faults_at_different_times_including_the_leader(rig: Rig) -> Non
     # Absolute plant times, one second apart, all sent now: the plant schedules them itself.
     t0 = _plant_time(rig)
     plan = {"L": (0.3, t0 + 1.5), "F2": (0.2, t0 + 2.5), "F4": (0.4, t0 + 3.5)}
-    faults = {
-        r: inject(rig, r, "loe", "--gamma", str(g), "--at", f"{at:.3f}")
+    replies = {
+        r: inject_reply(rig, r, "loe", "--gamma", str(g), "--at", f"{at:.3f}")
         for r, (g, at) in plan.items()
     }
+    for robot, (fault, handled_t) in replies.items():
+        # A future --at is kept to the tick; one that a loaded machine delivered after its
+        # time starts when the plant handled it (docs/PLANT.md: a past --at means now).
+        assert fault.start_t == pytest.approx(max(plan[robot][1], handled_t), abs=0.011)
+    faults = {r: fault for r, (fault, _) in replies.items()}
     for robot, fault in faults.items():
-        assert fault.start_t == pytest.approx(plan[robot][1], abs=0.011)
         detected = first_event(rig, robot, Mode.DETECTED, fault.start_t, 10.0)
         assert detected.t - fault.start_t <= 0.1, (robot, detected.t, fault.start_t)
         done = rig.observer.wait_event(
@@ -70,7 +77,7 @@ def test_several_faults_at_different_times_including_the_leader(rig: Rig) -> Non
             f"{robot} compensated",
         )
         assert abs(done.gamma_est - plan[robot][0]) <= 0.05, (robot, done)
-    healthy = [e for e in rig.observer.event_log() if e.robot not in plan]
+    healthy = fault_events(rig, tuple(r for r in ROBOTS if r not in plan))
     assert not healthy, healthy
     wait_status(rig, settled, 50.0, "the formation settled with three faulty robots")
     assert_clean_exit(rig.stop_all(), rig.programs)
@@ -132,5 +139,5 @@ def test_a_weak_wheel_outside_the_papers_model_is_seen_as_about_half_its_loss(ri
     assert 0.08 <= compensated.gamma_est <= 0.32, compensated
     final = wait_status(rig, settled, 45.0, "the formation settled with a weak wheel")
     assert final.robot("F2").mode is Mode.COMPENSATED
-    assert not [e for e in rig.observer.event_log() if e.robot != "F2"]
+    assert not fault_events(rig, ("L", "F1", "F3", "F4"))
     assert_clean_exit(rig.stop_all(), rig.programs)

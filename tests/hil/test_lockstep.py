@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import msgpack
@@ -33,18 +32,32 @@ def _lockstep_run(workdir: Path, name: str) -> tuple[list[Event], list[dict[str,
     record = workdir / f"{name}.ftcrec"
     with Rig(workdir / name) as rig:
         (workdir / name).mkdir(exist_ok=True)
+        # Neither side may fall back to the wall clock: the plant waits for every command as
+        # long as the test lasts, the controller ticks on the plant's TickDone only.
         plant = rig.start_plant(
-            "--lockstep", "--seed", "5", "--duration", "5", "--fault-schedule", str(schedule)
+            "--lockstep",
+            "--lockstep-timeout",
+            "600",
+            "--seed",
+            "5",
+            "--duration",
+            "5",
+            "--fault-schedule",
+            str(schedule),
         )
         rig.wait_alive("plant")
         controller = rig.start_controller("--lockstep", "--goal", "3,0", "--record", str(record))
         code = plant.proc.wait(timeout=90)  # the plant stops itself at plant time 5 s
         plant.stopped = True
         assert code == 0, plant.tail()
-        # The controller answers the last states within milliseconds; give it that, then stop.
-        time.sleep(0.5)
+        # The controller's last tick is the one that mourns the plant: every robot STALE.
+        rig.observer.wait_event(
+            lambda e: e.to_mode is Mode.STALE and e.robot == "F4", 30.0, "the mourning tick"
+        )
         code, _ = controller.interrupt()
         assert code == 0
+        assert "lockstep timeouts 0" in plant.tail(), plant.tail()
+        assert "announced but not received" not in controller.tail(), controller.tail()
         events = rig.observer.event_log()
     with record.open("rb") as f:
         records = [r for r in msgpack.Unpacker(f, raw=False, strict_map_key=False)]

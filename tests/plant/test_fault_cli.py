@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.netutil import endpoint, free_port
+from tests.netutil import STOP_ALLOWED_S, endpoint, free_port
 from tests.plant.plantproc import PlantProcess, cli, running_plant
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.timeout(120)]
@@ -22,7 +22,7 @@ def plant(tmp_path_factory: pytest.TempPathFactory) -> Iterator[PlantProcess]:
         yield proc
         code, took_s = proc.interrupt()
         assert code == 0, proc.stderr()
-        assert took_s < 2.0
+        assert took_s < STOP_ALLOWED_S
 
 
 def fault(plant: PlantProcess, *args: str) -> tuple[int, str, str]:

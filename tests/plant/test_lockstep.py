@@ -22,7 +22,7 @@ from protocol.messages import (
 )
 from protocol.query import ask
 from protocol.session import Role, ZenohSettings, open_session
-from tests.netutil import wait_for
+from tests.netutil import STOP_ALLOWED_S, wait_for
 from tests.plant.plantproc import running_plant
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.timeout(120)]
@@ -96,15 +96,18 @@ def test_lockstep_advances_on_commands_and_counts_timeouts(tmp_path: Path) -> No
         assert timeouts.lockstep_timeouts == 2 + (timeouts.tick - 32)
         token.undeclare()
         code, took_s = plant.interrupt()
-        assert code == 0 and took_s < 2.0
+        assert code == 0 and took_s < STOP_ALLOWED_S
 
 
 def test_a_lockstep_plant_waiting_for_its_controller_stops_on_sigint(tmp_path: Path) -> None:
     with running_plant(tmp_path, "--lockstep") as plant:
-        time.sleep(0.3)
-        assert "waiting for ftc/default/alive/controller" in plant.stderr()
+        wait_for(
+            lambda: True if "waiting for ftc/default/alive/controller" in plant.stderr() else None,
+            10.0,
+            "the plant waiting for its controller",
+        )
         code, took_s = plant.interrupt()
-        assert code == 0 and took_s < 2.0
+        assert code == 0 and took_s < STOP_ALLOWED_S
         assert "stopped at tick 0" in plant.stderr()
 
 

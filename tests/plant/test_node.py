@@ -28,7 +28,7 @@ from protocol.messages import (
     Twist,
 )
 from protocol.session import Role, ZenohSettings, open_session
-from tests.netutil import wait_for
+from tests.netutil import STOP_ALLOWED_S, wait_for
 from tests.plant.plantproc import PlantProcess, cli, running_plant
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.timeout(120)]
@@ -95,7 +95,7 @@ def test_states_truths_status_and_liveliness(tmp_path: Path) -> None:
         truth = wait_for(lambda: next(iter(_drain(truths, RobotTruth)), None), 10.0, "a truth")
         assert truth.session == status.session
         code, took_s = plant.interrupt(signal.SIGTERM)
-        assert code == 0 and took_s < 2.0
+        assert code == 0 and took_s < STOP_ALLOWED_S
         gone = wait_for(alive.try_recv, 10.0, "the token's deletion")
         assert gone.kind == zenoh.SampleKind.DELETE
 

@@ -54,6 +54,7 @@ def test_strategies_cover_every_type() -> None:
         "status",
         "event",
         "plant_status",
+        "tick_done",
     }
 
 

@@ -21,7 +21,7 @@ from protocol.messages import GoalReply, Mode, Pose, RobotState, Status, Twist
 from protocol.session import Role, ZenohSettings, open_session
 from tests.fakeplant import FakePlant
 from tests.hil.harness import Rig
-from tests.netutil import wait_for
+from tests.netutil import STOP_ALLOWED_S, wait_for
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.timeout(90)]
 runner = CliRunner()
@@ -74,7 +74,7 @@ def test_status_goal_target_and_clean_stop(rig: Rig) -> None:
         assert result.exit_code == 0 and "F4" in result.stdout
 
         code, took = controller.interrupt()
-        assert code == 0 and took < 2.0
+        assert code == 0 and took < STOP_ALLOWED_S
         last = plant.last_commands()
         assert set(last) == {"L", "F1", "F2", "F3", "F4"}
         assert all(c.twist.v == 0.0 and c.twist.w == 0.0 for c in last.values())
