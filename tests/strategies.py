@@ -29,6 +29,7 @@ from protocol.messages import (
     Status,
     Strategy,
     TickDone,
+    Trigger,
     Twist,
     Waypoint,
     WheelSide,
@@ -133,6 +134,8 @@ def goal_requests(draw: st.DrawFn) -> GoalRequest:
         return GoalRequest(op, waypoints=tuple(draw(st.lists(waypoints, min_size=1, max_size=5))))
     if op is GoalOp.TARGET:
         return GoalRequest(op, target_settling_s=draw(floats(0.01, 100)))
+    if op is GoalOp.RESET:
+        return GoalRequest(op, robot=draw(names))
     return GoalRequest(op)
 
 
@@ -182,6 +185,7 @@ events = st.builds(
     text,
     floats(0, 1),
     floats(0, 100),
+    st.none() | st.sampled_from(Trigger),
 )
 plant_statuses = st.builds(PlantStatus, u64, i63, times, st.booleans(), i63, i63, i63, rejected)
 tick_dones = st.builds(

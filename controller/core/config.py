@@ -126,6 +126,13 @@ class CoreConfig:
     detect_ticks: int = _f(
         3, "ticks", "consecutive excited ticks the evidence must hold before DETECTED"
     )
+    detect_z: float = _f(
+        3.0,
+        "—",
+        "a fault is declared only when the loss fitted since its located onset exceeds "
+        "detect_threshold by this many of the fit's own standard errors (and so never with a "
+        "fit below the threshold): one-sided 3σ, 0.13 % of a healthy robot's fits",
+    )
     detect_sigma: float = _f(
         5.0,
         "—",
@@ -172,6 +179,90 @@ class CoreConfig:
     )
     gamma_fail: float = _f(
         0.9, "—", "γ_fail: at or above it the robot is FAILED, stopped and bypassed"
+    )
+    fail_ticks: int = _f(
+        25,
+        "ticks",
+        "FAILED needs γ̂ ≥ γ_fail (converged) for this many consecutive excited ticks since the "
+        "onset: 0.25 s of commanded motion that does not happen, not one burst",
+    )
+    stuck_window_ticks: int = _f(
+        15,
+        "ticks",
+        "the frozen-actuator test looks at this many consecutive samples (0.15 s)",
+    )
+    stuck_tolerance_mps: float = _f(
+        0.002,
+        "m/s",
+        "measured forward speed within this of constant over the window counts as frozen",
+    )
+    stuck_tolerance_radps: float = _f(
+        0.01,
+        "rad/s",
+        "measured turn rate within this of constant over the window counts as frozen",
+    )
+    stuck_min_change_mps: float = _f(
+        0.03,
+        "m/s",
+        "the motion the drive should deliver must have changed by this much (or the turn rate by "
+        "stuck_min_change_radps) while the measured one did not",
+    )
+    stuck_min_change_radps: float = _f(
+        0.1, "rad/s", "see stuck_min_change_mps: the same for the turn rate"
+    )
+    # --- the way back from FAILED ------------------------------------------------------------
+    probe_interval_s: float = _f(
+        5.0,
+        "s",
+        "plant time between a FAILED robot's probe moves (doubling after each probe that shows "
+        "it still failed, up to probe_interval_max_s)",
+    )
+    probe_interval_max_s: float = _f(60.0, "s", "longest wait between two probes")
+    probe_speed_mps: float = _f(
+        0.15,
+        "m/s",
+        "a probe drives straight ahead this fast: above v_min so its samples are excited, slow "
+        "enough to stop within 1 cm",
+    )
+    probe_duration_s: float = _f(
+        0.4, "s", "how long a probe drives: about 5 cm, and 30 excited samples to estimate γ"
+    )
+    probe_clearance_m: float = _f(
+        0.8,
+        "m",
+        "a probe starts only when no other robot's centre is within this distance",
+    )
+    # --- exclusion rules (docs/CONTROLLER.md: which samples are not evidence) ---------------
+    contact_distance_m: float = _f(
+        0.45,
+        "m",
+        "robots whose centres are closer than this may touch: their samples are not evidence. "
+        "Twice the chassis' circumscribed radius (0.30 × 0.25 m box: 0.39 m) plus 6 cm for a "
+        "tick of motion at 1 m/s and the lag of the measured poses",
+    )
+    contact_holdoff_ticks: int = _f(
+        20,
+        "ticks",
+        "samples stay excluded this long after a contact (or push) ends, while the pushed "
+        "body's motion returns to the drive's",
+    )
+    push_sigma: float = _f(
+        8.0,
+        "—",
+        "a sample whose lateral residual exceeds push_sigma × the noise floor + push_min_m was "
+        "pushed (an obstacle the controller does not know of): excluded like a contact",
+    )
+    push_min_m: float = _f(
+        5.0e-4,
+        "m",
+        "floor of the push test: 0.5 mm sideways in one tick, 25× the most a wheel fault of "
+        "γ = 0.4 at 0.5 m/s gives (a loss of effectiveness gives none)",
+    )
+    transient_holdoff_ticks: int = _f(
+        10,
+        "ticks",
+        "samples excluded after a resume from STALE, a command timeout or a new plant session, "
+        "while the drive, whose state the predictor does not know, catches up",
     )
     # --- staleness -------------------------------------------------------------------------
     stale_timeout_s: float = _f(
@@ -220,6 +311,18 @@ class CoreConfig:
             "max_sample_dt_s",
             "detect_threshold",
             "detect_sigma",
+            "detect_z",
+            "contact_distance_m",
+            "stuck_tolerance_mps",
+            "stuck_tolerance_radps",
+            "stuck_min_change_mps",
+            "stuck_min_change_radps",
+            "probe_interval_s",
+            "probe_interval_max_s",
+            "probe_speed_mps",
+            "probe_duration_s",
+            "probe_clearance_m",
+            "push_sigma",
             "clear_threshold",
             "converge_se",
             "gamma_se_max",
@@ -235,7 +338,7 @@ class CoreConfig:
                 raise ConfigError(f"{name} must be a number, got {value!r}")
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"{name} must be finite and > 0, got {value!r}")
-        for name in ("detect_min_m", "settle_floor_m", "actuation_delay_s"):
+        for name in ("detect_min_m", "settle_floor_m", "actuation_delay_s", "push_min_m"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise ConfigError(f"{name} must be finite and >= 0, got {value!r}")
@@ -247,12 +350,19 @@ class CoreConfig:
             "clear_ticks",
             "converge_ticks",
             "command_history",
+            "fail_ticks",
+            "stuck_window_ticks",
         )
         for name in counts:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"{name} must be an integer >= 1, got {value!r}")
-        for name in ("noise_warmup_ticks", "resume_skip_ticks"):
+        for name in (
+            "noise_warmup_ticks",
+            "resume_skip_ticks",
+            "contact_holdoff_ticks",
+            "transient_holdoff_ticks",
+        ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise ConfigError(f"{name} must be an integer >= 0, got {value!r}")
@@ -262,6 +372,8 @@ class CoreConfig:
             raise ConfigError(
                 f"actuation_delay_s ({self.actuation_delay_s}) must not exceed period_s"
             )
+        if self.probe_interval_max_s < self.probe_interval_s:
+            raise ConfigError("probe_interval_max_s must not be below probe_interval_s")
         if self.x_max > 1.0e6:
             raise ConfigError(f"x_max must be <= 1e6, got {self.x_max}")
         if self.target_settling_s > 3600.0:

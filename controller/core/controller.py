@@ -24,8 +24,11 @@ from controller.core.gains import GainResolution, resolve_gain
 from controller.core.kinematics import Pose2, compose
 from controller.core.law import control
 from controller.core.modes import ModeMachine, Trigger
+from controller.core.probe import Probe, ProbePhase
 from controller.core.route import Route
+from controller.core.screen import Exclusion, SampleScreen, nearest_neighbours
 from controller.core.settling import SettleTracker
+from controller.core.stuck import StuckTest
 from controller.core.table import CoefficientTable
 from controller.core.tracking import Arrival, RobotTrack
 from protocol.errors import ConfigError
@@ -38,6 +41,7 @@ from protocol.messages import (
     Mode,
     RobotState,
     RobotStatus,
+    StateFlag,
     Strategy,
     Twist,
     Waypoint,
@@ -77,6 +81,10 @@ class _Robot:
     error_m: float = 0.0
     settle: SettleTracker = field(default_factory=SettleTracker)
     sample_ticks: list[int] = field(default_factory=list)  # plant tick at each sample's start
+    screen: SampleScreen = field(default_factory=lambda: SampleScreen(0, 0))
+    fail_run: int = 0  # consecutive excited samples with a converged γ̂ ≥ γ_fail
+    stuck: StuckTest = field(default_factory=lambda: StuckTest(1, 0.0, 0.0, 1.0, 1.0))
+    probe: Probe = field(default_factory=lambda: Probe(1.0, 1.0, 1.0))
 
     @property
     def mode(self) -> Mode:
@@ -111,6 +119,24 @@ class Controller:
                 make_estimator(config),
                 gain=config.x_nom,
                 settle=SettleTracker(config.settle_fraction, config.settle_floor_m),
+                screen=SampleScreen(
+                    config.contact_holdoff_ticks,
+                    config.transient_holdoff_ticks,
+                    push_sigma=config.push_sigma,
+                    push_min_m=config.push_min_m,
+                    scale_ticks=config.noise_ticks,
+                    warmup=config.noise_warmup_ticks,
+                ),
+                stuck=StuckTest(
+                    config.stuck_window_ticks,
+                    config.stuck_tolerance_mps,
+                    config.stuck_tolerance_radps,
+                    config.stuck_min_change_mps,
+                    config.stuck_min_change_radps,
+                ),
+                probe=Probe(
+                    config.probe_interval_s, config.probe_interval_max_s, config.probe_duration_s
+                ),
             )
             self._robots[rid] = robot
         self._order = formation.robots
@@ -126,6 +152,12 @@ class Controller:
         self._started = False
         self._events: list[Event] = []
         self._desired_memo: dict[str, Pose2 | None] = {}
+        self._near: dict[str, tuple[str, float]] = {}
+        # The plant's clock as last seen: the newest state's time and the controller time it
+        # arrived. Events without a state of their own (timeouts, requests) are stamped with
+        # the plant time extrapolated from it, so every Event.t is on the plant's clock.
+        self._plant_t = 0.0
+        self._plant_t_at: float | None = None
 
     # --- read-only views for the service ------------------------------------------------
     @property
@@ -158,6 +190,12 @@ class Controller:
         """The last gain resolution of `robot` (None if never compensated)."""
         return self._robots[robot].resolution
 
+    def excluded(self, robot: str) -> Exclusion | None:
+        """Why `robot`'s newest sample was not evidence (contact, push, transient), or None."""
+        r = self._robots[robot]
+        state = r.track.state
+        return None if state is None else r.screen.excluded(state.tick)
+
     # --- the entry point ---------------------------------------------------------------
     def step(self, inputs: TickInput) -> TickOutput:
         """Run one tick. Never raises for valid messages and finite times."""
@@ -173,9 +211,10 @@ class Controller:
             if state.robot in self._robots:
                 latest[state.robot] = state
         if inputs.plant_alive:
+            self._near = near = self._neighbours(latest)
             for rid in self._order:
                 if rid in latest:
-                    self._ingest(self._robots[rid], latest[rid], now)
+                    self._ingest(self._robots[rid], latest[rid], now, near.get(rid))
         self._check_stale(inputs.plant_alive, now)
         self._update_references()
         self._advance_route()
@@ -206,10 +245,47 @@ class Controller:
                 robot = self._robots[rid]
                 if robot.mode in (Mode.COMPENSATED, Mode.SATURATED):
                     self._resolve(robot, self._clock_t(), "y_target changed")
+        elif req.op is GoalOp.RESET:
+            assert req.robot is not None  # GoalRequest validates it
+            ok, reason = self._operator_reset(req.robot)
         return GoalReply(ok, reason, self._tick, self._route.waypoints, self._target_s)
 
+    def _operator_reset(self, rid: str) -> tuple[bool, str]:
+        robot = self._robots.get(rid)
+        if robot is None:
+            return False, f"unknown robot {rid!r}: the formation has {', '.join(self._order)}"
+        if robot.mode is Mode.STALE:
+            return False, f"{rid} is stale: there is no data to re-test it with"
+        if robot.mode is not Mode.NOMINAL:
+            self._fire(robot, Trigger.OPERATOR, "the operator asked for a re-test", self._clock_t())
+        else:
+            self._fresh_evidence(robot)
+        return True, ""
+
+    def _fresh_evidence(self, robot: _Robot) -> None:
+        """Forget every estimate of `robot`: it is tested again from nothing."""
+        robot.est.reset()
+        robot.stuck.reset()
+        robot.sample_ticks.clear()
+        robot.clear_run = robot.fail_run = 0
+        robot.residual = 0.0
+
     # --- states, residuals and modes ------------------------------------------------------
-    def _ingest(self, robot: _Robot, state: RobotState, now: float) -> None:
+    def _neighbours(self, latest: dict[str, RobotState]) -> dict[str, tuple[str, float]]:
+        """Each robot's nearest neighbour within contact distance, from this tick's poses."""
+        poses: dict[str, Pose2] = {}
+        for rid in self._order:
+            state = latest.get(rid)
+            if state is not None:
+                p = state.pose
+                poses[rid] = Pose2(float(p.x), float(p.y), float(p.theta))
+            elif (pose := self._robots[rid].track.pose) is not None:
+                poses[rid] = pose
+        return nearest_neighbours(poses, self.config.contact_distance_m)
+
+    def _ingest(
+        self, robot: _Robot, state: RobotState, now: float, near: tuple[str, float] | None
+    ) -> None:
         was = robot.mode
         last = robot.track.last_fresh_t
         step = robot.track.ingest(state, now)
@@ -217,14 +293,30 @@ class Controller:
             return
         self._plant_session = state.session
         t = _clamp_t(state.t)
+        if self._plant_t_at is None or t >= self._plant_t:
+            self._plant_t, self._plant_t_at = t, now
+        screen = robot.screen
         if step.arrival is Arrival.NEW_SESSION:
             robot.est.reset()
             robot.sample_ticks.clear()
-            robot.clear_run = 0
+            robot.clear_run = robot.fail_run = 0
             robot.residual = 0.0
+            screen.reset()
+            screen.transient(state.tick)
             if was is not Mode.NOMINAL:
                 self._fire(robot, Trigger.RESET, f"new plant session {state.session:#x}", t)
             return
+        if screen.contact(state.tick, None if near is None else near[0]) and near is not None:
+            self._notice(
+                robot,
+                Trigger.CONTACT,
+                f"within {near[1]:.3f} m of {near[0]} (contact distance "
+                f"{self.config.contact_distance_m:g} m): its samples are not evidence until "
+                f"{self.config.contact_holdoff_ticks} ticks after they part",
+                t,
+            )
+        if state.flags & StateFlag.CMD_TIMEOUT:
+            screen.transient(state.tick)
         if was is Mode.STALE:
             quiet = now - (self._t0 if last is None else last)
             self._fire(
@@ -232,11 +324,28 @@ class Controller:
             )
             robot.track.expect_resume()
             robot.est.gap()
+            robot.stuck.gap()
+            screen.transient(state.tick)
             return
-        if step.residual is None or robot.mode is Mode.FAILED:
+        probing = robot.mode is Mode.FAILED and robot.probe.phase is ProbePhase.DRIVING
+        if step.residual is None or (robot.mode is Mode.FAILED and not probing):
             robot.est.gap()
+            robot.stuck.gap()
             return
         res = step.residual
+        if robot.screen.touching is None:
+            screen.lateral(state.tick, res.lateral_m)
+        if screen.excluded(state.tick) is not None:
+            robot.est.gap()
+            robot.stuck.gap()
+            return
+        drive = robot.track.drive
+        if drive is not None and robot.stuck.add(
+            float(state.twist.v), float(state.twist.w), drive[0], drive[1]
+        ):
+            if robot.mode is not Mode.FAILED:
+                self._fire_stuck(robot, drive, t)
+                return
         if abs(step.v_cmd) < self.config.v_min_mps:
             robot.est.gap()
             return
@@ -247,7 +356,22 @@ class Controller:
         if len(robot.sample_ticks) > self.config.window_ticks + 1:
             del robot.sample_ticks[0]
         robot.est.add(res.chord_m, res.along_m, res.lateral_m)
-        self._decide(robot, t)
+        if robot.mode is not Mode.FAILED:
+            self._decide(robot, t)
+
+    def _fire_stuck(self, robot: _Robot, drive: tuple[float, float], t: float) -> None:
+        frozen = robot.stuck.frozen
+        assert frozen is not None
+        parent = self.formation.node(robot.id).parent
+        self._fire(
+            robot,
+            Trigger.STUCK,
+            f"measured twist frozen at v {frozen[0]:.3f} m/s, w {frozen[1]:.3f} rad/s for "
+            f"{self.config.stuck_window_ticks} ticks while the drive should deliver "
+            f"v {drive[0]:.3f}, w {drive[1]:.3f}: no gain can help; stopping, "
+            + (f"children re-reference to {parent}" if parent else "goal passes on"),
+            t,
+        )
 
     def _onset_tick(self, robot: _Robot, index: int) -> int:
         ticks = robot.sample_ticks
@@ -262,16 +386,18 @@ class Controller:
         if mode is Mode.NOMINAL:
             if est.evidence_held(cfg.detect_ticks):
                 onset = est.locate_onset()
+                slope, se, n = est.fit_since(onset)
+                if slope - cfg.detect_z * se < cfg.detect_threshold:
+                    return  # evidence, but not yet the margin its own statistics need
                 est.restart(onset)
-                robot.clear_run = 0
+                robot.clear_run = robot.fail_run = 0
                 self._fire(
                     robot,
                     Trigger.DETECT,
                     f"translation loss since tick {self._onset_tick(robot, onset)}: fit "
-                    f"{est.slope:.3f} ± {est.se:.3f} "
-                    f"(threshold {cfg.detect_threshold:g}, "
-                    f"noise floor {est.noise_floor_m * 1e3:.3f} mm, "
-                    f"{cfg.detect_ticks} excited ticks)",
+                    f"{slope:.3f} ± {se:.3f} over {n} samples "
+                    f"(threshold {cfg.detect_threshold:g} + {cfg.detect_z:g} se, "
+                    f"noise floor {est.noise_floor_m * 1e3:.3f} mm)",
                     t,
                 )
             return
@@ -279,12 +405,14 @@ class Controller:
             return
         robot.clear_run = robot.clear_run + 1 if est.gamma < cfg.clear_threshold else 0
         converged = est.since_restart >= cfg.converge_ticks and est.se <= cfg.converge_se
-        if converged and est.gamma >= cfg.gamma_fail:
+        robot.fail_run = robot.fail_run + 1 if converged and est.gamma >= cfg.gamma_fail else 0
+        if robot.fail_run >= cfg.fail_ticks:
             parent = self.formation.node(robot.id).parent
             self._fire(
                 robot,
                 Trigger.FAIL,
-                f"γ̂ {est.gamma:.3f} ≥ γ_fail {cfg.gamma_fail:g}: stopping; "
+                f"γ̂ {est.gamma:.3f} ≥ γ_fail {cfg.gamma_fail:g} for {robot.fail_run} excited "
+                "ticks: stopping; "
                 + (f"children re-reference to {parent}" if parent else "goal passes on"),
                 t,
             )
@@ -347,10 +475,25 @@ class Controller:
             robot.gain = gain
         elif after is Mode.FAILED and trigger is not Trigger.RESUME:
             robot.gain = 0.0
+            robot.probe.arm(t)
+        if trigger in (Trigger.RECOVER, Trigger.OPERATOR):
+            self._fresh_evidence(robot)
         if trigger is Trigger.CLEAR:
             robot.est.regate()
         if trigger is Trigger.CLEAR or trigger is Trigger.RESET:
-            robot.clear_run = 0
+            robot.clear_run = robot.fail_run = 0
+        self._emit(robot, trigger, before, after, reason, t)
+        self._disturb((robot.id,))
+        if trigger is Trigger.RESUME and after in (Mode.COMPENSATED, Mode.SATURATED):
+            self._resolve(robot, t, "resumed")
+
+    def _notice(self, robot: _Robot, trigger: Trigger, reason: str, t: float) -> None:
+        """An event that is not a transition: the mode stays as it is."""
+        self._emit(robot, trigger, robot.mode, robot.mode, reason, t)
+
+    def _emit(
+        self, robot: _Robot, trigger: Trigger, before: Mode, after: Mode, reason: str, t: float
+    ) -> None:
         self._events.append(
             Event(
                 session=self.session,
@@ -363,12 +506,10 @@ class Controller:
                 reason=f"{trigger.value}: {reason}"[:512],
                 gamma_est=robot.est.gamma,
                 gain=robot.gain,
+                trigger=trigger,
             )
         )
         self._event_seq += 1
-        self._disturb((robot.id,))
-        if trigger is Trigger.RESUME and after in (Mode.COMPENSATED, Mode.SATURATED):
-            self._resolve(robot, t, "resumed")
 
     def _check_stale(self, plant_alive: bool, now: float) -> None:
         timeout = self.config.stale_timeout_s
@@ -389,6 +530,7 @@ class Controller:
             else:
                 continue
             self._fire(robot, Trigger.LOSE, reason, self._clock_t())
+            robot.stuck.gap()
 
     # --- formation, goal and commands -------------------------------------------------------
     def _update_references(self) -> None:
@@ -456,9 +598,52 @@ class Controller:
                     v, w = v * scale, w * scale
         else:
             robot.settle.reset()
+        if robot.mode is Mode.FAILED:
+            v, w = self._probe(robot)
         v, w = robot.track.limited(v, w)
         seq = robot.track.record(v, w)
         return Command(robot.id, self.session, seq, answers, Twist(v, w))
+
+    def _probe(self, robot: _Robot) -> tuple[float, float]:
+        """A FAILED robot's command: stop, except during a probe move (and judge the probe)."""
+        cfg = self.config
+        state = robot.track.state
+        if state is None:
+            return 0.0, 0.0
+        t = _clamp_t(state.t)
+        pose = robot.track.pose
+        clear = pose is not None and all(
+            other.track.pose is None
+            or math.hypot(other.track.pose.x - pose.x, other.track.pose.y - pose.y)
+            > cfg.probe_clearance_m
+            for other in self._robots.values()
+            if other is not robot
+        )
+        probe = robot.probe
+        was = probe.phase
+        driving = probe.drive(t, clear)
+        if was is ProbePhase.WAITING and driving:
+            self._fresh_evidence(robot)
+        if probe.phase is ProbePhase.DONE:
+            self._judge_probe(robot, t)
+        return (cfg.probe_speed_mps, 0.0) if driving else (0.0, 0.0)
+
+    def _judge_probe(self, robot: _Robot, t: float) -> None:
+        cfg = self.config
+        est = robot.est
+        stuck = robot.stuck.frozen is not None
+        n = est.count
+        bound = est.slope + cfg.detect_z * est.se if n else math.inf
+        healthy = not stuck and n >= cfg.converge_ticks and bound < cfg.gamma_fail
+        robot.probe.result(t, healthy)
+        if healthy:
+            self._fire(
+                robot,
+                Trigger.RECOVER,
+                f"probe move: γ̂ {est.slope:.3f} ± {est.se:.3f} over {n} samples "
+                f"< γ_fail {cfg.gamma_fail:g}, and its motion followed the commands",
+                t,
+            )
 
     def _stoppable(
         self, robot: _Robot, v: float, w: float, distance_m: float, psi_rad: float
@@ -520,7 +705,11 @@ class Controller:
             self._robots[rid].settle.reset()
 
     def _clock_t(self) -> float:
-        return _clamp_t(self._t)
+        """Now on the plant's clock: the newest plant time seen, advanced by the controller
+        time since (the controller's own time before any state)."""
+        if self._plant_t_at is None:
+            return _clamp_t(self._t - self._t0)
+        return _clamp_t(self._plant_t + max(0.0, self._t - self._plant_t_at))
 
 
 STOP_MARGIN = 0.8  # of the wheels' deceleration, for a stop made of discrete 10 ms steps

@@ -299,6 +299,33 @@ class LossEstimator:
         explained = np.where(ok, b_q * s_qp + b_h * s_hp, -np.inf)
         return int(arr[cand[int(np.argmax(explained))], 2])
 
+    def fit_since(self, onset: int) -> tuple[float, float, int]:
+        """(slope, standard error, samples) of the loss fitted on the window's samples from index
+        `onset` on, exactly as `restart(onset)` would estimate it, without changing anything:
+        the statistics a detection must stand on before it is declared."""
+        segments: dict[int, _Segment] = {}
+        n = 0
+        for d, y, seg_id, idx in self._samples:
+            if idx < onset:
+                continue
+            seg = segments.get(seg_id)
+            if seg is None:
+                seg = segments[seg_id] = _Segment()
+            seg.push(d, y)
+            n += 1
+        sqq = sqp = spp = 0.0
+        points = 0
+        for seg in segments.values():
+            qq, qp, pp = seg.centered()
+            sqq, sqp, spp = sqq + qq, sqp + qp, spp + pp
+            points += seg.n
+        if sqq <= 1e-300:
+            return 0.0, math.inf, n
+        slope = sqp / sqq
+        dof = points - len(segments) - 1
+        se = math.sqrt(max(spp - slope * sqp, 0.0) / dof / sqq) if dof > 0 else math.inf
+        return slope, se, n
+
     def restart(self, onset: int) -> None:
         """Keep only samples from index `onset` on, so γ̂ describes the fault alone."""
         while self._samples and self._samples[0][3] < onset:

@@ -28,6 +28,7 @@ from protocol.messages.status import (
     RobotStatus,
     Status,
     Strategy,
+    Trigger,
 )
 
 Message = (
@@ -84,6 +85,7 @@ __all__ = [
     "Status",
     "Strategy",
     "TickDone",
+    "Trigger",
     "Twist",
     "Waypoint",
     "WheelSide",

@@ -18,6 +18,7 @@ class GoalOp(enum.StrEnum):
     ROUTE = "route"  # a list of waypoints, visited in order
     TARGET = "target"  # change the target settling time y_target
     GET = "get"  # change nothing, report the current goal and target
+    RESET = "reset"  # re-test one robot from NOMINAL: the operator's way back from FAILED
 
 
 @dataclass(frozen=True, slots=True)
@@ -41,6 +42,7 @@ class GoalRequest:
     op: GoalOp
     waypoints: tuple[Waypoint, ...] = ()  # goal: exactly 1; route: 1..256
     target_settling_s: float | None = None  # target only
+    robot: str | None = None  # reset only: which robot (additive in v1)
 
     def __post_init__(self) -> None:
         n = len(self.waypoints)
@@ -61,6 +63,13 @@ class GoalRequest:
             "target_settling_s", self.target_settling_s, 0.0, MAX_TARGET_SETTLING_S
         )
         check.require("target_settling_s", self.target_settling_s != 0.0, "must be > 0 when given")
+        check.require(
+            "robot",
+            (self.robot is not None) == (self.op is GoalOp.RESET),
+            "robot is required for reset and only for it",
+        )
+        if self.robot is not None:
+            check.name("robot", self.robot)
 
 
 @dataclass(frozen=True, slots=True)

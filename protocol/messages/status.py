@@ -21,6 +21,24 @@ class Mode(enum.StrEnum):
     STALE = "stale"
 
 
+class Trigger(enum.StrEnum):
+    """What an `Event` reports: the trigger of a mode transition, or a notice (`contact`) that
+    leaves the mode as it is. The transition table lives in controller.core.modes."""
+
+    DETECT = "detect"  # the detector's evidence held, with the margin its standard error needs
+    COMPENSATE = "compensate"  # gain resolved and the target is met within x_max
+    SATURATE = "saturate"  # gain resolved but the target needs more than x_max
+    CLEAR = "clear"  # γ̂ below clear_threshold for clear_ticks excited ticks
+    FAIL = "fail"  # γ̂ ≥ γ_fail, sustained while commanded to move
+    STUCK = "stuck"  # the actuator's output no longer follows the commands: frozen
+    LOSE = "lose"  # no fresh state within stale_timeout_s, or the plant is gone
+    RESUME = "resume"  # fresh state again: back to the mode held before STALE
+    RESET = "reset"  # the plant restarted (new session): the estimator starts over
+    RECOVER = "recover"  # a FAILED robot's probe move showed it healthy
+    OPERATOR = "operator"  # an operator's reset request (`ftc-controller reset`)
+    CONTACT = "contact"  # notice: touching another robot; its samples are not evidence
+
+
 class Strategy(enum.StrEnum):
     TABLE = "table"  # the paper's method: gain from the interpolated coefficient table
     OFF = "off"  # no compensation, for comparison
@@ -128,7 +146,7 @@ class Status:
 
 @dataclass(frozen=True, slots=True)
 class Event:
-    """One mode transition of one robot, published reliably on `controller/event`."""
+    """One mode transition (or notice) of one robot, published reliably on `controller/event`."""
 
     TYPE: ClassVar[str] = "event"
 
@@ -142,6 +160,9 @@ class Event:
     reason: str
     gamma_est: float  # the estimate at the transition
     gain: float  # the gain x in force after the transition
+    # Additive in v1 (nil from older controllers): the trigger, so that nobody parses `reason`.
+    # A notice (`contact`) has from_mode == to_mode.
+    trigger: Trigger | None = None
 
     def __post_init__(self) -> None:
         check.integer("session", self.session, 0, check.UINT64_MAX)

@@ -21,7 +21,16 @@ from controller.core.controller import Controller
 from controller.core.formation import Formation, FormationNode
 from controller.core.kinematics import Pose2, RobotLimits, arc_step
 from controller.core.table import builtin_table
-from protocol.messages import Command, GoalRequest, Pose, RobotState, StateFlag, Twist, Waypoint
+from protocol.messages import (
+    Command,
+    Event,
+    GoalRequest,
+    Pose,
+    RobotState,
+    StateFlag,
+    Twist,
+    Waypoint,
+)
 
 
 @dataclass
@@ -32,6 +41,7 @@ class SimRobot:
     cmd_at: float = -math.inf
     seq: int = 0
     gamma: float = 0.0  # loe
+    stuck: bool = False  # the wheels keep the speeds they had: a frozen actuator
     accel_clipped: int = 0  # steps where this plant's own limiter had to act
 
 
@@ -101,6 +111,10 @@ class KinematicPlant:
         lim = self.limits
         dt = self.period_s
         for r in self.robots.values():
+            if r.stuck:
+                v_act, w_act = self._twist(r.wheels)
+                r.pose = arc_step(r.pose, (1.0 - r.gamma) * v_act, w_act, dt)
+                continue
             timed_out = r.cmd is None or self.t - r.cmd_at > self.cmd_timeout_s
             v, w = (0.0, 0.0) if timed_out or r.cmd is None else (r.cmd.twist.v, r.cmd.twist.w)
             v, w = lim.saturate(v, w)  # curvature kept
@@ -133,8 +147,13 @@ class Trace:
         i = [r.robot for r in self.outputs[0].robots].index(robot)
         return [o.robots[i].error_m for o in self.outputs]
 
-    def events(self) -> list[object]:
+    def events(self) -> list[Event]:
+        """Every event, notices (contact) included."""
         return [e for o in self.outputs for e in o.events]
+
+    def transitions(self) -> list[Event]:
+        """The events that changed a robot's mode."""
+        return [e for e in self.events() if e.from_mode is not e.to_mode]
 
 
 def run_lockstep(

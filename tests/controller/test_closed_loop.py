@@ -34,7 +34,7 @@ def test_formation_converges_from_random_poses(seed: int) -> None:
     ctl = Controller(CoreConfig(), F, builtin_table(), 1)
     goal = {0: (GoalRequest(GoalOp.GOAL, (Waypoint(4.0, 1.0, 0.5),)),)}
     trace = run_lockstep(ctl, plant, 3000, requests=goal)
-    assert trace.events() == []
+    assert trace.transitions() == []
     last = trace.outputs[-1]
     assert all(r.mode is Mode.NOMINAL for r in last.robots)
     assert max(r.error_m for r in last.robots) < 0.03  # ε = 2 cm bounds the lateral error

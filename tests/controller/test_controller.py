@@ -8,13 +8,14 @@ import math
 
 import pytest
 
-from controller.core.api import TickInput
+from controller.core.api import TickInput, TickOutput
 from controller.core.config import CoreConfig
 from controller.core.controller import Controller
 from controller.core.formation import default_formation
 from controller.core.kinematics import Pose2
 from controller.core.table import builtin_table
 from protocol.messages import (
+    Event,
     GoalOp,
     GoalRequest,
     Mode,
@@ -148,25 +149,25 @@ def test_missing_states_make_robots_stale_and_stop_them() -> None:
     ctl = _ctl()
     ctl.step(TickInput(0, 0.0, _nominal_states(0)))
     out = ctl.step(TickInput(1, 0.05, (_state("L", 1),)))
-    assert out.events == ()
+    assert _moves(out) == ()
     out = ctl.step(TickInput(2, 0.11, (_state("L", 2, t=0.02),)))
-    stale = [e for e in out.events]
+    stale = _moves(out)
     assert [e.robot for e in stale] == ["F1", "F2", "F3", "F4"]
     assert all(e.to_mode is Mode.STALE and e.reason.startswith("lose: ") for e in stale)
     assert out.robots[0].mode is Mode.NOMINAL
     # fresh data resumes
     out = ctl.step(TickInput(3, 0.12, (_state("F1", 3),)))
-    assert [(e.robot, e.to_mode) for e in out.events] == [("F1", Mode.NOMINAL)]
+    assert [(e.robot, e.to_mode) for e in _moves(out)] == [("F1", Mode.NOMINAL)]
 
 
 def test_plant_gone_makes_every_robot_stale_at_once() -> None:
     ctl = _ctl()
     ctl.step(TickInput(0, 0.0, _nominal_states(0)))
     out = ctl.step(TickInput(1, 0.01, _nominal_states(1), plant_alive=False))
-    assert [e.to_mode for e in out.events] == [Mode.STALE] * 5
-    assert all("liveliness" in e.reason for e in out.events)
+    assert [e.to_mode for e in _moves(out)] == [Mode.STALE] * 5
+    assert all("liveliness" in e.reason for e in _moves(out))
     out = ctl.step(TickInput(2, 0.02, _nominal_states(1), plant_alive=True))
-    assert [e.to_mode for e in out.events] == [Mode.NOMINAL] * 5  # seq 1 was never taken
+    assert [e.to_mode for e in _moves(out)] == [Mode.NOMINAL] * 5  # seq 1 was never taken
 
 
 def test_stale_robot_brakes_at_the_acceleration_limit() -> None:
@@ -203,13 +204,13 @@ def test_new_plant_session_resets_the_estimator() -> None:
     assert ctl._robots["R"].est.gamma > 0.3  # noqa: SLF001
     restarted = KinematicPlant({"R": Pose2(0.0, 0.0, 0.0)}, limits=plant.limits, session=1234)
     out = ctl.step(TickInput(300, 3.0, restarted.states()))
-    assert [(e.from_mode, e.to_mode) for e in out.events] == [(Mode.COMPENSATED, Mode.NOMINAL)]
-    assert out.events[0].reason.startswith("reset: new plant session")
+    assert [(e.from_mode, e.to_mode) for e in _moves(out)] == [(Mode.COMPENSATED, Mode.NOMINAL)]
+    assert _moves(out)[0].reason.startswith("reset: new plant session")
     assert out.robots[0].gamma_est == 0.0 and out.robots[0].gain == 1.0
     # a late state of the old session is ignored, not a second restart
     late = dataclasses.replace(plant.states()[0], seq=10**6)
     out = ctl.step(TickInput(301, 3.01, (late,)))
-    assert out.events == () and ctl.plant_session == 1234
+    assert _moves(out) == () and ctl.plant_session == 1234
 
 
 def test_failed_follower_children_re_reference_to_its_parent() -> None:
@@ -230,8 +231,8 @@ def test_failed_follower_children_re_reference_to_its_parent() -> None:
         schedule=loe_at({50: {"F1": 0.97}}),
         requests={0: (GoalRequest(GoalOp.GOAL, (Waypoint(6.0, 0.0),)),)},
     )
-    fail = [e for e in trace.events() if e.to_mode is Mode.FAILED]  # type: ignore[attr-defined]
-    assert fail and fail[0].robot == "F1" and fail[0].gain == 0.0  # type: ignore[attr-defined]
+    fail = [e for e in trace.transitions() if e.to_mode is Mode.FAILED]
+    assert fail and fail[0].robot == "F1" and fail[0].gain == 0.0
     last = {r.robot: r for r in trace.outputs[-1].robots}
     assert last["F3"].ref == "L" and last["F1"].ref is None and last["F1"].v == 0.0
     # F3 keeps its place in the V relative to L: (−2, +2) in L's frame
@@ -260,17 +261,17 @@ def test_failed_leader_hands_the_goal_to_its_first_child() -> None:
 def test_events_are_numbered_and_carry_the_gain_after() -> None:
     ctl, plant = solo()
     trace = run_lockstep(ctl, plant, 400, schedule=loe_at({100: {"R": 0.3}, 250: {"R": 0.0}}))
-    events = trace.events()
-    assert [e.seq for e in events] == list(range(len(events)))  # type: ignore[attr-defined]
-    assert [e.to_mode for e in events] == [  # type: ignore[attr-defined]
+    events = trace.transitions()
+    assert [e.seq for e in events] == list(range(len(events)))
+    assert [e.to_mode for e in events] == [
         Mode.DETECTED,
         Mode.COMPENSATED,
         Mode.NOMINAL,
     ]
     detected, compensated, cleared = events
-    assert detected.gain == 1.0 and compensated.gain > 1.0 and cleared.gain == 1.0  # type: ignore[attr-defined]
-    assert all(e.session == 99 for e in events)  # type: ignore[attr-defined]
-    assert detected.t == pytest.approx(detected.tick * 0.01)  # type: ignore[attr-defined]
+    assert detected.gain == 1.0 and compensated.gain > 1.0 and cleared.gain == 1.0
+    assert all(e.session == 99 for e in events)
+    assert detected.t == pytest.approx(detected.tick * 0.01)
 
 
 def test_target_change_re_resolves_and_can_saturate() -> None:
@@ -285,7 +286,7 @@ def test_target_change_re_resolves_and_can_saturate() -> None:
             250: (GoalRequest(GoalOp.TARGET, target_settling_s=3.0),),
         },
     )
-    modes = [e.to_mode for e in trace.events()]  # type: ignore[attr-defined]
+    modes = [e.to_mode for e in trace.transitions()]
     assert modes == [Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED, Mode.COMPENSATED]
     assert trace.outputs[220].robots[0].gain == 5.0
     assert trace.outputs[-1].robots[0].gain == ctl.resolution("R").x  # type: ignore[union-attr]
@@ -294,7 +295,7 @@ def test_target_change_re_resolves_and_can_saturate() -> None:
 def test_off_strategy_never_compensates() -> None:
     ctl, plant = solo(strategy=Strategy.OFF)
     trace = run_lockstep(ctl, plant, 300, schedule=loe_at({100: {"R": 0.4}}))
-    assert [e.to_mode for e in trace.events()] == [Mode.DETECTED]  # type: ignore[attr-defined]
+    assert [e.to_mode for e in trace.transitions()] == [Mode.DETECTED]
     assert {r.gain for o in trace.outputs for r in o.robots} == {1.0}
 
 
@@ -311,7 +312,7 @@ def test_healthy_robot_in_the_kinematic_plant_gives_no_residual_and_no_clipping(
     )
     assert all(r.accel_clipped == 0 for r in plant.robots.values())
     assert max(r.residual for o in trace.outputs for r in o.robots) < 1e-9
-    assert trace.events() == []
+    assert trace.transitions() == []
 
 
 @pytest.mark.parametrize("matched", [True, False])
@@ -330,7 +331,7 @@ def test_actuation_delay_is_predicted_when_configured(matched: bool) -> None:
     )
     worst = max(r.residual for o in trace.outputs for r in o.robots)
     if matched:
-        assert worst < 1e-9 and trace.events() == []
+        assert worst < 1e-9 and trace.transitions() == []
     else:
         assert worst > 0.05  # accelerating robots look faulty to a predictor without the delay
 
@@ -389,3 +390,9 @@ def test_a_compensated_leader_may_command_more_to_deliver_its_cap() -> None:
     top = max(abs(o.commands[0].twist.v) for o in trace.outputs[-50:])
     assert top == pytest.approx(0.5 / (1.0 - gamma), rel=1e-6)
     assert max(abs(o.commands[0].twist.v) for o in trace.outputs[50:100]) == pytest.approx(0.5)
+
+
+def _moves(out: TickOutput) -> tuple[Event, ...]:
+    """The tick's mode transitions (synthetic states put robots on top of each other, so
+    contact notices come and go)."""
+    return tuple(e for e in out.events if e.from_mode is not e.to_mode)

@@ -58,7 +58,7 @@ def test_estimator_under_noise(gamma: float, seed: int) -> None:
 
 
 def _modes(trace: object) -> set[Mode]:
-    return {r.mode for o in trace.outputs for r in o.robots}  # type: ignore[attr-defined]
+    return {r.mode for o in trace.outputs for r in o.robots}
 
 
 @pytest.mark.parametrize("noise", [False, True], ids=["clean", "noisy"])
@@ -73,7 +73,7 @@ def test_controller_never_detects_without_fault(noise: bool) -> None:
     sigma = (SIGMA_POS_M, SIGMA_THETA_RAD) if noise else (0.0, 0.0)
     ctl, plant = solo(sigma_pos_m=sigma[0], sigma_theta_rad=sigma[1], seed=3)
     trace = run_lockstep(ctl, plant, 10_000, requests={0: (GoalRequest(GoalOp.ROUTE, route),)})
-    assert trace.events() == []
+    assert trace.transitions() == []
     assert _modes(trace) == {Mode.NOMINAL}
     assert len(ctl.route) < len(route)  # it did drive the circle
     assert max(o.robots[0].gamma_est for o in trace.outputs) < CFG.detect_threshold
@@ -85,13 +85,13 @@ def test_controller_detects_within_3_ticks_then_compensates(gamma: float, v_max:
     ctl, plant = solo(v_max_mps=v_max)
     k0 = 300  # the step k0 -> k0+1 is the first faulty one
     trace = run_lockstep(ctl, plant, k0 + 60, schedule=loe_at({k0: {"R": gamma}}))
-    events = trace.events()
-    assert [e.to_mode for e in events] == [Mode.DETECTED, Mode.COMPENSATED]  # type: ignore[attr-defined]
+    events = trace.transitions()
+    assert [e.to_mode for e in events] == [Mode.DETECTED, Mode.COMPENSATED]
     detected, compensated = events
-    assert detected.tick - k0 <= 3  # type: ignore[attr-defined]
-    res = resolve_gain(builtin_table(), compensated.gamma_est, 2.0, 1.0, 5.0)  # type: ignore[attr-defined]
-    assert compensated.gain == res.x  # type: ignore[attr-defined]
-    assert compensated.gamma_est == pytest.approx(gamma, abs=0.01)  # type: ignore[attr-defined]
+    assert detected.tick - k0 <= 3
+    res = resolve_gain(builtin_table(), compensated.gamma_est, 2.0, 1.0, 5.0)
+    assert compensated.gain == res.x
+    assert compensated.gamma_est == pytest.approx(gamma, abs=0.01)
     status = trace.outputs[k0 + 50].robots[0]
     assert status.gamma_est == pytest.approx(gamma, abs=0.01)
     assert status.mode is Mode.COMPENSATED and status.gain == res.x
@@ -104,7 +104,7 @@ def test_controller_estimate_under_noise(gamma: float) -> None:
     )
     k0 = 300
     trace = run_lockstep(ctl, plant, k0 + 51, schedule=loe_at({k0: {"R": gamma}}))
-    events = trace.events()
-    assert events and events[0].to_mode is Mode.DETECTED  # type: ignore[attr-defined]
-    assert k0 < events[0].tick <= k0 + 50  # type: ignore[attr-defined]
+    events = trace.transitions()
+    assert events and events[0].to_mode is Mode.DETECTED
+    assert k0 < events[0].tick <= k0 + 50
     assert trace.outputs[k0 + 50].robots[0].gamma_est == pytest.approx(gamma, abs=0.03)

@@ -9,7 +9,7 @@ import pytest
 
 from controller.core.api import TickInput
 from controller.core.modes import TRANSITIONS, Trigger
-from protocol.messages import Event, GoalOp, GoalRequest, Mode, Strategy
+from protocol.messages import Event, GoalOp, GoalRequest, Mode, Strategy, Waypoint
 from tests.controller.sim import KinematicPlant, solo
 
 M = Mode
@@ -22,6 +22,10 @@ class Script:
     drop: tuple[range, ...] = ()  # ticks whose states the core does not get
     restart: tuple[int, ...] = ()  # ticks at which the plant restarts (new session)
     target: dict[int, float] = field(default_factory=dict)  # tick -> y_target request
+    stuck: tuple[int, ...] = ()  # ticks from which the robot's wheels are frozen
+    unstuck: tuple[int, ...] = ()  # ticks at which they turn again
+    reset: tuple[int, ...] = ()  # ticks at which an operator asks for a re-test
+    goals: dict[int, tuple[float, float]] = field(default_factory=dict)  # tick -> new goal
     config: dict[str, object] = field(default_factory=dict)
 
 
@@ -34,12 +38,20 @@ def play(script: Script) -> list[Event]:
             plant = KinematicPlant({"R": pose}, limits=plant.limits, session=plant.session + 1)
         if k in script.gamma:
             plant.robots["R"].gamma = script.gamma[k]
+        if k in script.stuck:
+            plant.robots["R"].stuck = True
+        if k in script.unstuck:
+            plant.robots["R"].stuck = False
         states = plant.states()
         if any(k in r for r in script.drop):
             states = ()
-        reqs = ()
+        reqs: tuple[GoalRequest, ...] = ()
         if k in script.target:
             reqs = (GoalRequest(GoalOp.TARGET, target_settling_s=script.target[k]),)
+        if k in script.reset:
+            reqs = (GoalRequest(GoalOp.RESET, robot="R"),)
+        if k in script.goals:
+            reqs = (GoalRequest(GoalOp.GOAL, waypoints=(Waypoint(*script.goals[k]),)),)
         out = ctl.step(TickInput(k, k * 0.01, states, requests=reqs))
         events += out.events
         plant.receive(out.commands)
@@ -48,7 +60,8 @@ def play(script: Script) -> list[Event]:
 
 
 def edges(events: list[Event]) -> list[tuple[Mode, Trigger, Mode]]:
-    return [(e.from_mode, Trigger(e.reason.split(":", 1)[0]), e.to_mode) for e in events]
+    moves = [e for e in events if e.from_mode is not e.to_mode]
+    return [(e.from_mode, e.trigger, e.to_mode) for e in moves if e.trigger is not None]
 
 
 D, C, S, N, X, ST = M.DETECTED, M.COMPENSATED, M.SATURATED, M.NOMINAL, M.FAILED, M.STALE
@@ -98,8 +111,14 @@ SCRIPTS: dict[str, tuple[Script, list[tuple[Mode, Trigger, Mode]]]] = {
         ),
         [(N, T.DETECT, D), (D, T.LOSE, ST), (ST, T.RESUME, D), (D, T.CLEAR, N)],
     ),
-    "fail-stale-reset": (
-        Script(400, gamma={100: 0.97}, drop=(range(200, 230),), restart=(300,)),
+    "fail-stale-reset (off)": (
+        Script(
+            400,
+            gamma={100: 0.97},
+            drop=(range(200, 230),),
+            restart=(300,),
+            config={"strategy": Strategy.OFF},
+        ),
         [
             (N, T.DETECT, D),
             (D, T.FAIL, X),
@@ -127,6 +146,63 @@ SCRIPTS: dict[str, tuple[Script, list[tuple[Mode, Trigger, Mode]]]] = {
     "saturated-reset": (
         Script(300, gamma={100: 0.7}, restart=(200,)),
         [(N, T.DETECT, D), (D, T.SATURATE, S), (S, T.RESET, N)],
+    ),
+    # A frozen actuator is found once the command moves away from what it delivers: a new goal
+    # behind the robot asks it to turn.
+    "stuck-recover": (
+        Script(
+            700,
+            stuck=(100,),
+            unstuck=(300,),
+            goals={110: (-5.0, 3.0)},
+            config={"probe_interval_s": 1.0},
+        ),
+        [(N, T.STUCK, X), (X, T.RECOVER, N)],
+    ),
+    "detected-stuck (off)": (
+        Script(
+            400,
+            gamma={100: 0.4},
+            stuck=(200,),
+            goals={210: (-5.0, 3.0)},
+            config={"strategy": Strategy.OFF},
+        ),
+        [(N, T.DETECT, D), (D, T.STUCK, X)],
+    ),
+    # The operator's reset of a robot still stuck: found stuck again at once.
+    "compensated-stuck-operator": (
+        Script(500, gamma={100: 0.4}, stuck=(200,), goals={210: (-5.0, 3.0)}, reset=(400,)),
+        [
+            (N, T.DETECT, D),
+            (D, T.COMPENSATE, C),
+            (C, T.STUCK, X),
+            (X, T.OPERATOR, N),
+            (N, T.STUCK, X),
+        ],
+    ),
+    "saturated-stuck": (
+        Script(400, gamma={100: 0.7}, stuck=(200,), goals={210: (-5.0, 3.0)}),
+        [(N, T.DETECT, D), (D, T.SATURATE, S), (S, T.STUCK, X)],
+    ),
+    # A reset re-tests from nothing: a loss still there is found again (after the noise
+    # warm-up of a fresh estimator).
+    "operator (compensated, saturated)": (
+        Script(600, gamma={100: 0.4, 300: 0.7}, reset=(200, 400)),
+        [
+            (N, T.DETECT, D),
+            (D, T.COMPENSATE, C),
+            (C, T.OPERATOR, N),
+            (N, T.DETECT, D),
+            (D, T.COMPENSATE, C),
+            (C, T.SATURATE, S),
+            (S, T.OPERATOR, N),
+            (N, T.DETECT, D),
+            (D, T.SATURATE, S),
+        ],
+    ),
+    "detected-operator (off)": (
+        Script(300, gamma={100: 0.4}, reset=(200,), config={"strategy": Strategy.OFF}),
+        [(N, T.DETECT, D), (D, T.OPERATOR, N), (N, T.DETECT, D)],
     ),
     "stale-reset": (
         Script(200, drop=(range(100, 140),), restart=(120,)),
