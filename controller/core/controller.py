@@ -288,7 +288,8 @@ class Controller:
     ) -> None:
         was = robot.mode
         last = robot.track.last_fresh_t
-        step = robot.track.ingest(state, now)
+        assumed = robot.est.gamma if was in (Mode.COMPENSATED, Mode.SATURATED) else 0.0
+        step = robot.track.ingest(state, now, assumed)
         if step is None:
             return
         self._plant_session = state.session

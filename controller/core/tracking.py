@@ -20,6 +20,10 @@ from protocol.messages import RobotState, StateFlag
 OLD_SESSIONS_KEPT = 8
 _CMD_TIMEOUT = int(StateFlag.CMD_TIMEOUT)
 MIN_SAMPLE_DT_S = 1.0e-4  # a step shorter than this is a duplicate or a clock fault, not motion
+# After a gap, a base for the drive model is accepted when its prediction matches the measured
+# twist this closely: far below the 0.02 m/s and 0.13 rad/s one acceleration step changes.
+RESYNC_TOL_MPS = 1.0e-3
+RESYNC_TOL_RADPS = 5.0e-3
 
 
 class Arrival(enum.Enum):
@@ -62,6 +66,7 @@ class RobotTrack:
         "cmd_v",
         "cmd_w",
         "drive",
+        "syncing",
     )
 
     def __init__(
@@ -92,9 +97,14 @@ class RobotTrack:
         # The motion the plant's drive delivered in the last step, as modelled from the
         # commands it reported applying (None: not known, e.g. after a gap).
         self.drive: tuple[float, float] | None = None
+        # After a gap the model restarts from the measured twist and may be off while the drive
+        # is acceleration-limited: its samples are not used until the model reaches the command.
+        self.syncing = False
 
-    def ingest(self, state: RobotState, now: float) -> Step | None:
-        """Take a state; None when it is old or repeated (nothing changes)."""
+    def ingest(self, state: RobotState, now: float, assumed_loss: float = 0.0) -> Step | None:
+        """Take a state; None when it is old or repeated (nothing changes). `assumed_loss` is
+        the loss of effectiveness the caller holds the robot to have (0 unless compensated):
+        after a gap the drive model restarts from the measured speed divided by 1 − loss."""
         if state.session in self.old_sessions:
             return None
         prev = self.state
@@ -141,17 +151,61 @@ class RobotTrack:
             return Step(arrival, None, why, v_cmd)
         # Predict with what the drive delivers for this command from what it delivered before:
         # identical to the command unless the plant skipped one of ours (two arrived within
-        # one of its steps) and its acceleration limit then shaped the jump.
-        # Without a model (after a gap), assume the drive delivered the command in effect
-        # during the previous step. Not the measured twist: under a loss of effectiveness that
-        # is (1 - γ) of what the drive's limiter started from, and the prediction would then
-        # shrink with γ (γ̂ 0.25 for a true 0.4 when the controller misses plant ticks).
-        before_cmd = self.history.get(prev.cmd_seq)
-        base = self.drive or before_cmd or (float(prev.twist.v), float(prev.twist.w))
-        v, w = self.limits.deliver(*cmd, *base, self.period_s)
+        # one of its steps) and its acceleration limit then shaped the jump, so that the drive
+        # lags the commands. After a gap that lag is unknown, and a wrong base reads as a loss
+        # for as long as the drive stays acceleration-limited (measured on the pymunk plant
+        # under load: a drive 0.03 m/s behind its commands after one lost state read as a loss
+        # of 0.12 over a whole ramp, and was declared).
+        if self.drive is None:
+            v, w = self._resync(cmd, self.history.get(prev.cmd_seq), prev, state, assumed_loss)
+        else:
+            v, w = self.limits.deliver(*cmd, *self.drive, self.period_s)
+            if self.syncing and (v, w) == self.limits.deliver(*cmd, *cmd, self.period_s):
+                self.syncing = False  # the drive has reached the command: the model is exact
         self.drive = (v, w)
+        if self.syncing:
+            return Step(arrival, None, "drive model catching up after a gap", v_cmd)
         r = residual(prev_pose(prev), self.pose, v, w, dt, before=before, delay_s=self.delay_s)
         return Step(arrival, r, "", v_cmd)
+
+    def _resync(
+        self,
+        cmd: tuple[float, float],
+        before_cmd: tuple[float, float] | None,
+        prev: RobotState,
+        state: RobotState,
+        assumed_loss: float,
+    ) -> tuple[float, float]:
+        """The drive's motion over this step when its state after a gap is unknown.
+
+        Two bases are plausible: the command in effect during the previous step (the drive
+        had reached it: the usual case, and unbiased under an undetected loss) and the previous
+        measured twist, which is the delivered motion of a healthy drive ((1 − γ) of it under
+        a loss γ, hence the division by 1 − `assumed_loss`). A base is taken when what it
+        predicts for this step matches this step's measured twist (speed scaled by the assumed
+        loss), or, for the command in effect, its turn rate alone (a loss of effectiveness
+        leaves the turn rate alone). Otherwise the model restarts from the twist and its
+        samples are held back ("syncing") until it reaches the command in effect: from then on
+        the drive delivers exactly the command whatever it started from."""
+        keep = 1.0 - assumed_loss if 0.0 <= assumed_loss < 1.0 else 1.0
+        measured = (float(state.twist.v), float(state.twist.w))
+        twist_base = (float(prev.twist.v) / keep, float(prev.twist.w))
+        bases = [b for b in (before_cmd, twist_base) if b is not None]
+        for base in bases:
+            v, w = self.limits.deliver(*cmd, *base, self.period_s)
+            if (
+                abs(v * keep - measured[0]) <= RESYNC_TOL_MPS
+                and abs(w - measured[1]) <= RESYNC_TOL_RADPS
+            ):
+                self.syncing = False
+                return v, w
+        if before_cmd is not None:
+            v, w = self.limits.deliver(*cmd, *before_cmd, self.period_s)
+            if abs(w - measured[1]) <= RESYNC_TOL_RADPS:
+                self.syncing = False
+                return v, w
+        self.syncing = True
+        return self.limits.deliver(*cmd, *twist_base, self.period_s)
 
     def expect_resume(self) -> None:
         """The robot comes back from STALE: skip the first samples while it catches up."""

@@ -159,7 +159,11 @@ def test_never_raises_and_commands_are_within_limits(
         for e in out.events:
             assert e.seq == event_seq
             event_seq += 1
-            assert (e.from_mode, Trigger(e.reason.split(":", 1)[0]), e.to_mode) in TABLE
+            assert e.trigger is not None and e.reason.startswith(f"{e.trigger.value}: ")
+            if e.trigger is Trigger.CONTACT:  # a notice: the mode stays
+                assert e.from_mode is e.to_mode
+            else:
+                assert (e.from_mode, e.trigger, e.to_mode) in TABLE
 
 
 @SETTINGS
@@ -244,7 +248,11 @@ def test_closed_loop_episodes_are_safe_and_deterministic(ep: Episode) -> None:
         for c in out.commands:
             assert LIM.within_speed(c.twist.v, c.twist.w)
         for e in out.events:
-            assert (e.from_mode, Trigger(e.reason.split(":", 1)[0]), e.to_mode) in TABLE
+            assert e.trigger is not None and e.reason.startswith(f"{e.trigger.value}: ")
+            if e.trigger is Trigger.CONTACT:  # a notice: the mode stays
+                assert e.from_mode is e.to_mode
+            else:
+                assert (e.from_mode, e.trigger, e.to_mode) in TABLE
             # lost states, restarts and dead plants are not faults
             assert e.to_mode is not Mode.DETECTED or e.robot in faulty
     assert run_episode(ep) == outs

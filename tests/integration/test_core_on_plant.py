@@ -64,6 +64,19 @@ def test_commands_the_plant_skips_are_not_mistaken_for_a_fault() -> None:
     assert [e for e in events if e.to_mode is Mode.DETECTED] == []
 
 
+@pytest.mark.parametrize(("seed", "double_every", "miss_every"), [(0, 2, 7), (5, 3, 6)])
+def test_a_lost_state_while_the_drive_lags_its_commands_is_not_a_fault(
+    seed: int, double_every: int, miss_every: int
+) -> None:
+    """Skipped commands (two in one plant step) during a ramp leave the drive behind the
+    commands; a lost state then hides by how much. Restarting the drive model from the command
+    in effect read that lag as a loss of 0.12 under load, and declared it (seen in HIL). The
+    model restarts from a base that matches the measured twist, or holds its samples back."""
+    events, core = _run(seed, 600, double_every=double_every, miss_every=miss_every)
+    assert [e for e in events if e.to_mode is Mode.DETECTED] == []
+    assert all(core.mode(r) is Mode.NOMINAL for r in core.robots)
+
+
 def test_a_fault_is_estimated_exactly_when_the_core_misses_and_doubles_ticks() -> None:
     """After a gap the drive model restarts from the command in effect, not from the measured
     twist (which a loss of effectiveness shrinks): γ̂ stays on the truth at high gain."""
