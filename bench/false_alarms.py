@@ -10,8 +10,9 @@ the fault runs add one `loe` (γ ∈ [0.1, 0.5], random robot and onset) that mu
 
 Prints: simulated driving hours, false alarms per hour (total and by cause: the robot was in
 contact, a stall had ended within 3 s, a goal or route had been sent within 2 s, other), the
-notices of contact, detection latency of the real faults (from onset and from the first tick
-the faulty robot was commanded to move after it), |γ̂ − γ| when compensated, and misses.
+notices of contact, detection latency of the real faults (from onset, and from the first tick
+after it at which the faulty robot was commanded to move and its samples were evidence, i.e.
+not in contact), |γ̂ − γ| when compensated, and misses.
 """
 
 from __future__ import annotations
@@ -21,105 +22,8 @@ import json
 import statistics
 import sys
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
 
-from lab.closedloop import TickRecord, run_closed_loop
-from lab.driving import plan_driving
-from protocol.messages import Event, Mode, Trigger
-
-FAULT_MODES = (Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED, Mode.FAILED)
-PERIOD_S = 0.01
-
-
-@dataclass(frozen=True, slots=True)
-class SeedResult:
-    seed: int
-    faulty: bool
-    seconds: float
-    false_alarms: tuple[tuple[str, str, float, str], ...]  # (robot, cause, t, reason)
-    contacts: int
-    min_separation_m: float
-    fault: dict[str, object] | None
-
-
-def _cause(event: Event, events: list[Event], stalls_end: list[float], sent: list[float]) -> str:
-    recent = [
-        e
-        for e in events
-        if e.robot == event.robot and e.trigger is Trigger.CONTACT and 0 <= event.t - e.t <= 2.0
-    ]
-    if recent:
-        return "contact"
-    if any(0 <= event.t - t <= 3.0 for t in stalls_end):
-        return "stall"
-    if any(0 <= event.t - t <= 2.0 for t in sent):
-        return "reference"
-    return "other"
-
-
-def run_seed(seed: int, minutes: float, faulty: bool) -> SeedResult:
-    plan = plan_driving(seed, minutes * 60.0, fault=faulty)
-    scenario = plan.scenario
-    moving: dict[int, float] = {}  # plant tick -> commanded v of the faulty robot
-    robot = plan.fault[1].robot if plan.fault else None
-
-    def observe(rec: TickRecord) -> None:
-        if robot is not None:
-            moving[rec.tick] = next(r.v for r in rec.output.robots if r.robot == robot)
-
-    run = run_closed_loop(scenario, observe if faulty else None)
-    events = list(run.events)
-    stalls_end = [(s.start_tick + s.ticks) * PERIOD_S for s in scenario.stalls]
-    sent = [tick * PERIOD_S for tick, _ in scenario.requests]
-    onset_t = run.fault_ticks[0][0] * PERIOD_S if run.fault_ticks else None
-    false = []
-    for e in events:
-        if e.to_mode not in FAULT_MODES or e.from_mode is e.to_mode:
-            continue
-        if robot == e.robot and onset_t is not None and e.t >= onset_t:
-            continue
-        false.append((e.robot, _cause(e, events, stalls_end, sent), e.t, e.reason[:160]))
-    fault: dict[str, object] | None = None
-    if plan.fault is not None and onset_t is not None:
-        spec = plan.fault[1]
-        detected = next(
-            (
-                e
-                for e in events
-                if e.robot == spec.robot and e.to_mode is Mode.DETECTED and e.t >= onset_t
-            ),
-            None,
-        )
-        resolved = next(
-            (
-                e
-                for e in events
-                if e.robot == spec.robot
-                and e.to_mode in (Mode.COMPENSATED, Mode.SATURATED)
-                and e.t >= onset_t
-            ),
-            None,
-        )
-        onset_tick = run.fault_ticks[0][0]
-        first_move = next(
-            (k for k in sorted(moving) if k >= onset_tick and abs(moving[k]) >= 0.1), None
-        )
-        fault = {
-            "robot": spec.robot,
-            "gamma": spec.gamma,
-            "onset_t": round(onset_t, 3),
-            "detected_after_s": None if detected is None else round(detected.t - onset_t, 3),
-            "detected_after_moving_s": None
-            if detected is None or first_move is None
-            else round(detected.t - first_move * PERIOD_S, 3),
-            "gamma_error": None
-            if resolved is None
-            else round(abs(resolved.gamma_est - spec.gamma), 4),
-        }
-    contacts = sum(1 for e in events if e.trigger is Trigger.CONTACT)
-    return SeedResult(
-        seed, faulty, scenario.duration_s, tuple(false), contacts, run.min_separation_m, fault
-    )
+from lab.alarms import run_seed
 
 
 def _pct(values: list[float], q: float) -> float | None:
@@ -174,7 +78,12 @@ def main() -> None:
         "min_separation_m": round(min(r.min_separation_m for r in results), 3),
         "faults": {
             "injected": len(faults),
-            "missed": sum(1 for f in faults if f["detected_after_s"] is None),
+            # A fault on a robot that was never moving and free of contact after the onset is
+            # not observable (pinned against another robot to the end of the run): not a miss.
+            "missed": sum(
+                1 for f in faults if f["detected_after_s"] is None and f["observable"] is True
+            ),
+            "never_observable": sum(1 for f in faults if f["observable"] is False),
             "latency_s_p50": _pct(latency, 0.5),
             "latency_s_max": max(latency) if latency else None,
             "latency_after_moving_s_p50": _pct(moving, 0.5),

@@ -77,6 +77,7 @@ class TickRecord:
     t: float  # plant time
     output: TickOutput
     true_min_separation_m: float
+    core: Controller  # read-only views (e.g. `excluded(robot)`); do not step it
 
 
 @dataclass(frozen=True, slots=True)
@@ -143,7 +144,7 @@ def run_closed_loop(
                 sim.command(cmd)
             events.extend(out.events)
             if observe is not None:
-                observe(TickRecord(sim.tick, sim.t, out, min_sep))
+                observe(TickRecord(sim.tick, sim.t, out, min_sep, core))
         if wall >= frozen[StallSide.PLANT]:
             extra = min(owed, CATCH_UP_STEPS - 1)
             owed -= extra

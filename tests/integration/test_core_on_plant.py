@@ -13,7 +13,16 @@ from controller.core.formation import default_formation
 from controller.core.table import builtin_table
 from plant.scene import default_scene
 from plant.sim import Simulator
-from protocol.messages import Event, FaultKind, FaultSpec, GoalOp, GoalRequest, Mode, Waypoint
+from protocol.messages import (
+    Event,
+    FaultKind,
+    FaultSpec,
+    GoalOp,
+    GoalRequest,
+    Mode,
+    Trigger,
+    Waypoint,
+)
 
 pytestmark = pytest.mark.timeout(120)
 GOAL = (GoalRequest(GoalOp.GOAL, waypoints=(Waypoint(4.0, 0.0),)),)
@@ -95,3 +104,19 @@ def test_more_gain_never_settles_slower() -> None:
     setup = Setup(default_scene(), default_formation())
     times = [run_trial(setup, Trial(0.2, x, 0)).leg.formation_s for x in (2.0, 3.75, 5.0, 6.0)]
     assert all(b <= a + 0.05 for a, b in zip(times, times[1:], strict=False)), times
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_turning_through_the_followers_on_the_pymunk_plant_is_contact_not_a_fault(
+    seed: int,
+) -> None:
+    """A goal behind the formation: the leader turns round through its followers, which it
+    touches (the physics pushes them). Before contact was excluded this gave a loss of 0.3–0.9
+    on two or three robots per seed, and once FAILED the leader."""
+    from lab.closedloop import Scenario, run_closed_loop
+
+    behind = (GoalRequest(GoalOp.GOAL, waypoints=(Waypoint(-3.0, 0.0),)),)
+    run = run_closed_loop(Scenario(seed=seed, duration_s=15.0, requests=((0, behind[0]),)))
+    assert [e for e in run.events if e.from_mode is not e.to_mode] == []
+    assert any(e.trigger is Trigger.CONTACT for e in run.events)
+    assert run.min_separation_m < 0.39  # they did touch
