@@ -1,4 +1,4 @@
-"""The formation control law (paper §5, signs restored in shared/notes/paper-equations.md §3).
+"""The formation control law (paper §5; the equations with their signs restored: docs/METHOD.md §3).
 
     e = q_d − q
     ψ = wrap(atan2(e_y, e_x) − θ)   if ‖e_xy‖ ≥ ε   (turn toward the desired point)
