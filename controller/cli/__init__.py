@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from controller.cli import calibrate, gains, goal, replay, run, status, study
+from controller.cli import calibrate, export, gains, goal, replay, run, status, study, view
 
 app = typer.Typer(
     name="ftc-controller",
@@ -12,7 +12,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
 )
-for module in (run, goal, status, gains, replay, calibrate, study):
+for module in (run, goal, status, gains, replay, export, view, calibrate, study):
     app.add_typer(module.app)
 
 

@@ -4,7 +4,9 @@ File layout: a sequence of msgpack maps. The first is the header (`kind: "header
 is needed to rebuild the core exactly (`setup`); then one map per tick (`kind: "tick"`) with `in`
 and `out`, the plain forms of `TickInput` and `TickOutput`. The file is flushed at least once a
 second, so a run killed with SIGKILL is readable up to its last flush (a torn last record is
-ignored by the reader). Knows nothing of Zenoh or of what the core computes.
+ignored by the reader, which says so in `torn_bytes`; bytes that are not msgpack at all, or
+records that are not ticks, are damage and are reported in `damage`). Knows nothing of Zenoh or
+of what the core computes.
 """
 
 from __future__ import annotations
@@ -87,17 +89,38 @@ class Recording:
             self._file.close()
             raise RecordingError(f"{path}: recording format {header.get('version')} not supported")
         self.setup = cast(dict[str, Any], header["setup"])
+        # What `ticks()` found besides ticks, once it has run to its end.
+        self.torn_bytes = 0  # bytes of an incomplete last record (the run was killed mid-write)
+        self.damage: str | None = None  # the first damage seen, in words; None: none
 
     def ticks(self) -> Iterator[TickRecord]:
+        """Every complete tick record, in order. Stops at the first undecodable bytes (and says
+        so in `damage`); skips records that are not ticks (also noted in `damage`)."""
+        count = 0
         while True:
             try:
                 record = next(self._unpacker)
             except StopIteration:
+                # At the end of the file the unpacker holds any incomplete record it was given.
+                self.torn_bytes = self.path.stat().st_size - self._unpacker.tell()
                 return
-            except ValueError:
-                return  # a torn last record: the run was killed mid-write
-            if isinstance(record, dict) and record.get("kind") == "tick":
+            except ValueError as exc:  # bytes that are not msgpack: damage, not a torn end
+                self._note(f"undecodable bytes after tick record {count} ({exc or 'format'})")
+                return
+            if (
+                isinstance(record, dict)
+                and record.get("kind") == "tick"
+                and isinstance(record.get("in"), dict)
+                and isinstance(record.get("out"), dict)
+            ):
+                count += 1
                 yield TickRecord(record["in"], record["out"])
+            else:
+                self._note(f"a record after tick record {count} is not a tick")
+
+    def _note(self, damage: str) -> None:
+        if self.damage is None:
+            self.damage = damage
 
     def close(self) -> None:
         self._file.close()

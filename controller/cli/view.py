@@ -1,0 +1,132 @@
+"""`ftc-controller view`: the fleet live in Foxglove, over the Foxglove WebSocket protocol."""
+
+from __future__ import annotations
+
+import logging
+import signal
+import threading
+from pathlib import Path
+from types import FrameType
+from typing import Annotated
+
+import typer
+
+from protocol.cli_options import EXIT_FAILED, EXIT_REFUSED, fail, zenoh_options
+from protocol.errors import ConfigError
+from protocol.session import Role, ZenohSettings, build_config, closing, describe, open_session
+
+app = typer.Typer()
+log = logging.getLogger("ftc-controller.view")
+
+
+@app.command()
+@zenoh_options
+def view(
+    port: Annotated[
+        int, typer.Option("--port", help="WebSocket port for Foxglove (0: any free port).")
+    ] = 8765,
+    host: Annotated[
+        str,
+        typer.Option("--host", help="Address to serve on (0.0.0.0: let other machines in)."),
+    ] = "127.0.0.1",
+    rate: Annotated[float, typer.Option("--rate", help="Frames per second (1 to 100).")] = 25.0,
+    formation: Annotated[
+        Path | None,
+        typer.Option("--formation", help="The controller's formation TOML (default: the paper's)."),
+    ] = None,
+    table: Annotated[
+        Path | None,
+        typer.Option("--table", help="Coefficient table TOML, for predicted settling times."),
+    ] = None,
+    *,
+    link: ZenohSettings,
+) -> None:
+    """Serve the fleet's poses, scene, status, events and faults to Foxglove until Ctrl-C."""
+    # Imported here: the other commands must not load the view (nor its optional extra).
+    from controller.viz.extra import ExtraMissing, require
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    try:
+        require("view")
+    except ExtraMissing as exc:
+        raise fail(str(exc), EXIT_FAILED) from None
+    if not 1.0 <= rate <= 100.0:
+        raise fail(f"--rate must be in [1, 100] frames/s, got {rate:g}", EXIT_REFUSED)
+    if not 0 <= port <= 65535:
+        raise fail(f"--port must be in [0, 65535], got {port}", EXIT_REFUSED)
+
+    import foxglove
+
+    from controller.core.config import CoreConfig
+    from controller.core.formation import default_formation, load_formation
+    from controller.core.table import builtin_table, load_table
+    from controller.viz.channels import FleetChannels
+    from controller.viz.documents import StatusDocuments
+    from controller.viz.observer import Observer, ObserverStats
+
+    try:
+        shape = load_formation(formation) if formation else default_formation()
+        coefficients = load_table(table) if table else builtin_table()
+        conf_line = describe(build_config(link, Role.CONNECTOR))
+    except ConfigError as exc:
+        raise fail(str(exc), EXIT_FAILED) from None
+    context = foxglove.Context()
+    channels = FleetChannels(context, shape.robots, truths=True)
+    try:
+        server = foxglove.start_server(
+            name=f"ftc fleet {link.fleet}", host=host, port=port, context=context
+        )
+    except RuntimeError as exc:
+        reason = str(exc).split(": ", 1)[-1]
+        raise fail(
+            f"cannot serve Foxglove on {host}:{port}: {reason} "
+            "(another `ftc-controller view`? choose another --port)",
+            EXIT_FAILED,
+        ) from None
+    stop = threading.Event()
+
+    def on_signal(signum: int, _frame: FrameType | None) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+
+    def report(stats: ObserverStats) -> None:
+        log.info(
+            "%d frames, %d states, %d statuses, %d events, %d rejected; frame work p50 %.0f µs,"
+            " max %.0f µs, %d late",
+            stats.frames,
+            stats.states,
+            stats.statuses,
+            stats.events,
+            stats.rejected,
+            stats.frame_work_p50_us,
+            stats.frame_work_max_us,
+            stats.late_frames,
+        )
+
+    try:
+        with closing(open_session(link, Role.CONNECTOR), "ftc-controller view") as session:
+            observer = Observer(
+                session,
+                link.keys,
+                shape,
+                channels,
+                StatusDocuments(coefficients, CoreConfig().out_of_range),
+                rate,
+            )
+            log.info(
+                "serving fleet %r on ws://%s:%d for Foxglove (Open connection -> Foxglove "
+                "WebSocket); %s",
+                link.fleet,
+                host,
+                server.port,
+                conf_line,
+            )
+            observer.run(stop, report)
+            report(observer.stats())
+    except ConfigError as exc:
+        raise fail(str(exc), EXIT_FAILED) from None
+    finally:
+        server.stop()
+        channels.close()
