@@ -82,23 +82,37 @@ class _Ask:
     """One request in flight, sent without waiting; `poll` picks up its reply, if any yet."""
 
     def __init__(self, session: zenoh.Session, key: str, payload: bytes) -> None:
+        # A FIFO, not a ring: zenoh 1.10 drops a ring's buffered reply when the query ends
+        # (measured). One queryable answers once; 64 places cannot fill, so it never blocks.
         self._replies = session.get(
             key,
-            zenoh.handlers.RingChannel(1),
+            zenoh.handlers.FifoChannel(64),
             payload=payload,
             encoding=ENCODING,
             timeout=ASK_TIMEOUT_S,
         )
         self.sent = time.monotonic()
 
-    def poll(self) -> bytes | None:
-        reply = self._replies.try_recv()
-        if reply is None or reply.ok is None:
-            return None
-        return reply.ok.payload.to_bytes()
+        self.done = False  # answered, or finished without an answer (nobody there)
 
-    def expired(self) -> bool:
-        return time.monotonic() - self.sent > ASK_TIMEOUT_S
+    def poll(self) -> bytes | None:
+        """The reply's payload once it is there (then `done`); None while waiting or when the
+        query ended without a good reply."""
+        if self.done:
+            return None
+        try:
+            reply = self._replies.try_recv()
+        except zenoh.ZError:  # the query is over and its ring is gone: no queryable answered
+            self.done = True
+            return None
+        if reply is None:
+            return None
+        self.done = True
+        return reply.ok.payload.to_bytes() if reply.ok is not None else None
+
+    def stale(self) -> bool:
+        """Worth asking again: answered, over, or past its timeout."""
+        return self.done or time.monotonic() - self.sent > ASK_TIMEOUT_S
 
 
 class Observer:
@@ -267,23 +281,21 @@ class Observer:
 
     def _ask(self, now: float) -> None:
         self._next_ask = now + ASK_EVERY_S
-        if self._ask_route is None or self._ask_route.expired():
+        if self._ask_route is None or self._ask_route.stale():
             self._ask_route = _Ask(
                 self._session, self._keys.controller_goal, encode(GoalRequest(GoalOp.GET))
             )
-        if self._ask_faults is None or self._ask_faults.expired():
+        if self._ask_faults is None or self._ask_faults.stale():
             self._ask_faults = _Ask(
                 self._session, self._keys.plant_fault, encode(FaultRequest(FaultOp.LIST))
             )
 
     def _collect_replies(self) -> None:
         if self._ask_route is not None and (payload := self._ask_route.poll()) is not None:
-            self._ask_route = None
             reply = self._decode_or_count(payload, GoalReply)
             if reply is not None and reply.ok:
                 self._route = reply.waypoints
         if self._ask_faults is not None and (payload := self._ask_faults.poll()) is not None:
-            self._ask_faults = None
             listing = self._decode_or_count(payload, FaultReply)
             if listing is not None and listing.ok:
                 self._held = listing.faults
