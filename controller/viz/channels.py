@@ -64,14 +64,18 @@ from controller.viz.documents import (
     status_schema,
 )
 from controller.viz.frame import Frame
+from controller.viz.topics import (
+    TOPIC_EVENTS,
+    TOPIC_FAULTS,
+    TOPIC_SCENE,
+    TOPIC_STATUS,
+    TOPIC_TF,
+    WORLD,
+    desired_frame,
+    pose_topic,
+    true_pose_topic,
+)
 from protocol.messages import Event, Mode
-
-WORLD = "world"
-TOPIC_TF = "/tf"
-TOPIC_SCENE = "/fleet/scene"
-TOPIC_STATUS = "/controller/status"
-TOPIC_EVENTS = "/controller/events"
-TOPIC_FAULTS = "/plant/faults"
 
 # Drawn sizes, m: about a small lab robot; the scene is for looking, not for measuring.
 BODY_M = (0.30, 0.24, 0.12)
@@ -91,14 +95,6 @@ ROUTE_RGB = (0.95, 0.95, 0.95)
 REREF_RGB = (0.90, 0.20, 0.90)  # a follower referencing another robot than its parent
 
 _LEVELS = {"error": LogLevel.Error, "warning": LogLevel.Warning, "info": LogLevel.Info}
-
-
-def pose_topic(robot: str) -> str:
-    return f"/robots/{robot}/pose"
-
-
-def true_pose_topic(robot: str) -> str:
-    return f"/robots/{robot}/pose_true"
 
 
 def nanoseconds(t_s: float) -> int:
@@ -164,9 +160,15 @@ class FleetChannels:
     def log_frame(self, frame: Frame) -> None:
         """/tf, /fleet/scene and the pose channels for one frame, at the frame's plant time."""
         log_time = nanoseconds(frame.t_s)
-        self.tf.log(transforms(frame), log_time=log_time)
-        self.scene.log(scene(frame), log_time=log_time)
+        # Building a message costs more than logging it: only for channels someone reads (no
+        # viewer subscribed, nothing built; an MCAP writer reads every channel).
+        if self.tf.has_sinks():
+            self.tf.log(transforms(frame), log_time=log_time)
+        if self.scene.has_sinks():
+            self.scene.log(scene(frame), log_time=log_time)
         for rid, state in frame.states.items():
+            if not self.pose[rid].has_sinks():
+                continue
             self.pose[rid].log(
                 PoseInFrame(
                     timestamp=stamp(state.t),
@@ -177,7 +179,7 @@ class FleetChannels:
             )
         for rid, truth in frame.truths.items():
             channel = self.pose_true.get(rid)
-            if channel is not None:
+            if channel is not None and channel.has_sinks():
                 channel.log(
                     PoseInFrame(
                         timestamp=stamp(truth.t),
@@ -212,10 +214,6 @@ class FleetChannels:
 
 
 # -- messages -----------------------------------------------------------------------------------
-
-
-def desired_frame(robot: str) -> str:
-    return f"{robot}/desired"
 
 
 def transforms(frame: Frame) -> FrameTransforms:

@@ -30,6 +30,7 @@ from controller.service.setup import CoreSetup
 from controller.viz.documents import StatusDocuments, dumps, event_text
 from controller.viz.frame import Frame
 from controller.viz.ticks import CHUNK_BYTES, ExportError, ExportSummary, tick_views
+from controller.viz.topics import TOPIC_EVENTS, TOPIC_STATUS, TOPIC_TF, WORLD, desired_frame
 
 _SEP = "=" * 80 + "\n"
 _TIME = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
@@ -87,7 +88,7 @@ def _quat(theta: float) -> dict[str, float]:
 
 def _transform(t_s: float, child: str, x: float, y: float, theta: float) -> dict[str, Any]:
     return {
-        "header": {"stamp": _time(t_s), "frame_id": "world"},
+        "header": {"stamp": _time(t_s), "frame_id": WORLD},
         "child_frame_id": child,
         "transform": {"translation": {"x": x, "y": y, "z": 0.0}, "rotation": _quat(theta)},
     }
@@ -99,7 +100,7 @@ def tf_message(frame: Frame) -> dict[str, Any]:
         for rid, s in frame.states.items()
     ]
     out += [
-        _transform(frame.t_s, f"{rid}/desired", d.x, d.y, d.theta)
+        _transform(frame.t_s, desired_frame(rid), d.x, d.y, d.theta)
         for rid in frame.robots
         if (d := frame.desired.get(rid)) is not None
     ]
@@ -109,7 +110,7 @@ def tf_message(frame: Frame) -> dict[str, Any]:
 def odometry(frame: Frame, robot: str) -> dict[str, Any]:
     s = frame.states[robot]
     return {
-        "header": {"stamp": _time(s.t), "frame_id": "world"},
+        "header": {"stamp": _time(s.t), "frame_id": WORLD},
         "child_frame_id": robot,
         "pose": {
             "pose": {
@@ -147,16 +148,14 @@ def export_ros2(recording: Path, out: Path) -> ExportSummary:
                     ticks += 1
                     for event in view.events:
                         t_ns = max(0, round(event.t * 1e9))
-                        writer.write_message(
-                            "/controller/events", text, {"data": event_text(event)}, t_ns
-                        )
+                        writer.write_message(TOPIC_EVENTS, text, {"data": event_text(event)}, t_ns)
                         events += 1
                     frame = view.frame
                     if frame is None:
                         continue
                     frames += 1
                     t_ns = max(0, round(frame.t_s * 1e9))
-                    writer.write_message("/tf", tf, tf_message(frame), t_ns)
+                    writer.write_message(TOPIC_TF, tf, tf_message(frame), t_ns)
                     for rid in robots:
                         if rid in frame.states:
                             writer.write_message(
@@ -173,7 +172,7 @@ def export_ros2(recording: Path, out: Path) -> ExportSummary:
                             t_ns,
                         )
                     document = dumps(docs.document(view.status)).decode()
-                    writer.write_message("/controller/status", text, {"data": document}, t_ns)
+                    writer.write_message(TOPIC_STATUS, text, {"data": document}, t_ns)
                 writer.finish()  # type: ignore[no-untyped-call]
             except BaseException:
                 partial.unlink(missing_ok=True)
