@@ -17,7 +17,19 @@ BIN = Path(sys.executable).parent
         ("ftc-plant", ["run", "fault"]),
         (
             "ftc-controller",
-            ["run", "goal", "route", "target", "status", "gains", "replay", "calibrate", "study"],
+            [
+                "run",
+                "goal",
+                "route",
+                "target",
+                "status",
+                "gains",
+                "replay",
+                "export",
+                "view",
+                "calibrate",
+                "study",
+            ],
         ),
     ],
 )

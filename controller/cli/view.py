@@ -45,15 +45,15 @@ def view(
     # Imported here: the other commands must not load the view (nor its optional extra).
     from controller.viz.extra import ExtraMissing, require
 
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
-    try:
-        require("view")
-    except ExtraMissing as exc:
-        raise fail(str(exc), EXIT_FAILED) from None
     if not 1.0 <= rate <= 100.0:
         raise fail(f"--rate must be in [1, 100] frames/s, got {rate:g}", EXIT_REFUSED)
     if not 0 <= port <= 65535:
         raise fail(f"--port must be in [0, 65535], got {port}", EXIT_REFUSED)
+    try:
+        require("view")
+    except ExtraMissing as exc:
+        raise fail(str(exc), EXIT_FAILED) from None
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
 
     import foxglove
 
