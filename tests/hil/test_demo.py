@@ -40,3 +40,6 @@ def test_demo_writes_the_table_the_report_and_the_plots(tmp_path: Path) -> None:
         assert (out / name).stat().st_size > 10_000
         assert f"]({name})" in report
     assert (out / "controller.ftcrec").stat().st_size > 0
+    # The recording as MCAP for Foxglove, with the faults the demo injected.
+    assert (out / "run.mcap").read_bytes()[:8] == b"\x89MCAP0\r\n"
+    assert '"type": "fault_reply"' in (out / "faults.json").read_text()

@@ -5,7 +5,8 @@ the leader along a route with `ftc-controller route`, injects the paper's Figure
 `ftc-plant fault set` while both run (leader γ = 0.5 at 1 s, F1 0.1 at 2 s, F2 0.2 at 3 s, F3 0.1
 at 4 s, F4 0.5 at 5 s, counted from the route), shows the controller's events and modes live,
 stops both cleanly, and writes the run to runs/<timestamp>/: the controller's recording, the
-programs' logs, report.md with the per-robot table, and PNG plots.
+programs' logs, report.md with the per-robot table, PNG plots, and run.mcap (the recording with
+the live view's channels, for Foxglove: `ftc-controller export`) with faults.json beside it.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
+from tools.demo.mcap import write_mcap
 from tools.demo.report import analyse, write_report
 from tools.demo.scenario import DemoOptions, run_demo
 
@@ -45,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     run = run_demo(options)
     result = analyse(run)
     report = write_report(run, result, plots=not args.no_plots)
+    write_mcap(run)
     print()
     print(result.table_markdown())
     print(f"\nrun written to {out}/ (report: {report})")
