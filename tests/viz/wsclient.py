@@ -38,7 +38,13 @@ class FoxgloveClient:
         # websockets 17 wants connect() entered as a context manager; the stack exits it.
         self._stack = contextlib.ExitStack()
         self.ws: ClientConnection = self._stack.enter_context(
-            connect(url, subprotocols=[SUBPROTOCOL], open_timeout=open_timeout_s, compression=None)
+            connect(
+                url,
+                subprotocols=[SUBPROTOCOL],
+                open_timeout=open_timeout_s,
+                close_timeout=1.0,  # a viewer that stopped reading cannot finish the handshake
+                compression=None,
+            )
         )
         assert self.ws.subprotocol == SUBPROTOCOL
         self.server_info: dict[str, Any] = {}
