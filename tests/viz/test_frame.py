@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -131,3 +133,17 @@ def test_the_shipped_layout_is_current_and_names_real_channels() -> None:
     assert config["RosOut!ftc-events"]["topicToRender"] == "/controller/events"
     assert "/fleet/scene" in config["3D!ftc-scene"]["topics"]
     assert not math.isnan(config["3D!ftc-scene"]["cameraState"]["distance"])
+
+
+def test_the_other_commands_never_load_the_view() -> None:
+    """`ftc-controller run`, `status` and the rest import the command line, not the view: its
+    optional extra is loaded only by `view` and `export`."""
+    probe = (
+        "import sys; from controller.cli import app; "
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('foxglove', 'mcap', "
+        "'mcap_ros2') or m.startswith('controller.viz')))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, timeout=60, check=True
+    )
+    assert out.stdout.strip() == "[]", out.stdout

@@ -128,6 +128,7 @@ def test_a_slow_and_a_flapping_viewer_cost_the_others_nothing(live: LiveRig) -> 
                 c.wait_advertised(["/fleet/scene"], 5.0)
                 c.subscribe(list(c.channels))
             flaps += 1
+            stop.wait(0.02)  # about 40 cycles a second: flapping, without starving this test
 
     slow = _client(live, [])
     slow.subscribe(list(slow.channels))  # ... and never reads a byte
