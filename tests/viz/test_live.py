@@ -64,8 +64,13 @@ def test_five_robots_arrive_with_the_modes_the_controller_reports(live: LiveRig)
         assert set(client.channels) == expected
         assert client.channels["/controller/status"]["schemaName"] == "ftc.ControllerStatus"
         assert client.channels["/fleet/scene"]["schemaName"] == "foxglove.SceneUpdate"
+        ghosts = {f"ghost/{r}" for r in ROBOTS}  # every desired pose known: the route too
+        scene = client.until(
+            lambda m: m.topic == "/fleet/scene" and ghosts <= {e.id for e in m.message.entities},
+            10.0,
+            "a scene with every robot's desired pose",
+        )
         status = client.until(lambda m: m.topic == "/controller/status", 10.0, "a status")
-        scene = client.until(lambda m: m.topic == "/fleet/scene", 10.0, "a scene")
         modes = scene_modes(scene.message)
         assert sorted(modes) == sorted(ROBOTS)
         reported = {r: row["mode"] for r, row in status.message["robots"].items()}
@@ -75,7 +80,6 @@ def test_five_robots_arrive_with_the_modes_the_controller_reports(live: LiveRig)
         assert reported == {r.robot: r.mode.value for r in on_zenoh.robots}
         ids = {e.id for e in scene.message.entities}
         assert {f"robot/{r}" for r in ROBOTS} <= ids
-        assert {f"ghost/{r}" for r in ROBOTS} <= ids  # every desired pose is known
         assert {f"link/{r}" for r in ROBOTS if r != "L"} <= ids
         assert "route" in ids
 
