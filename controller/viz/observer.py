@@ -26,6 +26,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from typing import TypeVar
@@ -164,7 +165,7 @@ class Observer:
         self._t_s = 0.0  # newest plant time seen
         self._drawn: tuple[tuple[str, int], ...] = ()  # (robot, seq) of the last frame's states
         self._frames = self._accepted = self._statuses = self._events = self._late = 0
-        self._work_us: list[float] = []
+        self._work_us: deque[float] = deque(maxlen=1000)  # the newest frames' work times
         self._work_max_us = 0.0
 
     # -- the loop -------------------------------------------------------------------------------
@@ -309,7 +310,7 @@ class Observer:
     # -- reporting ------------------------------------------------------------------------------
 
     def stats(self) -> ObserverStats:
-        work = sorted(self._work_us[-1000:]) or [0.0]
+        work = sorted(self._work_us) or [0.0]
         return ObserverStats(
             frames=self._frames,
             states=self._accepted,
