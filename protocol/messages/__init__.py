@@ -10,7 +10,15 @@ from protocol.messages.fault import (
     WheelSide,
 )
 from protocol.messages.goal import GoalOp, GoalReply, GoalRequest, Waypoint
-from protocol.messages.robot import Command, Pose, RobotState, RobotTruth, StateFlag, Twist
+from protocol.messages.robot import (
+    Command,
+    Pose,
+    RobotState,
+    RobotTruth,
+    StateFlag,
+    TickDone,
+    Twist,
+)
 from protocol.messages.status import (
     Event,
     LoopStats,
@@ -20,6 +28,7 @@ from protocol.messages.status import (
     RobotStatus,
     Status,
     Strategy,
+    Trigger,
 )
 
 Message = (
@@ -33,6 +42,7 @@ Message = (
     | Status
     | Event
     | PlantStatus
+    | TickDone
 )
 
 MESSAGE_TYPES: tuple[type[Message], ...] = (
@@ -46,6 +56,7 @@ MESSAGE_TYPES: tuple[type[Message], ...] = (
     Status,
     Event,
     PlantStatus,
+    TickDone,
 )
 
 __all__ = [
@@ -73,6 +84,8 @@ __all__ = [
     "StateFlag",
     "Status",
     "Strategy",
+    "TickDone",
+    "Trigger",
     "Twist",
     "Waypoint",
     "WheelSide",
