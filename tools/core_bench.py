@@ -16,10 +16,12 @@ import numpy as np
 
 from controller.core.api import TickInput
 from controller.core.config import CoreConfig
-from controller.core.controller import Controller, make_estimator
-from controller.core.estimator import LossEstimator, residual
+from controller.core.channel import make_estimator
+from controller.core.controller import Controller
+from controller.core.estimator import LossEstimator
 from controller.core.formation import Formation, default_formation
 from controller.core.kinematics import Pose2, arc_step
+from controller.core.residual import residual
 from controller.core.table import builtin_table
 from protocol.messages import GoalOp, GoalRequest, Pose, RobotState, Twist, Waypoint
 

@@ -1,10 +1,11 @@
 """The controller core: `Controller.step(TickInput) -> TickOutput`, a pure state machine.
 
-One tick: apply the goal requests; take each robot's newest state (fresh, repeated, old, or from
-a restarted plant); turn fresh consecutive states into residual samples for the robot's loss
-estimator and let the mode machine react; mark robots without fresh data STALE; re-reference
-the children of FAILED robots; run the control law toward each robot's desired pose with its
-gain; limit every command to the robot's wheel speed and acceleration; report.
+One tick: apply the goal requests; let each robot's channel take its newest state (fresh,
+repeated, old, or from a restarted plant) and turn it into evidence; let the mode table
+(controller.core.modes) decide on that evidence; mark robots without fresh data STALE;
+re-reference the children of FAILED robots; shape each robot's command toward its desired pose
+(controller.core.shaper, .placement); limit it to the robot's wheel speed and acceleration;
+report. The controller gathers evidence, asks the table, and carries out the row it returns.
 
 No clock, no randomness, no I/O: the same input sequence gives the same outputs bit for bit.
 This module does not know who drives it, nor any transport.
@@ -16,21 +17,21 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+from controller.core import reasons
 from controller.core.api import TickInput, TickOutput
+from controller.core.channel import RobotChannel, Watch
 from controller.core.config import CoreConfig
-from controller.core.estimator import LossEstimator
-from controller.core.formation import Formation, Reference
+from controller.core.formation import Formation
 from controller.core.gains import GainResolution, resolve_gain
-from controller.core.kinematics import Pose2, compose
-from controller.core.law import control
-from controller.core.modes import ModeMachine, Trigger
+from controller.core.kinematics import Pose2
+from controller.core.modes import Entry, Evidence, ModeMachine, Transition, decide
+from controller.core.placement import Placement
 from controller.core.probe import Probe, ProbePhase
-from controller.core.route import Route
-from controller.core.screen import Exclusion, SampleScreen, nearest_neighbours
+from controller.core.screen import Exclusion, nearest_neighbours
 from controller.core.settling import SettleTracker
-from controller.core.stuck import StuckTest
+from controller.core.shaper import CommandShaper
 from controller.core.table import CoefficientTable
-from controller.core.tracking import Arrival, RobotTrack
+from controller.core.tracking import Arrival
 from protocol.errors import ConfigError
 from protocol.messages import (
     Command,
@@ -41,54 +42,38 @@ from protocol.messages import (
     Mode,
     RobotState,
     RobotStatus,
-    StateFlag,
     Strategy,
+    Trigger,
     Twist,
     Waypoint,
 )
 
 _TIME_MAX_S = 1.0e9
-_FAULTY = (Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED)
-
-
-def make_estimator(config: CoreConfig) -> LossEstimator:
-    """The loss estimator and detector of one robot, tuned by `config`."""
-    return LossEstimator(
-        config.window_ticks,
-        config.detect_span_ticks,
-        config.detect_threshold,
-        config.detect_sigma,
-        config.detect_min_m,
-        config.noise_ticks,
-        config.noise_warmup_ticks,
-        config.gamma_se_max,
-    )
+_RESOLVED = (Mode.COMPENSATED, Mode.SATURATED)
 
 
 @dataclass(slots=True)
 class _Robot:
-    """Everything the core holds for one robot."""
+    """One robot: its evidence (channel), its mode, and what the controller does with it."""
 
     id: str
-    track: RobotTrack
-    est: LossEstimator
+    ch: RobotChannel
+    probe: Probe
+    settle: SettleTracker
+    gain: float
     machine: ModeMachine = field(default_factory=ModeMachine)
-    gain: float = 0.0
     resolution: GainResolution | None = None
-    gamma_used: float = 0.0
-    clear_run: int = 0
-    residual: float = 0.0  # normalised residual of the last excited sample
+    gamma_used: float = 0.0  # the γ̂ the gain in force was resolved for
     error_m: float = 0.0
-    settle: SettleTracker = field(default_factory=SettleTracker)
-    sample_ticks: list[int] = field(default_factory=list)  # plant tick at each sample's start
-    screen: SampleScreen = field(default_factory=lambda: SampleScreen(0, 0))
-    fail_run: int = 0  # consecutive excited samples with a converged γ̂ ≥ γ_fail
-    stuck: StuckTest = field(default_factory=lambda: StuckTest(1, 0.0, 0.0, 1.0, 1.0))
-    probe: Probe = field(default_factory=lambda: Probe(1.0, 1.0, 1.0))
 
     @property
     def mode(self) -> Mode:
         return self.machine.mode
+
+    @property
+    def loss(self) -> float:
+        """The loss of effectiveness being compensated (γ̂ when COMPENSATED or SATURATED)."""
+        return self.ch.est.gamma if self.mode in _RESOLVED else 0.0
 
 
 class Controller:
@@ -104,55 +89,32 @@ class Controller:
         self.formation = formation
         self.table = table
         self.session = session
-        self._robots: dict[str, _Robot] = {}
-        for rid in formation.robots:
-            robot = _Robot(
+        self._robots = {
+            rid: _Robot(
                 rid,
-                RobotTrack(
-                    config.limits,
-                    config.period_s,
-                    config.max_sample_dt_s,
-                    config.resume_skip_ticks,
-                    config.command_history,
-                    config.actuation_delay_s,
-                ),
-                make_estimator(config),
-                gain=config.x_nom,
-                settle=SettleTracker(config.settle_fraction, config.settle_floor_m),
-                screen=SampleScreen(
-                    config.contact_holdoff_ticks,
-                    config.transient_holdoff_ticks,
-                    push_sigma=config.push_sigma,
-                    push_min_m=config.push_min_m,
-                    scale_ticks=config.noise_ticks,
-                    warmup=config.noise_warmup_ticks,
-                ),
-                stuck=StuckTest(
-                    config.stuck_window_ticks,
-                    config.stuck_tolerance_mps,
-                    config.stuck_tolerance_radps,
-                    config.stuck_min_change_mps,
-                    config.stuck_min_change_radps,
-                ),
-                probe=Probe(
+                RobotChannel(config),
+                Probe(
                     config.probe_interval_s, config.probe_interval_max_s, config.probe_duration_s
                 ),
+                SettleTracker(config.settle_fraction, config.settle_floor_m),
+                gain=config.x_nom,
             )
-            self._robots[rid] = robot
+            for rid in formation.robots
+        }
         self._order = formation.robots
         self._target_s = config.target_settling_s
-        self._route = Route(config.waypoint_tol_m, config.initial_goal)
-        self._failed: frozenset[str] = frozenset()
-        self._refs: dict[str, Reference] = formation.references(self._failed)
+        self._place = Placement(
+            formation=formation,
+            waypoint_tol_m=config.waypoint_tol_m,
+            initial_goal=config.initial_goal,
+        )
+        self._shaper = CommandShaper(config)
         self._plant_session: int | None = None
         self._event_seq = 0
         self._tick = 0
         self._t = 0.0
-        self._t0 = 0.0  # controller time of the first tick
-        self._started = False
+        self._t0: float | None = None  # controller time of the first tick
         self._events: list[Event] = []
-        self._desired_memo: dict[str, Pose2 | None] = {}
-        self._near: dict[str, tuple[str, float]] = {}
         # The plant's clock as last seen: the newest state's time and the controller time it
         # arrived. Events without a state of their own (timeouts, requests) are stamped with
         # the plant time extrapolated from it, so every Event.t is on the plant's clock.
@@ -181,7 +143,7 @@ class Controller:
     @property
     def route(self) -> tuple[Waypoint, ...]:
         """The goal holder's remaining waypoints (the first is the current goal)."""
-        return self._route.waypoints
+        return self._place.route
 
     def mode(self, robot: str) -> Mode:
         return self._robots[robot].mode
@@ -192,9 +154,7 @@ class Controller:
 
     def excluded(self, robot: str) -> Exclusion | None:
         """Why `robot`'s newest sample was not evidence (contact, push, transient), or None."""
-        r = self._robots[robot]
-        state = r.track.state
-        return None if state is None else r.screen.excluded(state.tick)
+        return self._robots[robot].ch.excluded()
 
     # --- the entry point ---------------------------------------------------------------
     def step(self, inputs: TickInput) -> TickOutput:
@@ -202,23 +162,21 @@ class Controller:
         self._tick = max(0, inputs.tick)
         now = inputs.t if math.isfinite(inputs.t) else self._t
         self._t = now
-        if not self._started:
-            self._t0, self._started = now, True
+        if self._t0 is None:
+            self._t0 = now
         self._events = []
         replies = tuple(self._apply(req) for req in inputs.requests)
-        latest: dict[str, RobotState] = {}
-        for state in inputs.states:
-            if state.robot in self._robots:
-                latest[state.robot] = state
+        latest = {s.robot: s for s in inputs.states if s.robot in self._robots}
         if inputs.plant_alive:
-            self._near = near = self._neighbours(latest)
+            near = self._neighbours(latest)
             for rid in self._order:
                 if rid in latest:
                     self._ingest(self._robots[rid], latest[rid], now, near.get(rid))
         self._check_stale(inputs.plant_alive, now)
-        self._update_references()
-        self._advance_route()
-        self._desired_memo.clear()
+        self._disturb(self._place.set_failed(r for r in self._order if self._failed(r)))
+        if self._place.advance_route(self._pose_of):
+            self._disturb(self._order)
+        self._place.begin_tick(self._pose_of)
         answers = self._command_tick()
         commands = tuple(self._command(self._robots[rid], answers) for rid in self._order)
         return TickOutput(
@@ -233,22 +191,21 @@ class Controller:
     def _apply(self, req: GoalRequest) -> GoalReply:
         ok, reason = True, ""
         if req.op in (GoalOp.GOAL, GoalOp.ROUTE):
-            if not self._refs:
+            if not self._place.anyone_left:
                 ok, reason = False, "every robot has FAILED: no robot can take the goal"
             else:
-                self._route.replace(req.waypoints)
+                self._place.replace_route(req.waypoints)
                 self._disturb(self._order)
         elif req.op is GoalOp.TARGET:
             assert req.target_settling_s is not None  # GoalRequest validates it
             self._target_s = req.target_settling_s
             for rid in self._order:
-                robot = self._robots[rid]
-                if robot.mode in (Mode.COMPENSATED, Mode.SATURATED):
-                    self._resolve(robot, self._clock_t(), "y_target changed")
+                if self._robots[rid].mode in _RESOLVED:
+                    self._resolve(self._robots[rid], self._clock_t(), "y_target changed")
         elif req.op is GoalOp.RESET:
             assert req.robot is not None  # GoalRequest validates it
             ok, reason = self._operator_reset(req.robot)
-        return GoalReply(ok, reason, self._tick, self._route.waypoints, self._target_s)
+        return GoalReply(ok, reason, self._tick, self._place.route, self._target_s)
 
     def _operator_reset(self, rid: str) -> tuple[bool, str]:
         robot = self._robots.get(rid)
@@ -256,21 +213,11 @@ class Controller:
             return False, f"unknown robot {rid!r}: the formation has {', '.join(self._order)}"
         if robot.mode is Mode.STALE:
             return False, f"{rid} is stale: there is no data to re-test it with"
-        if robot.mode is not Mode.NOMINAL:
-            self._fire(robot, Trigger.OPERATOR, "the operator asked for a re-test", self._clock_t())
-        else:
-            self._fresh_evidence(robot)
+        if not self._take(robot, Evidence(operator=True), "the operator asked for a re-test"):
+            robot.ch.fresh()  # NOMINAL already: only the estimates start again
         return True, ""
 
-    def _fresh_evidence(self, robot: _Robot) -> None:
-        """Forget every estimate of `robot`: it is tested again from nothing."""
-        robot.est.reset()
-        robot.stuck.reset()
-        robot.sample_ticks.clear()
-        robot.clear_run = robot.fail_run = 0
-        robot.residual = 0.0
-
-    # --- states, residuals and modes ------------------------------------------------------
+    # --- states, evidence and modes -----------------------------------------------------------
     def _neighbours(self, latest: dict[str, RobotState]) -> dict[str, tuple[str, float]]:
         """Each robot's nearest neighbour within contact distance, from this tick's poses."""
         poses: dict[str, Pose2] = {}
@@ -279,161 +226,83 @@ class Controller:
             if state is not None:
                 p = state.pose
                 poses[rid] = Pose2(float(p.x), float(p.y), float(p.theta))
-            elif (pose := self._robots[rid].track.pose) is not None:
+            elif (pose := self._pose_of(rid)) is not None:
                 poses[rid] = pose
         return nearest_neighbours(poses, self.config.contact_distance_m)
 
     def _ingest(
         self, robot: _Robot, state: RobotState, now: float, near: tuple[str, float] | None
     ) -> None:
-        was = robot.mode
-        last = robot.track.last_fresh_t
-        assumed = robot.est.gamma if was in (Mode.COMPENSATED, Mode.SATURATED) else 0.0
-        step = robot.track.ingest(state, now, assumed)
-        if step is None:
+        mode = robot.mode
+        watch = Watch.ESTIMATING
+        if mode is Mode.STALE:
+            watch = Watch.RESUMING
+        elif mode is Mode.FAILED:
+            watch = Watch.PROBING if robot.probe.phase is ProbePhase.DRIVING else Watch.IDLE
+        assert self._t0 is not None
+        obs = robot.ch.observe(state, now, self._t0, near, robot.loss, watch)
+        if obs.arrival is None:
             return
         self._plant_session = state.session
         t = _clamp_t(state.t)
         if self._plant_t_at is None or t >= self._plant_t:
             self._plant_t, self._plant_t_at = t, now
-        screen = robot.screen
-        if step.arrival is Arrival.NEW_SESSION:
-            robot.est.reset()
-            robot.sample_ticks.clear()
-            robot.clear_run = robot.fail_run = 0
-            robot.residual = 0.0
-            screen.reset()
-            screen.transient(state.tick)
-            if was is not Mode.NOMINAL:
-                self._fire(robot, Trigger.RESET, f"new plant session {state.session:#x}", t)
-            return
-        if screen.contact(state.tick, None if near is None else near[0]) and near is not None:
-            self._notice(
-                robot,
-                Trigger.CONTACT,
-                f"within {near[1]:.3f} m of {near[0]} (contact distance "
-                f"{self.config.contact_distance_m:g} m): its samples are not evidence until "
-                f"{self.config.contact_holdoff_ticks} ticks after they part",
-                t,
+        if obs.arrival is Arrival.NEW_SESSION:
+            self._take(
+                robot, Evidence(new_session=True), f"new plant session {state.session:#x}", t
             )
-        if state.flags & StateFlag.CMD_TIMEOUT:
-            screen.transient(state.tick)
-        if was is Mode.STALE:
-            quiet = now - (self._t0 if last is None else last)
-            self._fire(
-                robot, Trigger.RESUME, f"fresh state (seq {state.seq}) after {quiet:.3f} s", t
-            )
-            robot.track.expect_resume()
-            robot.est.gap()
-            robot.stuck.gap()
-            screen.transient(state.tick)
             return
-        probing = robot.mode is Mode.FAILED and robot.probe.phase is ProbePhase.DRIVING
-        if step.residual is None or (robot.mode is Mode.FAILED and not probing):
-            robot.est.gap()
-            robot.stuck.gap()
-            return
-        res = step.residual
-        if robot.screen.touching is None:
-            screen.lateral(state.tick, res.lateral_m)
-        if screen.excluded(state.tick) is not None:
-            robot.est.gap()
-            robot.stuck.gap()
-            return
-        drive = robot.track.drive
-        if drive is not None and robot.stuck.add(
-            float(state.twist.v), float(state.twist.w), drive[0], drive[1]
-        ):
-            if robot.mode is not Mode.FAILED:
-                self._fire_stuck(robot, drive, t)
-                return
-        if abs(step.v_cmd) < self.config.v_min_mps:
-            robot.est.gap()
-            return
-        assert robot.track.state is not None
-        robot.residual = res.normalised
-        prev_tick = state.tick - 1
-        robot.sample_ticks.append(prev_tick)
-        if len(robot.sample_ticks) > self.config.window_ticks + 1:
-            del robot.sample_ticks[0]
-        robot.est.add(res.chord_m, res.along_m, res.lateral_m)
-        if robot.mode is not Mode.FAILED:
+        if obs.contact is not None:
+            self._notice(robot, Trigger.CONTACT, reasons.contact(self.config, *obs.contact), t)
+        if obs.resumed:
+            why = f"fresh state (seq {state.seq}) after {obs.quiet_s:.3f} s"
+            self._take(robot, Evidence(resumed=True), why, t)
+        elif obs.stuck_drive is not None and mode is not Mode.FAILED:
+            frozen = robot.ch.stuck.frozen
+            assert frozen is not None
+            why = reasons.stuck(self.config, frozen, obs.stuck_drive, self._parent(robot))
+            self._take(robot, Evidence(stuck=True), why, t)
+        elif obs.sampled and mode is Mode.NOMINAL:
+            self._detect(robot, t)
+        elif obs.sampled and mode is not Mode.FAILED:
             self._decide(robot, t)
 
-    def _fire_stuck(self, robot: _Robot, drive: tuple[float, float], t: float) -> None:
-        frozen = robot.stuck.frozen
-        assert frozen is not None
-        parent = self.formation.node(robot.id).parent
-        self._fire(
-            robot,
-            Trigger.STUCK,
-            f"measured twist frozen at v {frozen[0]:.3f} m/s, w {frozen[1]:.3f} rad/s for "
-            f"{self.config.stuck_window_ticks} ticks while the drive should deliver "
-            f"v {drive[0]:.3f}, w {drive[1]:.3f}: no gain can help; stopping, "
-            + (f"children re-reference to {parent}" if parent else "goal passes on"),
-            t,
-        )
-
-    def _onset_tick(self, robot: _Robot, index: int) -> int:
-        ticks = robot.sample_ticks
-        first = robot.est.count - len(ticks)
-        i = min(max(index - first, 0), len(ticks) - 1)
-        return ticks[i] if ticks else -1
+    def _detect(self, robot: _Robot, t: float) -> None:
+        cfg = self.config
+        est = robot.ch.est
+        if not est.evidence_held(cfg.detect_ticks):
+            return
+        onset = est.locate_onset()
+        fit = est.fit_since(onset)
+        if fit[0] - cfg.detect_z * fit[1] < cfg.detect_threshold:
+            return  # evidence, but not yet the margin its own statistics need
+        why = reasons.detect(cfg, robot.ch.onset_tick(onset), fit, est.noise_floor_m)
+        self._take(robot, Evidence(detected=True), why, t, onset=onset)
 
     def _decide(self, robot: _Robot, t: float) -> None:
         cfg = self.config
-        est = robot.est
-        mode = robot.mode
-        if mode is Mode.NOMINAL:
-            if est.evidence_held(cfg.detect_ticks):
-                onset = est.locate_onset()
-                slope, se, n = est.fit_since(onset)
-                if slope - cfg.detect_z * se < cfg.detect_threshold:
-                    return  # evidence, but not yet the margin its own statistics need
-                est.restart(onset)
-                robot.clear_run = robot.fail_run = 0
-                self._fire(
-                    robot,
-                    Trigger.DETECT,
-                    f"translation loss since tick {self._onset_tick(robot, onset)}: fit "
-                    f"{slope:.3f} ± {se:.3f} over {n} samples "
-                    f"(threshold {cfg.detect_threshold:g} + {cfg.detect_z:g} se, "
-                    f"noise floor {est.noise_floor_m * 1e3:.3f} mm)",
-                    t,
-                )
-            return
-        if mode not in _FAULTY:
-            return
-        robot.clear_run = robot.clear_run + 1 if est.gamma < cfg.clear_threshold else 0
-        converged = est.since_restart >= cfg.converge_ticks and est.se <= cfg.converge_se
-        robot.fail_run = robot.fail_run + 1 if converged and est.gamma >= cfg.gamma_fail else 0
-        if robot.fail_run >= cfg.fail_ticks:
-            parent = self.formation.node(robot.id).parent
-            self._fire(
-                robot,
-                Trigger.FAIL,
-                f"γ̂ {est.gamma:.3f} ≥ γ_fail {cfg.gamma_fail:g} for {robot.fail_run} excited "
-                "ticks: stopping; "
-                + (f"children re-reference to {parent}" if parent else "goal passes on"),
-                t,
+        ch = robot.ch
+        converged = ch.count_runs()
+        evidence = Evidence(
+            failing=ch.fail_run >= cfg.fail_ticks, clearing=ch.clear_run >= cfg.clear_ticks
+        )
+        gamma = ch.est.gamma
+        if evidence.failing:
+            self._take(
+                robot, evidence, reasons.fail(cfg, gamma, ch.fail_run, self._parent(robot)), t
             )
-        elif robot.clear_run >= cfg.clear_ticks:
-            self._fire(
-                robot,
-                Trigger.CLEAR,
-                f"γ̂ {est.gamma:.3f} < {cfg.clear_threshold:g} for {robot.clear_run} excited ticks",
-                t,
-            )
+        elif evidence.clearing:
+            self._take(robot, evidence, reasons.clear(cfg, gamma, ch.clear_run), t)
         elif cfg.strategy is Strategy.TABLE:
-            if mode is Mode.DETECTED:
+            if robot.mode is Mode.DETECTED:
                 if converged:
                     self._resolve(robot, t, "estimate converged")
-            elif abs(est.gamma - robot.gamma_used) >= cfg.regain_delta:
+            elif abs(gamma - robot.gamma_used) >= cfg.regain_delta:
                 self._resolve(robot, t, "γ̂ moved")
 
     def _resolve(self, robot: _Robot, t: float, why: str) -> None:
         cfg = self.config
-        est = robot.est
+        est = robot.ch.est
         res = resolve_gain(
             self.table,
             est.gamma,
@@ -445,48 +314,48 @@ class Controller:
         )
         robot.resolution = res
         robot.gamma_used = est.gamma
-        want = Mode.SATURATED if res.saturated else Mode.COMPENSATED
-        if robot.mode is want:
-            robot.gain = res.x
-            return
-        if res.saturated and not res.feasible:
-            detail = f"y_target {res.target_settling_s:g} s ≤ floor c {res.c:.3f} s: gain x_max"
-        elif res.saturated:
-            detail = f"needs x {res.x_raw:.3f} > x_max: gain x_max"
-        else:
-            detail = f"gain {res.x:.3f} for y_target {res.target_settling_s:g} s"
-        self._fire(
-            robot,
-            Trigger.SATURATE if res.saturated else Trigger.COMPENSATE,
-            f"{why}: γ̂ {est.gamma:.3f} (se {est.se:.4f}, {est.since_restart} samples); {detail}",
-            t,
-            gain=res.x,
-        )
+        evidence = Evidence(resolved=True, saturated=res.saturated)
+        text = reasons.resolution(why, est.gamma, est.se, est.since_restart, res)
+        if not self._take(robot, evidence, text, t):
+            robot.gain = res.x  # the same mode: a new gain, no event
 
-    def _fire(
-        self, robot: _Robot, trigger: Trigger, reason: str, t: float, gain: float = 0.0
-    ) -> None:
+    def _take(
+        self, robot: _Robot, evidence: Evidence, reason: str, t: float | None = None, onset: int = 0
+    ) -> Transition | None:
+        """Take the row the table gives for `evidence` (None: stay), with its entry actions."""
+        row = decide(robot.mode, evidence, robot.machine.resume_mode)
+        if row is None:
+            return None
         before = robot.mode
-        taken = robot.machine.fire(trigger)
-        after = taken.target
-        if after in (Mode.NOMINAL, Mode.DETECTED):
-            robot.gain = self.config.x_nom
-            robot.gamma_used = 0.0
-        elif after in (Mode.COMPENSATED, Mode.SATURATED) and trigger is not Trigger.RESUME:
-            robot.gain = gain
-        elif after is Mode.FAILED and trigger is not Trigger.RESUME:
-            robot.gain = 0.0
-            robot.probe.arm(t)
-        if trigger in (Trigger.RECOVER, Trigger.OPERATOR):
-            self._fresh_evidence(robot)
-        if trigger is Trigger.CLEAR:
-            robot.est.regate()
-        if trigger is Trigger.CLEAR or trigger is Trigger.RESET:
-            robot.clear_run = robot.fail_run = 0
-        self._emit(robot, trigger, before, after, reason, t)
+        robot.machine.take(row)
+        when = self._clock_t() if t is None else t
+        self._enter(robot, row.entry, when, onset)
+        self._emit(robot, row.trigger, before, row.target, reason, when)
         self._disturb((robot.id,))
-        if trigger is Trigger.RESUME and after in (Mode.COMPENSATED, Mode.SATURATED):
-            self._resolve(robot, t, "resumed")
+        if Entry.RESOLVE_AGAIN in row.entry:
+            self._resolve(robot, when, "resumed")
+        return row
+
+    def _enter(self, robot: _Robot, entry: tuple[Entry, ...], t: float, onset: int) -> None:
+        ch = robot.ch
+        for action in entry:
+            if action is Entry.RESTART_AT_ONSET:
+                ch.est.restart(onset)
+                ch.clear_run = ch.fail_run = 0
+            elif action is Entry.GAIN_NOMINAL:
+                robot.gain, robot.gamma_used = self.config.x_nom, 0.0
+            elif action is Entry.GAIN_RESOLVED:
+                assert robot.resolution is not None
+                robot.gain = robot.resolution.x
+            elif action is Entry.STOP:
+                robot.gain = 0.0
+                robot.probe.arm(t)
+            elif action is Entry.FRESH_EVIDENCE:
+                ch.fresh()
+            elif action is Entry.REGATE:
+                ch.est.regate()
+            elif action is Entry.ZERO_RUNS:
+                ch.clear_run = ch.fail_run = 0
 
     def _notice(self, robot: _Robot, trigger: Trigger, reason: str, t: float) -> None:
         """An event that is not a transition: the mode stays as it is."""
@@ -505,7 +374,7 @@ class Controller:
                 from_mode=before,
                 to_mode=after,
                 reason=f"{trigger.value}: {reason}"[:512],
-                gamma_est=robot.est.gamma,
+                gamma_est=robot.ch.est.gamma,
                 gain=robot.gain,
                 trigger=trigger,
             )
@@ -513,194 +382,103 @@ class Controller:
         self._event_seq += 1
 
     def _check_stale(self, plant_alive: bool, now: float) -> None:
-        timeout = self.config.stale_timeout_s
+        assert self._t0 is not None
         for rid in self._order:
             robot = self._robots[rid]
-            if robot.mode is Mode.STALE:
-                continue
-            last = robot.track.last_fresh_t
+            last = robot.ch.track.last_fresh_t
             quiet = now - (self._t0 if last is None else last)
-            if not plant_alive:
-                reason = "the plant's liveliness token is gone"
-            elif quiet > timeout:
-                reason = (
-                    f"no state yet after {quiet:.3f} s"
-                    if last is None
-                    else f"no fresh state for {quiet:.3f} s (timeout {timeout:g} s)"
-                )
-            else:
+            if plant_alive and quiet <= self.config.stale_timeout_s:
                 continue
-            self._fire(robot, Trigger.LOSE, reason, self._clock_t())
-            robot.stuck.gap()
+            why = reasons.lose(self.config, plant_alive, quiet, last is not None)
+            if self._take(robot, Evidence(silent=True), why):
+                robot.ch.stuck.gap()
 
-    # --- formation, goal and commands -------------------------------------------------------
-    def _update_references(self) -> None:
-        failed = frozenset(r for r in self._order if self._robots[r].mode is Mode.FAILED)
-        if failed == self._failed:
-            return
-        old = self._refs
-        self._failed = failed
-        self._refs = self.formation.references(failed)
-        self._disturb([rid for rid, ref in self._refs.items() if old.get(rid) != ref])
-
-    def _holder(self) -> str | None:
-        return next((rid for rid, ref in self._refs.items() if ref.ref is None), None)
-
-    def _advance_route(self) -> None:
-        holder = self._holder()
-        if holder is not None and self._route.advance(self._robots[holder].track.pose):
-            self._disturb(self._order)
-
-    def _desired(self, robot: _Robot) -> Pose2 | None:
-        """Memoised within a step: a deep tree asks for each ancestor's desired pose again."""
-        if robot.id in self._desired_memo:
-            return self._desired_memo[robot.id]
-        ref = self._refs.get(robot.id)
-        desired: Pose2 | None
-        if ref is None:
-            desired = None
-        elif ref.ref is None:
-            desired = self._route.goal
-        else:
-            anchor = self._frame(ref.ref)
-            desired = None if anchor is None else compose(anchor, ref.offset)
-        self._desired_memo[robot.id] = desired
-        return desired
-
-    def _frame(self, rid: str) -> Pose2 | None:
-        """The frame a robot's children are placed in: its measured position, and the heading
-        it is meant to have (its desired heading), not the one it has. A follower turns by tens
-        of degrees to remove a few centimetres of lateral error; in its measured frame a child
-        1.4 m away would be thrown by metres. The goal holder's frame is its measured pose."""
-        pose = self._robots[rid].track.pose
-        ref = self._refs.get(rid)
-        if pose is None or ref is None or ref.ref is None:
-            return pose
-        desired = self._desired(self._robots[rid])
-        return pose if desired is None else Pose2(pose.x, pose.y, desired.theta)
-
+    # --- commands --------------------------------------------------------------------------
     def _command(self, robot: _Robot, answers: int) -> Command:
-        cfg = self.config
-        pose = robot.track.pose
-        desired = self._desired(robot)
+        track = robot.ch.track
+        pose = track.pose
+        desired = self._place.desired(robot.id)
         v = w = 0.0
         if pose is not None and desired is not None:
-            out = control(pose, desired, cfg.k1, cfg.k3, robot.gain, cfg.epsilon_m)
+            out = self._shaper.law(pose, desired, robot.gain)
             robot.error_m = out.distance_m
             robot.settle.update(out.distance_m)
             if robot.mode not in (Mode.STALE, Mode.FAILED):
-                v, w = self._stoppable(robot, out.v_mps, out.w_radps, out.distance_m, out.psi_rad)
-                ref = self._refs.get(robot.id)
-                cap = self._leader_cap(robot)
-                if ref is not None and ref.ref is None and abs(v) > cap:
-                    # The goal holder drives slower than the others can, keeping the curvature,
-                    # so that followers can close up, and a faulty follower can keep up.
-                    scale = cap / abs(v)
-                    v, w = v * scale, w * scale
+                v, w = self._shaper.drive(out, robot.loss, self._place.is_holder(robot.id))
         else:
             robot.settle.reset()
         if robot.mode is Mode.FAILED:
             v, w = self._probe(robot)
-        v, w = robot.track.limited(v, w)
-        seq = robot.track.record(v, w)
+        v, w = track.limited(v, w)
+        seq = track.record(v, w)
         return Command(robot.id, self.session, seq, answers, Twist(v, w))
 
     def _probe(self, robot: _Robot) -> tuple[float, float]:
         """A FAILED robot's command: stop, except during a probe move (and judge the probe)."""
         cfg = self.config
-        state = robot.track.state
-        if state is None:
+        state = robot.ch.track.state
+        pose = robot.ch.track.pose
+        if state is None or pose is None:
             return 0.0, 0.0
         t = _clamp_t(state.t)
-        pose = robot.track.pose
-        clear = pose is not None and all(
-            other.track.pose is None
-            or math.hypot(other.track.pose.x - pose.x, other.track.pose.y - pose.y)
-            > cfg.probe_clearance_m
-            for other in self._robots.values()
-            if other is not robot
+        clear = all(
+            (p := self._pose_of(rid)) is None
+            or math.hypot(p.x - pose.x, p.y - pose.y) > cfg.probe_clearance_m
+            for rid in self._order
+            if rid != robot.id
         )
-        probe = robot.probe
-        was = probe.phase
-        driving = probe.drive(t, clear)
+        was = robot.probe.phase
+        driving = robot.probe.drive(t, clear)
         if was is ProbePhase.WAITING and driving:
-            self._fresh_evidence(robot)
-        if probe.phase is ProbePhase.DONE:
-            self._judge_probe(robot, t)
-        return (cfg.probe_speed_mps, 0.0) if driving else (0.0, 0.0)
-
-    def _judge_probe(self, robot: _Robot, t: float) -> None:
-        cfg = self.config
-        est = robot.est
-        stuck = robot.stuck.frozen is not None
-        n = est.count
-        bound = est.slope + cfg.detect_z * est.se if n else math.inf
-        healthy = not stuck and n >= cfg.converge_ticks and bound < cfg.gamma_fail
-        robot.probe.result(t, healthy)
-        if healthy:
-            self._fire(
-                robot,
-                Trigger.RECOVER,
-                f"probe move: γ̂ {est.slope:.3f} ± {est.se:.3f} over {n} samples "
-                f"< γ_fail {cfg.gamma_fail:g}, and its motion followed the commands",
-                t,
+            robot.ch.fresh()
+        if robot.probe.phase is ProbePhase.DONE:
+            est = robot.ch.est
+            bound = est.slope + cfg.detect_z * est.se if est.count else math.inf
+            healthy = (
+                robot.ch.stuck.frozen is None
+                and est.count >= cfg.converge_ticks
+                and bound < cfg.gamma_fail
             )
-
-    def _stoppable(
-        self, robot: _Robot, v: float, w: float, distance_m: float, psi_rad: float
-    ) -> tuple[float, float]:
-        """Never faster than the robot can stop from within what is left to go: |v| ≤
-        √(2·a·d/(1 − γ̂)) for the distance (keeping the curvature) and |w| ≤ √(2·α·|ψ|) for the
-        heading error, a and α the decelerations the wheels allow, with a margin for the
-        discrete steps. The law alone brakes too late at high gain: v = x·k1·e asks for full
-        speed until 1/x metres from the goal, the acceleration limit cannot stop in that, and
-        the robot overshoots and loops (measured on the pymunk plant: at γ = 0.2 the formation
-        settled in 4.8 s at x = 3.75 but in 10.6 s at x = 5 and never at x = 6)."""
-        lim = self.config.limits
-        wheel = lim.wheel_accel_max_radps2 * lim.wheel_radius_m * STOP_MARGIN  # m/s² per wheel
-        gamma = robot.est.gamma if robot.mode in (Mode.COMPENSATED, Mode.SATURATED) else 0.0
-        v_cap = math.sqrt(2.0 * wheel * distance_m / max(1.0 - gamma, 0.05))
-        if abs(v) > v_cap:
-            scale = v_cap / abs(v)
-            v, w = v * scale, w * scale
-        w_cap = math.sqrt(2.0 * (2.0 * wheel / lim.track_m) * abs(psi_rad))
-        if abs(w) > w_cap:
-            w = math.copysign(w_cap, w)
-        return v, w
-
-    def _leader_cap(self, robot: _Robot) -> float:
-        """The goal holder's commanded-speed cap. Compensating a loss γ̂ raises it to
-        cap/(1 − γ̂), so the speed the robot delivers is the cap again: the cap is this
-        project's addition and must not undo the paper's compensation of a faulty leader."""
-        cap = self.config.leader_speed_max_mps
-        if robot.mode in (Mode.COMPENSATED, Mode.SATURATED) and robot.est.gamma < 1.0:
-            cap /= 1.0 - robot.est.gamma
-        return min(cap, self.config.limits.v_max_mps)
+            robot.probe.result(t, healthy)
+            if healthy:
+                why = reasons.recover(cfg, est.slope, est.se, est.count)
+                self._take(robot, Evidence(probe_healthy=True), why, t)
+        return (cfg.probe_speed_mps, 0.0) if driving else (0.0, 0.0)
 
     def _command_tick(self) -> int:
         newest = -1
         for robot in self._robots.values():
-            state = robot.track.state
+            state = robot.ch.track.state
             if state is not None and state.session == self._plant_session:
                 newest = max(newest, state.tick)
         return newest
 
     def _status(self, robot: _Robot) -> RobotStatus:
-        ref = self._refs.get(robot.id)
+        ref = self._place.ref(robot.id)
+        track = robot.ch.track
         return RobotStatus(
             robot=robot.id,
             mode=robot.mode,
             ref=None if ref is None else ref.ref,
-            gamma_est=robot.est.gamma,
+            gamma_est=robot.ch.est.gamma,
             gain=robot.gain,
-            residual=robot.residual,
+            residual=robot.ch.residual,
             error_m=robot.error_m,
             settled=robot.settle.settled,
-            v=robot.track.cmd_v,
-            w=robot.track.cmd_w,
+            v=track.cmd_v,
+            w=track.cmd_w,
         )
 
     # --- helpers -----------------------------------------------------------------------------
+    def _pose_of(self, rid: str) -> Pose2 | None:
+        return self._robots[rid].ch.track.pose
+
+    def _failed(self, rid: str) -> bool:
+        return self._robots[rid].mode is Mode.FAILED
+
+    def _parent(self, robot: _Robot) -> str | None:
+        return self.formation.node(robot.id).parent
+
     def _disturb(self, robots: Iterable[str]) -> None:
         for rid in robots:
             self._robots[rid].settle.reset()
@@ -709,11 +487,8 @@ class Controller:
         """Now on the plant's clock: the newest plant time seen, advanced by the controller
         time since (the controller's own time before any state)."""
         if self._plant_t_at is None:
-            return _clamp_t(self._t - self._t0)
+            return _clamp_t(self._t - (self._t0 or 0.0))
         return _clamp_t(self._plant_t + max(0.0, self._t - self._plant_t_at))
-
-
-STOP_MARGIN = 0.8  # of the wheels' deceleration, for a stop made of discrete 10 ms steps
 
 
 def _clamp_t(t: float) -> float:

@@ -13,8 +13,8 @@ import enum
 from collections import deque
 from dataclasses import dataclass
 
-from controller.core.estimator import Residual, residual
 from controller.core.kinematics import Pose2, RobotLimits
+from controller.core.residual import Residual, residual
 from protocol.messages import RobotState, StateFlag
 
 OLD_SESSIONS_KEPT = 8
@@ -71,6 +71,7 @@ class RobotTrack:
 
     def __init__(
         self,
+        *,
         limits: RobotLimits,
         period_s: float,
         max_dt_s: float,

@@ -184,7 +184,7 @@ def test_stale_robot_brakes_at_the_acceleration_limit() -> None:
 def test_repeated_and_old_states_are_not_counted_twice() -> None:
     ctl, plant = solo()
     run_lockstep(ctl, plant, 100)
-    est = ctl._robots["R"].est  # noqa: SLF001 - white box: sample count
+    est = ctl._robots["R"].ch.est  # noqa: SLF001 - white box: sample count
     n = est.count
     states = plant.states()
     out = ctl.step(TickInput(100, 1.0, states))
@@ -201,7 +201,7 @@ def test_new_plant_session_resets_the_estimator() -> None:
     ctl, plant = solo()
     trace = run_lockstep(ctl, plant, 300, schedule=loe_at({100: {"R": 0.4}}))
     assert trace.outputs[-1].robots[0].mode is Mode.COMPENSATED
-    assert ctl._robots["R"].est.gamma > 0.3  # noqa: SLF001
+    assert ctl._robots["R"].ch.est.gamma > 0.3  # noqa: SLF001
     restarted = KinematicPlant({"R": Pose2(0.0, 0.0, 0.0)}, limits=plant.limits, session=1234)
     out = ctl.step(TickInput(300, 3.0, restarted.states()))
     assert [(e.from_mode, e.to_mode) for e in _moves(out)] == [(Mode.COMPENSATED, Mode.NOMINAL)]

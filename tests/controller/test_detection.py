@@ -14,7 +14,7 @@ import math
 import pytest
 
 from controller.core.config import CoreConfig
-from controller.core.controller import make_estimator
+from controller.core.channel import make_estimator
 from controller.core.gains import resolve_gain
 from controller.core.table import builtin_table
 from protocol.messages import Mode

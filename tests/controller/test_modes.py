@@ -80,3 +80,56 @@ def test_stale_doc_is_detected() -> None:
     assert gen_docs.render(stale) != stale
     with pytest.raises(ValueError, match="lacks"):
         gen_docs.render("# nothing generated here\n")
+
+
+def test_no_guard_holds_without_evidence() -> None:
+    from controller.core.modes import Evidence, decide
+
+    for mode in Mode:
+        assert decide(mode, Evidence()) is None
+
+
+def test_the_order_of_a_modes_rows_is_its_priority() -> None:
+    from controller.core.modes import Evidence, decide
+
+    both = Evidence(failing=True, clearing=True, resolved=True, saturated=True)
+    for mode in (Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED):
+        row = decide(mode, both)
+        assert row is not None and row.trigger is Trigger.FAIL
+        row = decide(mode, Evidence(clearing=True, resolved=True))
+        assert row is not None and row.trigger is Trigger.CLEAR
+    row = decide(Mode.DETECTED, Evidence(stuck=True, failing=True))
+    assert row is not None and row.trigger is Trigger.STUCK
+    # A gain resolved in the mode it asks for is no transition (the gain changes, no event).
+    assert decide(Mode.COMPENSATED, Evidence(resolved=True, saturated=False)) is None
+    assert decide(Mode.SATURATED, Evidence(resolved=True, saturated=True)) is None
+
+
+def test_resume_goes_back_only_to_the_mode_it_had() -> None:
+    from controller.core.modes import Evidence, decide
+
+    for was in (Mode.NOMINAL, Mode.COMPENSATED, Mode.FAILED):
+        row = decide(Mode.STALE, Evidence(resumed=True), resume_to=was)
+        assert row is not None and row.target is was
+
+
+def test_each_row_is_taken_on_its_own_evidence() -> None:
+    """Every row's guard holds for the evidence that names it, with nothing else set."""
+    from controller.core.modes import Evidence, decide
+
+    named = {
+        Trigger.DETECT: Evidence(detected=True),
+        Trigger.FAIL: Evidence(failing=True),
+        Trigger.CLEAR: Evidence(clearing=True),
+        Trigger.STUCK: Evidence(stuck=True),
+        Trigger.LOSE: Evidence(silent=True),
+        Trigger.RESUME: Evidence(resumed=True),
+        Trigger.RESET: Evidence(new_session=True),
+        Trigger.RECOVER: Evidence(probe_healthy=True),
+        Trigger.OPERATOR: Evidence(operator=True),
+        Trigger.SATURATE: Evidence(resolved=True, saturated=True),
+        Trigger.COMPENSATE: Evidence(resolved=True, saturated=False),
+    }
+    for row in TRANSITIONS:
+        resume_to = row.target if row.trigger is Trigger.RESUME else Mode.NOMINAL
+        assert decide(row.source, named[row.trigger], resume_to) == row

@@ -1,0 +1,193 @@
+"""One robot's evidence: its stream (tracking), which samples are evidence (screen), the loss
+estimator, the frozen-actuator test, and the counters the mode guards read.
+
+`RobotChannel.observe` takes the robot's newest state and returns an `Observation`: how the
+state relates to what was held, whether a contact began, whether the robot came back after
+STALE, whether the stuck test held, and whether an admitted sample reached the estimator. It
+decides nothing about modes: the caller says how closely to watch (`Watch`) and reads the
+observation. This module knows nothing of gains, formations or messages beyond `RobotState`.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+from controller.core.config import CoreConfig
+from controller.core.estimator import LossEstimator
+from controller.core.screen import Exclusion, SampleScreen
+from controller.core.stuck import StuckTest
+from controller.core.tracking import Arrival, RobotTrack
+from protocol.messages import RobotState, StateFlag
+
+
+class Watch(enum.Enum):
+    """How closely the caller watches the robot (from its mode)."""
+
+    ESTIMATING = "estimating"  # every admitted sample feeds the estimator and the stuck test
+    RESUMING = "resuming"  # the robot is STALE: a fresh state brings it back, no sample
+    IDLE = "idle"  # FAILED and not probing: states are tracked, nothing is estimated
+    PROBING = "probing"  # FAILED, during a probe move: estimate, and keep a stuck finding
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    arrival: Arrival | None  # None: an old or repeated state, nothing changed
+    quiet_s: float = 0.0  # controller time since the previous fresh state (or since start)
+    contact: tuple[str, float] | None = None  # a contact began: with whom, at what distance
+    resumed: bool = False  # the robot was STALE and a fresh state arrived
+    stuck_drive: tuple[float, float] | None = None  # the stuck test held: the drive's (v, w)
+    sampled: bool = False  # an admitted, excited sample reached the estimator
+
+
+def make_estimator(config: CoreConfig) -> LossEstimator:
+    """The loss estimator and detector of one robot, tuned by `config`."""
+    return LossEstimator(
+        window=config.window_ticks,
+        span=config.detect_span_ticks,
+        threshold=config.detect_threshold,
+        sigma=config.detect_sigma,
+        min_m=config.detect_min_m,
+        noise_ticks=config.noise_ticks,
+        warmup=config.noise_warmup_ticks,
+        se_max=config.gamma_se_max,
+    )
+
+
+class RobotChannel:
+    """Everything the core knows about one robot's motion, and the counters its guards read."""
+
+    __slots__ = (
+        "config",
+        "track",
+        "est",
+        "screen",
+        "stuck",
+        "sample_ticks",
+        "residual",
+        "clear_run",
+        "fail_run",
+    )
+
+    def __init__(self, config: CoreConfig) -> None:
+        self.config = config
+        self.track = RobotTrack(
+            limits=config.limits,
+            period_s=config.period_s,
+            max_dt_s=config.max_sample_dt_s,
+            resume_skip=config.resume_skip_ticks,
+            history=config.command_history,
+            delay_s=config.actuation_delay_s,
+        )
+        self.est = make_estimator(config)
+        self.screen = SampleScreen(
+            config.contact_holdoff_ticks,
+            config.transient_holdoff_ticks,
+            push_sigma=config.push_sigma,
+            push_min_m=config.push_min_m,
+            scale_ticks=config.noise_ticks,
+            warmup=config.noise_warmup_ticks,
+        )
+        self.stuck = StuckTest(
+            config.stuck_window_ticks,
+            config.stuck_tolerance_mps,
+            config.stuck_tolerance_radps,
+            config.stuck_min_change_mps,
+            config.stuck_min_change_radps,
+        )
+        self.sample_ticks: list[int] = []  # plant tick at each window sample's start
+        self.residual = 0.0  # normalised residual of the last excited sample
+        self.clear_run = 0  # consecutive excited samples with γ̂ < clear_threshold
+        self.fail_run = 0  # consecutive excited samples with a converged γ̂ ≥ γ_fail
+
+    def excluded(self) -> Exclusion | None:
+        """Why the newest sample was not evidence (contact, push, transient), or None."""
+        state = self.track.state
+        return None if state is None else self.screen.excluded(state.tick)
+
+    def fresh(self) -> None:
+        """Forget every estimate: the robot is tested again from nothing."""
+        self.est.reset()
+        self.stuck.reset()
+        self.sample_ticks.clear()
+        self.clear_run = self.fail_run = 0
+        self.residual = 0.0
+
+    def onset_tick(self, index: int) -> int:
+        """The plant tick at which the estimator's sample `index` began (-1 if unknown)."""
+        ticks = self.sample_ticks
+        first = self.est.count - len(ticks)
+        i = min(max(index - first, 0), len(ticks) - 1)
+        return ticks[i] if ticks else -1
+
+    def observe(
+        self,
+        state: RobotState,
+        now: float,
+        start_t: float,
+        near: tuple[str, float] | None,
+        assumed_loss: float,
+        watch: Watch,
+    ) -> Observation:
+        """Take the robot's newest state (see the module docs). `start_t` is the controller
+        time of the first tick, `near` the nearest robot within contact distance."""
+        last = self.track.last_fresh_t
+        step = self.track.ingest(state, now, assumed_loss)
+        if step is None:
+            return Observation(None)
+        quiet = now - (start_t if last is None else last)
+        screen = self.screen
+        if step.arrival is Arrival.NEW_SESSION:
+            self.est.reset()
+            self.sample_ticks.clear()
+            self.clear_run = self.fail_run = 0
+            self.residual = 0.0
+            screen.reset()
+            screen.transient(state.tick)
+            return Observation(step.arrival, quiet)
+        contact = near if screen.contact(state.tick, None if near is None else near[0]) else None
+        if state.flags & StateFlag.CMD_TIMEOUT:
+            screen.transient(state.tick)
+        if watch is Watch.RESUMING:
+            self.track.expect_resume()
+            self.est.gap()
+            self.stuck.gap()
+            screen.transient(state.tick)
+            return Observation(step.arrival, quiet, contact, resumed=True)
+        res = step.residual
+        if res is None or watch is Watch.IDLE:
+            self.est.gap()
+            self.stuck.gap()
+            return Observation(step.arrival, quiet, contact)
+        if screen.touching is None:
+            screen.lateral(state.tick, res.lateral_m)
+        if screen.excluded(state.tick) is not None:
+            self.est.gap()
+            self.stuck.gap()
+            return Observation(step.arrival, quiet, contact)
+        drive = self.track.drive
+        stuck: tuple[float, float] | None = None
+        if drive is not None and self.stuck.add(
+            float(state.twist.v), float(state.twist.w), drive[0], drive[1]
+        ):
+            stuck = drive
+            if watch is Watch.ESTIMATING:
+                return Observation(step.arrival, quiet, contact, stuck_drive=stuck)
+        if abs(step.v_cmd) < self.config.v_min_mps:
+            self.est.gap()
+            return Observation(step.arrival, quiet, contact, stuck_drive=stuck)
+        self.residual = res.normalised
+        self.sample_ticks.append(state.tick - 1)
+        if len(self.sample_ticks) > self.config.window_ticks + 1:
+            del self.sample_ticks[0]
+        self.est.add(res.chord_m, res.along_m, res.lateral_m)
+        return Observation(step.arrival, quiet, contact, stuck_drive=stuck, sampled=True)
+
+    def count_runs(self) -> bool:
+        """After a sample in a fault mode: update the clear and fail runs; True if converged."""
+        cfg = self.config
+        est = self.est
+        self.clear_run = self.clear_run + 1 if est.gamma < cfg.clear_threshold else 0
+        converged = est.since_restart >= cfg.converge_ticks and est.se <= cfg.converge_se
+        self.fail_run = self.fail_run + 1 if converged and est.gamma >= cfg.gamma_fail else 0
+        return converged

@@ -1,0 +1,107 @@
+"""Where each robot should be: the formation's references (re-referenced around FAILED robots),
+the goal holder's route, and every robot's desired pose this tick.
+
+A follower's desired pose is its reference's *frame* composed with its offset; a reference's
+frame is its measured position with the heading it is meant to have (its own desired heading),
+not the one it has: a follower turns by tens of degrees to remove a few centimetres of lateral
+error, and in its measured frame a child 1.4 m away would be thrown by metres. The goal
+holder's frame is its measured pose, and its desired pose is the route's current goal.
+This module knows nothing of modes, gains or messages other than `Waypoint`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+
+from controller.core.formation import Formation, Reference
+from controller.core.kinematics import Pose2, compose
+from controller.core.route import Route
+from protocol.messages import Waypoint
+
+PoseOf = Callable[[str], Pose2 | None]
+
+
+class Placement:
+    """The formation's references and route, and the desired poses derived from them."""
+
+    __slots__ = ("formation", "_route", "_failed", "_refs", "_memo", "_pose_of")
+
+    def __init__(
+        self, *, formation: Formation, waypoint_tol_m: float, initial_goal: Waypoint | None
+    ) -> None:
+        self.formation = formation
+        self._route = Route(waypoint_tol_m, initial_goal)
+        self._failed: frozenset[str] = frozenset()
+        self._refs: dict[str, Reference] = formation.references(self._failed)
+        self._memo: dict[str, Pose2 | None] = {}
+        self._pose_of: PoseOf = lambda _rid: None
+
+    @property
+    def route(self) -> tuple[Waypoint, ...]:
+        """The goal holder's remaining waypoints (the first is the current goal)."""
+        return self._route.waypoints
+
+    @property
+    def anyone_left(self) -> bool:
+        """Some robot can still take the goal (not every robot has FAILED)."""
+        return bool(self._refs)
+
+    def ref(self, rid: str) -> Reference | None:
+        return self._refs.get(rid)
+
+    def holder(self) -> str | None:
+        """The robot that drives to the goal itself (None when every robot has FAILED)."""
+        return next((rid for rid, ref in self._refs.items() if ref.ref is None), None)
+
+    def is_holder(self, rid: str) -> bool:
+        ref = self._refs.get(rid)
+        return ref is not None and ref.ref is None
+
+    def replace_route(self, waypoints: Sequence[Waypoint]) -> None:
+        self._route.replace(waypoints)
+
+    def set_failed(self, failed: Iterable[str]) -> list[str]:
+        """Re-reference around the FAILED robots; the robots whose reference changed."""
+        frozen = frozenset(failed)
+        if frozen == self._failed:
+            return []
+        old = self._refs
+        self._failed = frozen
+        self._refs = self.formation.references(frozen)
+        return [rid for rid, ref in self._refs.items() if old.get(rid) != ref]
+
+    def advance_route(self, pose_of: PoseOf) -> bool:
+        """Advance the route when its holder has reached the current waypoint; True if it did."""
+        holder = self.holder()
+        return holder is not None and self._route.advance(pose_of(holder))
+
+    def begin_tick(self, pose_of: PoseOf) -> None:
+        """Desired poses are computed afresh each tick from these measured poses."""
+        self._memo.clear()
+        self._pose_of = pose_of
+
+    def desired(self, rid: str) -> Pose2 | None:
+        """`rid`'s desired pose this tick (None: no reference, or its reference has no pose).
+        Memoised within a tick: a deep tree asks for each ancestor's desired pose again."""
+        if rid in self._memo:
+            return self._memo[rid]
+        ref = self._refs.get(rid)
+        desired: Pose2 | None
+        if ref is None:
+            desired = None
+        elif ref.ref is None:
+            desired = self._route.goal
+        else:
+            anchor = self._frame(ref.ref)
+            desired = None if anchor is None else compose(anchor, ref.offset)
+        self._memo[rid] = desired
+        return desired
+
+    def _frame(self, rid: str) -> Pose2 | None:
+        """The frame `rid`'s children are placed in (see the module docs)."""
+        pose = self._pose_of(rid)
+        ref = self._refs.get(rid)
+        if pose is None or ref is None or ref.ref is None:
+            return pose
+        desired = self.desired(rid)
+        return pose if desired is None else Pose2(pose.x, pose.y, desired.theta)

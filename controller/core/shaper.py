@@ -1,0 +1,80 @@
+"""From a robot's pose and desired pose to the command it is sent: the control law with the
+robot's gain, never faster than it can stop in what is left to go, the goal holder's speed cap;
+and a FAILED robot's stop or probe move. The robot's speed and acceleration limits come last, in
+the robot's own track (`tracking.RobotTrack.limited`), so the predictor sees what was sent.
+
+This module knows nothing of modes, formations or messages.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from controller.core.config import CoreConfig
+from controller.core.kinematics import Pose2
+from controller.core.law import LawOutput, control
+
+STOP_MARGIN = 0.8  # of the wheels' deceleration, for a stop made of discrete 10 ms steps
+
+
+@dataclass(frozen=True, slots=True)
+class Shaped:
+    v_mps: float
+    w_radps: float
+    law: LawOutput  # the law's output before shaping (its distance is the robot's error)
+
+
+class CommandShaper:
+    """The shaping rules, tuned by the core's config."""
+
+    __slots__ = ("config",)
+
+    def __init__(self, config: CoreConfig) -> None:
+        self.config = config
+
+    def law(self, pose: Pose2, desired: Pose2, gain: float) -> LawOutput:
+        cfg = self.config
+        return control(pose, desired, cfg.k1, cfg.k3, gain, cfg.epsilon_m)
+
+    def drive(self, out: LawOutput, loss: float, holder: bool) -> tuple[float, float]:
+        """The law's command, stoppable and, for the goal holder, capped. `loss` is the loss of
+        effectiveness compensated (γ̂ when COMPENSATED or SATURATED, else 0)."""
+        v, w = self._stoppable(out.v_mps, out.w_radps, out.distance_m, out.psi_rad, loss)
+        cap = self.leader_cap(loss)
+        if holder and abs(v) > cap:
+            # The goal holder drives slower than the others can, keeping the curvature,
+            # so that followers can close up, and a faulty follower can keep up.
+            scale = cap / abs(v)
+            v, w = v * scale, w * scale
+        return v, w
+
+    def _stoppable(
+        self, v: float, w: float, distance_m: float, psi_rad: float, loss: float
+    ) -> tuple[float, float]:
+        """Never faster than the robot can stop from within what is left to go: |v| ≤
+        √(2·a·d/(1 − γ̂)) for the distance (keeping the curvature) and |w| ≤ √(2·α·|ψ|) for the
+        heading error, a and α the decelerations the wheels allow, with a margin for the
+        discrete steps. The law alone brakes too late at high gain: v = x·k1·e asks for full
+        speed until 1/x metres from the goal, the acceleration limit cannot stop in that, and
+        the robot overshoots and loops (measured on the pymunk plant: at γ = 0.2 the formation
+        settled in 4.8 s at x = 3.75 but in 10.6 s at x = 5 and never at x = 6)."""
+        lim = self.config.limits
+        wheel = lim.wheel_accel_max_radps2 * lim.wheel_radius_m * STOP_MARGIN  # m/s² per wheel
+        v_cap = math.sqrt(2.0 * wheel * distance_m / max(1.0 - loss, 0.05))
+        if abs(v) > v_cap:
+            scale = v_cap / abs(v)
+            v, w = v * scale, w * scale
+        w_cap = math.sqrt(2.0 * (2.0 * wheel / lim.track_m) * abs(psi_rad))
+        if abs(w) > w_cap:
+            w = math.copysign(w_cap, w)
+        return v, w
+
+    def leader_cap(self, loss: float) -> float:
+        """The goal holder's commanded-speed cap. Compensating a loss γ̂ raises it to
+        cap/(1 − γ̂), so the speed the robot delivers is the cap again: the cap is this
+        project's addition and must not undo the paper's compensation of a faulty leader."""
+        cap = self.config.leader_speed_max_mps
+        if loss < 1.0:
+            cap /= 1.0 - loss
+        return min(cap, self.config.limits.v_max_mps)
