@@ -15,27 +15,24 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass, field
 
-from controller.core import reasons
 from controller.core.api import TickInput, TickOutput
 from controller.core.channel import RobotChannel, Watch
 from controller.core.config import CoreConfig
 from controller.core.formation import Formation
-from controller.core.gains import GainResolution, resolve_gain
+from controller.core.gains import GainResolution
 from controller.core.kinematics import Pose2
-from controller.core.modes import Entry, Evidence, ModeMachine, Transition, decide
+from controller.core.modes import Evidence
 from controller.core.placement import Placement
+from controller.core.policy import RESOLVED, ModePolicy, Robot
 from controller.core.probe import Probe, ProbePhase
 from controller.core.screen import Exclusion, nearest_neighbours
 from controller.core.settling import SettleTracker
 from controller.core.shaper import CommandShaper
 from controller.core.table import CoefficientTable
-from controller.core.tracking import Arrival
 from protocol.errors import ConfigError
 from protocol.messages import (
     Command,
-    Event,
     GoalOp,
     GoalReply,
     GoalRequest,
@@ -43,37 +40,11 @@ from protocol.messages import (
     RobotState,
     RobotStatus,
     Strategy,
-    Trigger,
     Twist,
     Waypoint,
 )
 
 _TIME_MAX_S = 1.0e9
-_RESOLVED = (Mode.COMPENSATED, Mode.SATURATED)
-
-
-@dataclass(slots=True)
-class _Robot:
-    """One robot: its evidence (channel), its mode, and what the controller does with it."""
-
-    id: str
-    ch: RobotChannel
-    probe: Probe
-    settle: SettleTracker
-    gain: float
-    machine: ModeMachine = field(default_factory=ModeMachine)
-    resolution: GainResolution | None = None
-    gamma_used: float = 0.0  # the γ̂ the gain in force was resolved for
-    error_m: float = 0.0
-
-    @property
-    def mode(self) -> Mode:
-        return self.machine.mode
-
-    @property
-    def loss(self) -> float:
-        """The loss of effectiveness being compensated (γ̂ when COMPENSATED or SATURATED)."""
-        return self.ch.est.gamma if self.mode in _RESOLVED else 0.0
 
 
 class Controller:
@@ -90,7 +61,7 @@ class Controller:
         self.table = table
         self.session = session
         self._robots = {
-            rid: _Robot(
+            rid: Robot(
                 rid,
                 RobotChannel(config),
                 Probe(
@@ -102,7 +73,6 @@ class Controller:
             for rid in formation.robots
         }
         self._order = formation.robots
-        self._target_s = config.target_settling_s
         self._place = Placement(
             formation=formation,
             waypoint_tol_m=config.waypoint_tol_m,
@@ -110,11 +80,12 @@ class Controller:
         )
         self._shaper = CommandShaper(config)
         self._plant_session: int | None = None
-        self._event_seq = 0
         self._tick = 0
         self._t = 0.0
         self._t0: float | None = None  # controller time of the first tick
-        self._events: list[Event] = []
+        self._policy = ModePolicy(
+            config=config, table=table, formation=formation, session=session, clock=self._clock_t
+        )
         # The plant's clock as last seen: the newest state's time and the controller time it
         # arrived. Events without a state of their own (timeouts, requests) are stamped with
         # the plant time extrapolated from it, so every Event.t is on the plant's clock.
@@ -129,7 +100,7 @@ class Controller:
 
     @property
     def target_settling_s(self) -> float:
-        return self._target_s
+        return self._policy.target_s
 
     @property
     def strategy(self) -> Strategy:
@@ -164,7 +135,7 @@ class Controller:
         self._t = now
         if self._t0 is None:
             self._t0 = now
-        self._events = []
+        self._policy.begin_tick(self._tick)
         replies = tuple(self._apply(req) for req in inputs.requests)
         latest = {s.robot: s for s in inputs.states if s.robot in self._robots}
         if inputs.plant_alive:
@@ -183,7 +154,7 @@ class Controller:
             tick=inputs.tick,
             commands=commands,
             robots=tuple(self._status(self._robots[rid]) for rid in self._order),
-            events=tuple(self._events),
+            events=tuple(self._policy.events),
             replies=replies,
         )
 
@@ -198,14 +169,14 @@ class Controller:
                 self._disturb(self._order)
         elif req.op is GoalOp.TARGET:
             assert req.target_settling_s is not None  # GoalRequest validates it
-            self._target_s = req.target_settling_s
+            self._policy.target_s = req.target_settling_s
             for rid in self._order:
-                if self._robots[rid].mode in _RESOLVED:
-                    self._resolve(self._robots[rid], self._clock_t(), "y_target changed")
+                if self._robots[rid].mode in RESOLVED:
+                    self._policy.resolve(self._robots[rid], self._clock_t(), "y_target changed")
         elif req.op is GoalOp.RESET:
             assert req.robot is not None  # GoalRequest validates it
             ok, reason = self._operator_reset(req.robot)
-        return GoalReply(ok, reason, self._tick, self._place.route, self._target_s)
+        return GoalReply(ok, reason, self._tick, self._place.route, self._policy.target_s)
 
     def _operator_reset(self, rid: str) -> tuple[bool, str]:
         robot = self._robots.get(rid)
@@ -213,7 +184,9 @@ class Controller:
             return False, f"unknown robot {rid!r}: the formation has {', '.join(self._order)}"
         if robot.mode is Mode.STALE:
             return False, f"{rid} is stale: there is no data to re-test it with"
-        if not self._take(robot, Evidence(operator=True), "the operator asked for a re-test"):
+        if not self._policy.take(
+            robot, Evidence(operator=True), "the operator asked for a re-test"
+        ):
             robot.ch.fresh()  # NOMINAL already: only the estimates start again
         return True, ""
 
@@ -231,7 +204,7 @@ class Controller:
         return nearest_neighbours(poses, self.config.contact_distance_m)
 
     def _ingest(
-        self, robot: _Robot, state: RobotState, now: float, near: tuple[str, float] | None
+        self, robot: Robot, state: RobotState, now: float, near: tuple[str, float] | None
     ) -> None:
         mode = robot.mode
         watch = Watch.ESTIMATING
@@ -247,139 +220,7 @@ class Controller:
         t = _clamp_t(state.t)
         if self._plant_t_at is None or t >= self._plant_t:
             self._plant_t, self._plant_t_at = t, now
-        if obs.arrival is Arrival.NEW_SESSION:
-            self._take(
-                robot, Evidence(new_session=True), f"new plant session {state.session:#x}", t
-            )
-            return
-        if obs.contact is not None:
-            self._notice(robot, Trigger.CONTACT, reasons.contact(self.config, *obs.contact), t)
-        if obs.resumed:
-            why = f"fresh state (seq {state.seq}) after {obs.quiet_s:.3f} s"
-            self._take(robot, Evidence(resumed=True), why, t)
-        elif obs.stuck_drive is not None and mode is not Mode.FAILED:
-            frozen = robot.ch.stuck.frozen
-            assert frozen is not None
-            why = reasons.stuck(self.config, frozen, obs.stuck_drive, self._parent(robot))
-            self._take(robot, Evidence(stuck=True), why, t)
-        elif obs.sampled and mode is Mode.NOMINAL:
-            self._detect(robot, t)
-        elif obs.sampled and mode is not Mode.FAILED:
-            self._decide(robot, t)
-
-    def _detect(self, robot: _Robot, t: float) -> None:
-        cfg = self.config
-        est = robot.ch.est
-        if not est.evidence_held(cfg.detect_ticks):
-            return
-        onset = est.locate_onset()
-        fit = est.fit_since(onset)
-        if fit[0] - cfg.detect_z * fit[1] < cfg.detect_threshold:
-            return  # evidence, but not yet the margin its own statistics need
-        why = reasons.detect(cfg, robot.ch.onset_tick(onset), fit, est.noise_floor_m)
-        self._take(robot, Evidence(detected=True), why, t, onset=onset)
-
-    def _decide(self, robot: _Robot, t: float) -> None:
-        cfg = self.config
-        ch = robot.ch
-        converged = ch.count_runs()
-        evidence = Evidence(
-            failing=ch.fail_run >= cfg.fail_ticks, clearing=ch.clear_run >= cfg.clear_ticks
-        )
-        gamma = ch.est.gamma
-        if evidence.failing:
-            self._take(
-                robot, evidence, reasons.fail(cfg, gamma, ch.fail_run, self._parent(robot)), t
-            )
-        elif evidence.clearing:
-            self._take(robot, evidence, reasons.clear(cfg, gamma, ch.clear_run), t)
-        elif cfg.strategy is Strategy.TABLE:
-            if robot.mode is Mode.DETECTED:
-                if converged:
-                    self._resolve(robot, t, "estimate converged")
-            elif abs(gamma - robot.gamma_used) >= cfg.regain_delta:
-                self._resolve(robot, t, "γ̂ moved")
-
-    def _resolve(self, robot: _Robot, t: float, why: str) -> None:
-        cfg = self.config
-        est = robot.ch.est
-        res = resolve_gain(
-            self.table,
-            est.gamma,
-            self._target_s,
-            cfg.x_nom,
-            cfg.x_max,
-            cfg.out_of_range,
-            plateau_eps_s=cfg.plateau_eps_s,
-        )
-        robot.resolution = res
-        robot.gamma_used = est.gamma
-        evidence = Evidence(resolved=True, saturated=res.saturated)
-        text = reasons.resolution(why, est.gamma, est.se, est.since_restart, res)
-        if not self._take(robot, evidence, text, t):
-            robot.gain = res.x  # the same mode: a new gain, no event
-
-    def _take(
-        self, robot: _Robot, evidence: Evidence, reason: str, t: float | None = None, onset: int = 0
-    ) -> Transition | None:
-        """Take the row the table gives for `evidence` (None: stay), with its entry actions."""
-        row = decide(robot.mode, evidence, robot.machine.resume_mode)
-        if row is None:
-            return None
-        before = robot.mode
-        robot.machine.take(row)
-        when = self._clock_t() if t is None else t
-        self._enter(robot, row.entry, when, onset)
-        self._emit(robot, row.trigger, before, row.target, reason, when)
-        self._disturb((robot.id,))
-        if Entry.RESOLVE_AGAIN in row.entry:
-            self._resolve(robot, when, "resumed")
-        return row
-
-    def _enter(self, robot: _Robot, entry: tuple[Entry, ...], t: float, onset: int) -> None:
-        ch = robot.ch
-        for action in entry:
-            if action is Entry.RESTART_AT_ONSET:
-                ch.est.restart(onset)
-                ch.clear_run = ch.fail_run = 0
-            elif action is Entry.GAIN_NOMINAL:
-                robot.gain, robot.gamma_used = self.config.x_nom, 0.0
-            elif action is Entry.GAIN_RESOLVED:
-                assert robot.resolution is not None
-                robot.gain = robot.resolution.x
-            elif action is Entry.STOP:
-                robot.gain = 0.0
-                robot.probe.arm(t)
-            elif action is Entry.FRESH_EVIDENCE:
-                ch.fresh()
-            elif action is Entry.REGATE:
-                ch.est.regate()
-            elif action is Entry.ZERO_RUNS:
-                ch.clear_run = ch.fail_run = 0
-
-    def _notice(self, robot: _Robot, trigger: Trigger, reason: str, t: float) -> None:
-        """An event that is not a transition: the mode stays as it is."""
-        self._emit(robot, trigger, robot.mode, robot.mode, reason, t)
-
-    def _emit(
-        self, robot: _Robot, trigger: Trigger, before: Mode, after: Mode, reason: str, t: float
-    ) -> None:
-        self._events.append(
-            Event(
-                session=self.session,
-                seq=self._event_seq,
-                tick=self._tick,
-                t=t,
-                robot=robot.id,
-                from_mode=before,
-                to_mode=after,
-                reason=f"{trigger.value}: {reason}"[:512],
-                gamma_est=robot.ch.est.gamma,
-                gain=robot.gain,
-                trigger=trigger,
-            )
-        )
-        self._event_seq += 1
+        self._policy.react(robot, obs, state, t)
 
     def _check_stale(self, plant_alive: bool, now: float) -> None:
         assert self._t0 is not None
@@ -389,12 +230,10 @@ class Controller:
             quiet = now - (self._t0 if last is None else last)
             if plant_alive and quiet <= self.config.stale_timeout_s:
                 continue
-            why = reasons.lose(self.config, plant_alive, quiet, last is not None)
-            if self._take(robot, Evidence(silent=True), why):
-                robot.ch.stuck.gap()
+            self._policy.lose(robot, plant_alive, quiet, last is not None)
 
     # --- commands --------------------------------------------------------------------------
-    def _command(self, robot: _Robot, answers: int) -> Command:
+    def _command(self, robot: Robot, answers: int) -> Command:
         track = robot.ch.track
         pose = track.pose
         desired = self._place.desired(robot.id)
@@ -413,7 +252,7 @@ class Controller:
         seq = track.record(v, w)
         return Command(robot.id, self.session, seq, answers, Twist(v, w))
 
-    def _probe(self, robot: _Robot) -> tuple[float, float]:
+    def _probe(self, robot: Robot) -> tuple[float, float]:
         """A FAILED robot's command: stop, except during a probe move (and judge the probe)."""
         cfg = self.config
         state = robot.ch.track.state
@@ -432,17 +271,7 @@ class Controller:
         if was is ProbePhase.WAITING and driving:
             robot.ch.fresh()
         if robot.probe.phase is ProbePhase.DONE:
-            est = robot.ch.est
-            bound = est.slope + cfg.detect_z * est.se if est.count else math.inf
-            healthy = (
-                robot.ch.stuck.frozen is None
-                and est.count >= cfg.converge_ticks
-                and bound < cfg.gamma_fail
-            )
-            robot.probe.result(t, healthy)
-            if healthy:
-                why = reasons.recover(cfg, est.slope, est.se, est.count)
-                self._take(robot, Evidence(probe_healthy=True), why, t)
+            self._policy.judge_probe(robot, t)
         return (cfg.probe_speed_mps, 0.0) if driving else (0.0, 0.0)
 
     def _command_tick(self) -> int:
@@ -453,7 +282,7 @@ class Controller:
                 newest = max(newest, state.tick)
         return newest
 
-    def _status(self, robot: _Robot) -> RobotStatus:
+    def _status(self, robot: Robot) -> RobotStatus:
         ref = self._place.ref(robot.id)
         track = robot.ch.track
         return RobotStatus(
@@ -475,9 +304,6 @@ class Controller:
 
     def _failed(self, rid: str) -> bool:
         return self._robots[rid].mode is Mode.FAILED
-
-    def _parent(self, robot: _Robot) -> str | None:
-        return self.formation.node(robot.id).parent
 
     def _disturb(self, robots: Iterable[str]) -> None:
         for rid in robots:

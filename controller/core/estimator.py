@@ -28,54 +28,8 @@ import itertools
 import math
 from collections import deque
 
-import numpy as np
-
-
-class _Segment:
-    """Running sums over the points (Q, P) of one segment inside the window.
-
-    A segment of m samples in the window has m + 1 points: the running sums before its first
-    sample in the window, then after each sample. Q = Σ|chord|, P = Σ(missing motion)."""
-
-    __slots__ = ("n", "sq", "sp", "sqq", "sqp", "spp", "q0", "p0", "q1", "p1", "samples")
-
-    def __init__(self, q: float = 0.0, p: float = 0.0) -> None:
-        self.n = 1
-        self.sq, self.sp = q, p
-        self.sqq, self.sqp, self.spp = q * q, q * p, p * p
-        self.q0, self.p0 = q, p  # first point
-        self.q1, self.p1 = q, p  # last point
-        self.samples = 0
-
-    def centered(self) -> tuple[float, float, float]:
-        n = self.n
-        return (
-            self.sqq - self.sq * self.sq / n,
-            self.sqp - self.sq * self.sp / n,
-            self.spp - self.sp * self.sp / n,
-        )
-
-    def push(self, d: float, y: float) -> None:
-        q, p = self.q1 + d, self.p1 + y
-        self.q1, self.p1 = q, p
-        self.n += 1
-        self.sq += q
-        self.sp += p
-        self.sqq += q * q
-        self.sqp += q * p
-        self.spp += p * p
-        self.samples += 1
-
-    def pop(self, d: float, y: float) -> None:
-        q, p = self.q0, self.p0
-        self.n -= 1
-        self.sq -= q
-        self.sp -= p
-        self.sqq -= q * q
-        self.sqp -= q * p
-        self.spp -= p * p
-        self.q0, self.p0 = q + d, p + y
-        self.samples -= 1
+from controller.core.onset import hinge_onset
+from controller.core.segment import Segment
 
 
 class LossEstimator:
@@ -145,7 +99,7 @@ class LossEstimator:
     def _clear(self) -> None:
         # (|chord|, missing motion, segment, sample index), oldest first
         self._samples: deque[tuple[float, float, int, int]] = deque()
-        self._segments: dict[int, _Segment] = {}
+        self._segments: dict[int, Segment] = {}
         self._tot = [0.0, 0.0, 0.0, 0, 0]  # Σ centered qq, qp, pp; points; segments
         self._since_rebuild = 0
         # running sums of the current segment before each of its last `window` samples
@@ -201,49 +155,23 @@ class LossEstimator:
         self._open = False
 
     def locate_onset(self) -> int:
-        """The sample index where the current segment's motion deficit bends upward most clearly.
-
-        Fits P = c + γ0·Q + γ1·max(0, Q − Q_j) (continuous, piecewise linear in the running
-        sums) for every candidate j in the last `span` samples and returns the j with the least
-        squared error: far more precise under noise than where the evidence first crossed.
-        """
-        if len(self._prefix) < 3:
-            return self.onset
-        arr = np.asarray(self._prefix, dtype=np.float64)
-        p_y = arr[:, 0] - arr[:, 0].mean()
-        q_a = arr[:, 1] - arr[0, 1]
-        n = len(arr)
-        cand = np.arange(max(0, n - 1 - self._span), n - 1)
-        hinge = np.maximum(0.0, q_a[None, :] - q_a[cand][:, None])  # (J, N)
-        hinge -= hinge.mean(axis=1, keepdims=True)
-        q_c = q_a - q_a.mean()
-        s_qq = float(q_c @ q_c)
-        s_qp = float(q_c @ p_y)
-        s_qh = hinge @ q_c
-        s_hh = np.einsum("jn,jn->j", hinge, hinge)
-        s_hp = hinge @ p_y
-        det = s_qq * s_hh - s_qh * s_qh
-        ok = det > 1e-12 * s_qq * s_hh
-        if s_qq <= 0.0 or not ok.any():
-            return self.onset
-        safe = np.where(ok, det, 1.0)
-        b_q = (s_hh * s_qp - s_qh * s_hp) / safe
-        b_h = (s_qq * s_hp - s_qh * s_qp) / safe
-        explained = np.where(ok, b_q * s_qp + b_h * s_hp, -np.inf)
-        return int(arr[cand[int(np.argmax(explained))], 2])
+        """The sample index where the current segment's motion deficit bends upward most
+        clearly (controller.core.onset), or the last evidence's onset when it cannot tell."""
+        found = hinge_onset(self._prefix, self._span)
+        return self.onset if found is None else found
 
     def fit_since(self, onset: int) -> tuple[float, float, int]:
         """(slope, standard error, samples) of the loss fitted on the window's samples from index
         `onset` on, exactly as `restart(onset)` would estimate it, without changing anything:
         the statistics a detection must stand on before it is declared."""
-        segments: dict[int, _Segment] = {}
+        segments: dict[int, Segment] = {}
         n = 0
         for d, y, seg_id, idx in self._samples:
             if idx < onset:
                 continue
             seg = segments.get(seg_id)
             if seg is None:
-                seg = segments[seg_id] = _Segment()
+                seg = segments[seg_id] = Segment()
             seg.push(d, y)
             n += 1
         sqq = sqp = spp = 0.0
@@ -288,7 +216,7 @@ class LossEstimator:
             self._prefix.clear()
             self._pmin.clear()
             self._push_prefix(0.0, 0.0, idx)
-            self._segments[self._seg] = _Segment()
+            self._segments[self._seg] = Segment()
             self._tot[3] += 1
             self._tot[4] += 1
         self._update(self._segments[self._seg], d, y, push=True)
@@ -309,7 +237,7 @@ class LossEstimator:
             self._rebuild()
         self._estimate()
 
-    def _update(self, seg: _Segment, d: float, y: float, *, push: bool) -> None:
+    def _update(self, seg: Segment, d: float, y: float, *, push: bool) -> None:
         tot = self._tot
         qq, qp, pp = seg.centered()
         tot[0] -= qq
@@ -346,7 +274,7 @@ class LossEstimator:
         for d, y, s, _ in self._samples:
             seg = self._segments.get(s)
             if seg is None:
-                seg = self._segments[s] = _Segment()
+                seg = self._segments[s] = Segment()
                 tot[3] += 1
                 tot[4] += 1
             seg.push(d, y)

@@ -1,0 +1,242 @@
+"""The mode policy: from a robot's evidence to the row of the mode table it takes, and what
+taking it does (gains, estimates, the probe schedule, the event).
+
+`ModePolicy` asks `modes.decide` for the row, carries out its entry actions, and records the
+Event; it resolves gains from the coefficient table when a row or a moved estimate asks for one.
+It knows the robots only as `Robot` records and what their channels observed, and nothing of
+poses or commands.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from controller.core import reasons
+from controller.core.channel import Observation, RobotChannel
+from controller.core.config import CoreConfig
+from controller.core.formation import Formation
+from controller.core.gains import GainResolution, resolve_gain
+from controller.core.modes import Entry, Evidence, ModeMachine, Transition, decide
+from controller.core.probe import Probe
+from controller.core.settling import SettleTracker
+from controller.core.table import CoefficientTable
+from controller.core.tracking import Arrival
+from protocol.messages import Event, Mode, RobotState, Strategy, Trigger
+
+RESOLVED = (Mode.COMPENSATED, Mode.SATURATED)
+
+
+@dataclass(slots=True)
+class Robot:
+    """One robot: its evidence (channel), its mode, and what the controller does with it."""
+
+    id: str
+    ch: RobotChannel
+    probe: Probe
+    settle: SettleTracker
+    gain: float
+    machine: ModeMachine = field(default_factory=ModeMachine)
+    resolution: GainResolution | None = None
+    gamma_used: float = 0.0  # the γ̂ the gain in force was resolved for
+    error_m: float = 0.0
+
+    @property
+    def mode(self) -> Mode:
+        return self.machine.mode
+
+    @property
+    def loss(self) -> float:
+        """The loss of effectiveness being compensated (γ̂ when COMPENSATED or SATURATED)."""
+        return self.ch.est.gamma if self.mode in RESOLVED else 0.0
+
+
+class ModePolicy:
+    """Decisions and their consequences for every robot of one controller session."""
+
+    def __init__(
+        self,
+        *,
+        config: CoreConfig,
+        table: CoefficientTable,
+        formation: Formation,
+        session: int,
+        clock: Callable[[], float],
+    ) -> None:
+        """`clock()` is now on the plant's clock, for events no state caused."""
+        self.config = config
+        self.table = table
+        self.formation = formation
+        self.session = session
+        self._clock = clock
+        self.target_s = config.target_settling_s
+        self.tick = 0
+        self.events: list[Event] = []
+        self._event_seq = 0
+
+    def begin_tick(self, tick: int) -> None:
+        self.tick = tick
+        self.events = []
+
+    def react(self, robot: Robot, obs: Observation, state: RobotState, t: float) -> None:
+        """What the robot's channel observed in its newest state, in the order it matters: a
+        restart, a contact (a notice), a return from STALE, a frozen actuator, a sample."""
+        mode = robot.mode
+        if obs.arrival is Arrival.NEW_SESSION:
+            self.take(robot, Evidence(new_session=True), f"new plant session {state.session:#x}", t)
+            return
+        if obs.contact is not None:
+            self.notice(robot, Trigger.CONTACT, reasons.contact(self.config, *obs.contact), t)
+        if obs.resumed:
+            why = f"fresh state (seq {state.seq}) after {obs.quiet_s:.3f} s"
+            self.take(robot, Evidence(resumed=True), why, t)
+        elif obs.stuck_drive is not None and mode is not Mode.FAILED:
+            frozen = robot.ch.stuck.frozen
+            assert frozen is not None
+            parent = self.formation.node(robot.id).parent
+            why = reasons.stuck(self.config, frozen, obs.stuck_drive, parent)
+            self.take(robot, Evidence(stuck=True), why, t)
+        elif obs.sampled and mode is Mode.NOMINAL:
+            self.detect(robot, t)
+        elif obs.sampled and mode is not Mode.FAILED:
+            self.decide(robot, t)
+
+    def lose(self, robot: Robot, plant_alive: bool, quiet_s: float, ever_seen: bool) -> None:
+        """No fresh state for the stale timeout (or the plant is gone): STALE, unless it is."""
+        why = reasons.lose(self.config, plant_alive, quiet_s, ever_seen)
+        if self.take(robot, Evidence(silent=True), why):
+            robot.ch.stuck.gap()
+
+    def judge_probe(self, robot: Robot, t: float) -> None:
+        """A FAILED robot's probe move is over: it recovers if the move followed its commands
+        and the loss fitted on it (plus its margin) is below γ_fail; else the next probe waits."""
+        cfg = self.config
+        est = robot.ch.est
+        bound = est.slope + cfg.detect_z * est.se if est.count else math.inf
+        healthy = (
+            robot.ch.stuck.frozen is None
+            and est.count >= cfg.converge_ticks
+            and bound < cfg.gamma_fail
+        )
+        robot.probe.result(t, healthy)
+        if healthy:
+            why = reasons.recover(cfg, est.slope, est.se, est.count)
+            self.take(robot, Evidence(probe_healthy=True), why, t)
+
+    def detect(self, robot: Robot, t: float) -> None:
+        cfg = self.config
+        est = robot.ch.est
+        if not est.evidence_held(cfg.detect_ticks):
+            return
+        onset = est.locate_onset()
+        fit = est.fit_since(onset)
+        if fit[0] - cfg.detect_z * fit[1] < cfg.detect_threshold:
+            return  # evidence, but not yet the margin its own statistics need
+        why = reasons.detect(cfg, robot.ch.onset_tick(onset), fit, est.noise_floor_m)
+        self.take(robot, Evidence(detected=True), why, t, onset=onset)
+
+    def decide(self, robot: Robot, t: float) -> None:
+        cfg = self.config
+        ch = robot.ch
+        converged = ch.count_runs()
+        evidence = Evidence(
+            failing=ch.fail_run >= cfg.fail_ticks, clearing=ch.clear_run >= cfg.clear_ticks
+        )
+        gamma = ch.est.gamma
+        if evidence.failing:
+            self.take(
+                robot,
+                evidence,
+                reasons.fail(cfg, gamma, ch.fail_run, self.formation.node(robot.id).parent),
+                t,
+            )
+        elif evidence.clearing:
+            self.take(robot, evidence, reasons.clear(cfg, gamma, ch.clear_run), t)
+        elif cfg.strategy is Strategy.TABLE:
+            if robot.mode is Mode.DETECTED:
+                if converged:
+                    self.resolve(robot, t, "estimate converged")
+            elif abs(gamma - robot.gamma_used) >= cfg.regain_delta:
+                self.resolve(robot, t, "γ̂ moved")
+
+    def resolve(self, robot: Robot, t: float, why: str) -> None:
+        cfg = self.config
+        est = robot.ch.est
+        res = resolve_gain(
+            self.table,
+            est.gamma,
+            self.target_s,
+            cfg.x_nom,
+            cfg.x_max,
+            cfg.out_of_range,
+            plateau_eps_s=cfg.plateau_eps_s,
+        )
+        robot.resolution = res
+        robot.gamma_used = est.gamma
+        evidence = Evidence(resolved=True, saturated=res.saturated)
+        text = reasons.resolution(why, est.gamma, est.se, est.since_restart, res)
+        if not self.take(robot, evidence, text, t):
+            robot.gain = res.x  # the same mode: a new gain, no event
+
+    def take(
+        self, robot: Robot, evidence: Evidence, reason: str, t: float | None = None, onset: int = 0
+    ) -> Transition | None:
+        """Take the row the table gives for `evidence` (None: stay), with its entry actions."""
+        row = decide(robot.mode, evidence, robot.machine.resume_mode)
+        if row is None:
+            return None
+        before = robot.mode
+        robot.machine.take(row)
+        when = self._clock() if t is None else t
+        self._enter(robot, row.entry, when, onset)
+        self._emit(robot, row.trigger, before, row.target, reason, when)
+        robot.settle.reset()
+        if Entry.RESOLVE_AGAIN in row.entry:
+            self.resolve(robot, when, "resumed")
+        return row
+
+    def _enter(self, robot: Robot, entry: tuple[Entry, ...], t: float, onset: int) -> None:
+        ch = robot.ch
+        for action in entry:
+            if action is Entry.RESTART_AT_ONSET:
+                ch.est.restart(onset)
+                ch.clear_run = ch.fail_run = 0
+            elif action is Entry.GAIN_NOMINAL:
+                robot.gain, robot.gamma_used = self.config.x_nom, 0.0
+            elif action is Entry.GAIN_RESOLVED:
+                assert robot.resolution is not None
+                robot.gain = robot.resolution.x
+            elif action is Entry.STOP:
+                robot.gain = 0.0
+                robot.probe.arm(t)
+            elif action is Entry.FRESH_EVIDENCE:
+                ch.fresh()
+            elif action is Entry.REGATE:
+                ch.est.regate()
+            elif action is Entry.ZERO_RUNS:
+                ch.clear_run = ch.fail_run = 0
+
+    def notice(self, robot: Robot, trigger: Trigger, reason: str, t: float) -> None:
+        """An event that is not a transition: the mode stays as it is."""
+        self._emit(robot, trigger, robot.mode, robot.mode, reason, t)
+
+    def _emit(
+        self, robot: Robot, trigger: Trigger, before: Mode, after: Mode, reason: str, t: float
+    ) -> None:
+        self.events.append(
+            Event(
+                session=self.session,
+                seq=self._event_seq,
+                tick=self.tick,
+                t=t,
+                robot=robot.id,
+                from_mode=before,
+                to_mode=after,
+                reason=f"{trigger.value}: {reason}"[:512],
+                gamma_est=robot.ch.est.gamma,
+                gain=robot.gain,
+                trigger=trigger,
+            )
+        )
+        self._event_seq += 1

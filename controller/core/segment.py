@@ -1,0 +1,55 @@
+"""Running least-squares sums over the points of one segment of consecutive residual samples.
+
+A segment of m samples has m + 1 points (Q, P): the running sums of |chord| and of the motion
+missing, from the segment's start. The estimator pools segments (one intercept each); a segment
+ends at any skipped tick. This module knows nothing but the sums.
+"""
+
+from __future__ import annotations
+
+
+class Segment:
+    """Running sums over the points (Q, P) of one segment inside the window.
+
+    A segment of m samples in the window has m + 1 points: the running sums before its first
+    sample in the window, then after each sample. Q = Σ|chord|, P = Σ(missing motion)."""
+
+    __slots__ = ("n", "sq", "sp", "sqq", "sqp", "spp", "q0", "p0", "q1", "p1", "samples")
+
+    def __init__(self, q: float = 0.0, p: float = 0.0) -> None:
+        self.n = 1
+        self.sq, self.sp = q, p
+        self.sqq, self.sqp, self.spp = q * q, q * p, p * p
+        self.q0, self.p0 = q, p  # first point
+        self.q1, self.p1 = q, p  # last point
+        self.samples = 0
+
+    def centered(self) -> tuple[float, float, float]:
+        n = self.n
+        return (
+            self.sqq - self.sq * self.sq / n,
+            self.sqp - self.sq * self.sp / n,
+            self.spp - self.sp * self.sp / n,
+        )
+
+    def push(self, d: float, y: float) -> None:
+        q, p = self.q1 + d, self.p1 + y
+        self.q1, self.p1 = q, p
+        self.n += 1
+        self.sq += q
+        self.sp += p
+        self.sqq += q * q
+        self.sqp += q * p
+        self.spp += p * p
+        self.samples += 1
+
+    def pop(self, d: float, y: float) -> None:
+        q, p = self.q0, self.p0
+        self.n -= 1
+        self.sq -= q
+        self.sp -= p
+        self.sqq -= q * q
+        self.sqp -= q * p
+        self.spp -= p * p
+        self.q0, self.p0 = q + d, p + y
+        self.samples -= 1
