@@ -5,7 +5,7 @@ Prints JSON.
     .venv/bin/python -m bench.calibrate_time --seeds 3 --jobs 2
     .venv/bin/python -m bench.calibrate_time --levels 0.4 --gains 1,2,3,4 --seeds 1  # smoke
 
-Runs exactly what `ftc-controller calibrate` runs (controller.calibration.sweep.calibrate with
+Runs exactly what `ftc-controller calibrate` runs (lab.calibration.sweep.calibrate with
 the command's defaults), once: the machine is shared, so run it once or twice, not in a loop.
 Reported: wall seconds, trials, simulated seconds (every trial's measured leg; a trial stops
 early once the formation is at rest), trials per second, and whether the budget was met.
@@ -21,11 +21,11 @@ import sys
 import time
 from collections.abc import Sequence
 
-from controller.calibration.experiment import Setup
-from controller.calibration.sweep import Grid, calibrate
-from controller.cli import calibrate as command
-from controller.cli._calibration import parse_gains, parse_levels
 from controller.core.formation import default_formation
+from lab.calibration.experiment import Setup
+from lab.calibration.sweep import Grid, calibrate
+from lab.cli import calibrate as command
+from lab.cli._calibration import parse_gains, parse_levels
 from plant.scene import default_scene
 
 BUDGET_S = 120.0

@@ -24,12 +24,12 @@ from pathlib import Path
 
 import zenoh
 
+from lab.fleet import BIN, free_port, launch, reap
 from protocol.codec import decode
 from protocol.errors import DecodeError
 from protocol.keys import Keys
 from protocol.messages import Event, Mode, RobotTruth
 from protocol.session import Role, ZenohSettings, open_session
-from tools.fleet import BIN, free_port, launch, reap
 
 FAULT_MODES = (Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED, Mode.FAILED)
 FLEET = "bench"

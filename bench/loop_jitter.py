@@ -21,11 +21,11 @@ from pathlib import Path
 
 import zenoh
 
+from lab.fleet import BIN, free_port, launch
 from protocol.codec import decode, plain
 from protocol.keys import Keys
 from protocol.messages import Status
 from protocol.session import Role, ZenohSettings, open_session
-from tools.fleet import BIN, free_port, launch
 
 FLEET = "bench"
 

@@ -16,7 +16,7 @@ import json
 import numpy as np
 
 from controller.core.formation import Formation, FormationNode
-from tools.core_bench import step_samples
+from lab.core_bench import step_samples
 
 SIZES = (5, 50, 500)
 

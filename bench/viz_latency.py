@@ -29,12 +29,12 @@ from pathlib import Path
 
 import zenoh
 
+from lab.fleet import BIN, Program, free_port, launch, reap
 from protocol.codec import decode
 from protocol.keys import Keys
 from protocol.messages import RobotState
 from protocol.session import Role, ZenohSettings, open_session
 from tests.viz.wsclient import FoxgloveClient, connect_when_up
-from tools.fleet import BIN, Program, free_port, launch, reap
 
 FLEET = "vizbench"
 SCENARIOS = ("alone", "slow", "flapping", "slow+flapping")

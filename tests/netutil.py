@@ -6,7 +6,7 @@ import time
 from collections.abc import Callable
 from typing import TypeVar
 
-from tools.fleet import STOP_BOUND_S, free_port
+from lab.fleet import STOP_BOUND_S, free_port
 
 __all__ = ["LOADED_MARGIN_S", "STOP_ALLOWED_S", "endpoint", "free_port", "wait_for"]
 T = TypeVar("T")

@@ -4,18 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from controller.cli import (
-    calibrate,
-    export,
-    gains,
-    goal,
-    replay,
-    reset,
-    run,
-    status,
-    study,
-    view,
-)
+from controller.cli import export, gains, goal, lab, replay, reset, run, status, view
 
 app = typer.Typer(
     name="ftc-controller",
@@ -23,7 +12,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
 )
-for module in (run, goal, reset, status, gains, replay, export, view, calibrate, study):
+for module in (run, goal, reset, status, gains, replay, export, view, lab):
     app.add_typer(module.app)
 
 

@@ -10,7 +10,8 @@ import typer
 
 from controller.core.config import CoreConfig
 from controller.core.gains import resolve_gain
-from controller.core.table import OutOfRangePolicy, builtin_table, load_table
+from controller.core.table import OutOfRangePolicy, builtin_table
+from controller.files import load_table
 from protocol.cli_options import EXIT_FAILED, EXIT_REFUSED, fail
 from protocol.codec import plain
 from protocol.errors import ConfigError

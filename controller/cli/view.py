@@ -58,8 +58,9 @@ def view(
     import foxglove
 
     from controller.core.config import CoreConfig
-    from controller.core.formation import default_formation, load_formation
-    from controller.core.table import builtin_table, load_table
+    from controller.core.formation import default_formation
+    from controller.core.table import builtin_table
+    from controller.files import load_formation, load_table
     from controller.viz.channels import FleetChannels
     from controller.viz.documents import StatusDocuments
     from controller.viz.observer import Observer, ObserverStats

@@ -12,7 +12,8 @@ TOML format (robots listed in formation order; the root has no `parent`):
     dy = 1.0       # m, to the parent's left
     dtheta = 0.0   # rad, heading relative to the parent's
 
-This module knows nothing of modes, gains or messages; `load_formation` is its only I/O.
+This module knows nothing of modes, gains or messages, and reads no file: controller.files
+reads formations from TOML.
 """
 
 from __future__ import annotations
@@ -20,12 +21,10 @@ from __future__ import annotations
 import math
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass
-from pathlib import Path
 
 from controller.core.kinematics import Pose2, compose, inverse
 from protocol.errors import ConfigError
 from protocol.ids import name_problem
-from protocol.tomlfile import read_toml
 
 
 @dataclass(frozen=True, slots=True)
@@ -226,13 +225,8 @@ def formation_from_mapping(data: Mapping[str, object], where: str = "formation")
         raise ConfigError(f"{where}: {exc}".replace(": formation:", ":")) from None
 
 
-def load_formation(path: Path | str) -> Formation:
-    """Read a formation from a TOML file. Raises ConfigError saying which file and why."""
-    return formation_from_mapping(read_toml(path, "formation"), f"formation {Path(path)}")
-
-
 def dump_formation(formation: Formation) -> str:
-    """The formation as TOML text that `load_formation` reads back to an equal formation."""
+    """The formation as TOML text that `controller.files.load_formation` reads back, equal."""
     lines: list[str] = []
     for n in formation.nodes:
         lines += ["[[robot]]", f'id = "{n.id}"']

@@ -13,8 +13,8 @@ outside the table an explicit `OutOfRangePolicy` decides. Tables load from and d
     rmse = 0.372      # optional
     points = 12       # optional: number of (x, y) points fitted
 
-This module knows nothing of robots, modes or gains; `load_table` is its only I/O (reading one
-file the caller names).
+This module knows nothing of robots, modes or gains, and reads no file: controller.files
+reads tables from TOML.
 """
 
 from __future__ import annotations
@@ -25,10 +25,8 @@ import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 
 from protocol.errors import ConfigError
-from protocol.tomlfile import read_toml
 
 
 class OutOfRangePolicy(enum.StrEnum):
@@ -206,14 +204,8 @@ def table_from_mapping(data: Mapping[str, object], where: str = "table") -> Coef
         raise ConfigError(f"{where}: {exc}".replace(": coefficient table:", ":")) from None
 
 
-def load_table(path: Path | str) -> CoefficientTable:
-    """Read a table from a TOML file. Raises ConfigError saying which file and what is wrong."""
-    where = f"coefficient table {Path(path)}"
-    return table_from_mapping(read_toml(path, "coefficient table"), where)
-
-
 def dump_table(table: CoefficientTable) -> str:
-    """The table as TOML text that `load_table` reads back to an equal table."""
+    """The table as TOML text that `controller.files.load_table` reads back to an equal table."""
     lines = [f"source = {json.dumps(table.source, ensure_ascii=False)}"]
     for lv in table.levels:
         lines += ["", "[[level]]"]

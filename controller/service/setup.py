@@ -14,8 +14,9 @@ from typing import Any
 
 from controller.core.config import CoreConfig
 from controller.core.controller import Controller
-from controller.core.formation import Formation, default_formation, load_formation
-from controller.core.table import CoefficientTable, builtin_table, load_table
+from controller.core.formation import Formation, default_formation
+from controller.core.table import CoefficientTable, builtin_table
+from controller.files import load_formation, load_table
 from protocol.codec import from_plain, plain
 from protocol.errors import ConfigError, DecodeError
 from protocol.messages import Strategy, Waypoint

@@ -12,9 +12,9 @@ import pytest
 from typer.testing import CliRunner
 
 from controller.cli import app
-from controller.cli._calibration import parse_gains, parse_levels
-from controller.core.table import load_table
+from controller.files import load_table
 from controller.service.setup import make_setup
+from lab.cli._calibration import parse_gains, parse_levels
 from protocol.errors import ConfigError
 
 BIN = Path(sys.executable).parent

@@ -9,9 +9,10 @@ from pathlib import Path
 
 import pytest
 
-import controller.calibration.experiment as experiment
-from controller.calibration.experiment import Setup, Trial, run_trial, settling_time_banded
-from controller.core.formation import default_formation, load_formation
+import lab.calibration.experiment as experiment
+from controller.core.formation import default_formation
+from controller.files import load_formation
+from lab.calibration.experiment import Setup, Trial, run_trial, settling_time_banded
 from plant.scene import default_scene
 from protocol.errors import ConfigError
 from protocol.messages import Mode

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from controller.calibration.experiment import Leg, Trial, TrialResult
-from controller.calibration.fit import MIN_POINTS, FitError, fit_exp_decay
-from controller.calibration.sweep import FitRange, best_gain, fit_level
+from lab.calibration.experiment import Leg, Trial, TrialResult
+from lab.calibration.fit import MIN_POINTS, FitError, fit_exp_decay
+from lab.calibration.sweep import FitRange, best_gain, fit_level
 
 GAINS = np.arange(0.5, 6.0 + 1e-9, 0.25)  # the default sweep: 23 gains
 

@@ -12,19 +12,19 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from controller.calibration import plots
-from controller.calibration.experiment import Setup
-from controller.calibration.studies import (
+from controller.cli import app
+from controller.core.formation import default_formation
+from controller.core.table import builtin_table
+from lab.calibration import plots
+from lab.calibration.experiment import Setup
+from lab.calibration.studies import (
     Arm,
     CompensationCell,
     compensation_study,
     loss_study,
     median_settling,
 )
-from controller.calibration.sweep import run_all
-from controller.cli import app
-from controller.core.formation import default_formation
-from controller.core.table import builtin_table
+from lab.calibration.sweep import run_all
 from plant.scene import default_scene
 from protocol.messages import Mode, Strategy
 

@@ -1,5 +1,7 @@
 """The core does no I/O, reads no clock and draws no random numbers: its modules import none of
-the modules that could (checked on the source, so a lazy import inside a function counts too)."""
+the modules that could (checked on the source, so a lazy import inside a function counts too),
+nor does any module of this project that they import, however indirectly (a core that calls a
+helper which reads a file does I/O)."""
 
 from __future__ import annotations
 
@@ -8,7 +10,9 @@ from pathlib import Path
 
 import pytest
 
-CORE = Path(__file__).resolve().parents[2] / "controller" / "core"
+ROOT = Path(__file__).resolve().parents[2]
+CORE = ROOT / "controller" / "core"
+PROJECT = ("controller", "plant", "protocol", "lab", "ftccli")
 BANNED = {
     # named by the issue
     "zenoh",
@@ -37,6 +41,12 @@ BANNED = {
     "logging",
     "urllib",
     "http",
+    # files
+    "pathlib",
+    "tomllib",
+    "glob",
+    "tempfile",
+    "importlib",
 }
 BANNED_ATTRIBUTES = {("np", "random"), ("numpy", "random")}
 MODULES = sorted(CORE.glob("*.py"))
@@ -93,3 +103,50 @@ def test_no_io_clock_or_randomness(path: Path) -> None:
 def test_the_checker_catches_a_banned_import() -> None:
     tree = ast.parse("def f():\n    import time\n    from os import path\n")
     assert [n for n in _imports(tree) if n.split(".")[0] in BANNED] == ["time", "os", "os.path"]
+
+
+def _source_of(module: str) -> Path | None:
+    parts = module.split(".")
+    if parts[0] not in PROJECT:
+        return None
+    for candidate in (
+        ROOT.joinpath(*parts).with_suffix(".py"),
+        ROOT.joinpath(*parts, "__init__.py"),
+    ):
+        if candidate.exists():
+            return candidate
+    return None
+
+
+def _closure() -> dict[Path, list[str]]:
+    """Every project module the core reaches through imports, with the imports of each."""
+    seen: dict[Path, list[str]] = {}
+    pending = list(MODULES)
+    while pending:
+        path = pending.pop()
+        if path in seen:
+            continue
+        names = _imports(ast.parse(path.read_text(encoding="utf-8"), filename=str(path)))
+        seen[path] = names
+        pending += [p for n in names if (p := _source_of(n)) is not None and p not in seen]
+    return seen
+
+
+def test_nothing_the_core_imports_does_io_either() -> None:
+    closure = _closure()
+    outside = sorted(str(p.relative_to(ROOT)) for p in closure if CORE not in p.parents)
+    assert any(p.startswith("protocol/") for p in outside)  # the walk does leave the core
+    bad = {
+        str(path.relative_to(ROOT)): found
+        for path, names in closure.items()
+        if (found := [n for n in names if n.split(".")[0] in BANNED])
+    }
+    assert not bad, f"the core reaches modules that do I/O: {bad}"
+
+
+def test_the_closure_catches_an_indirect_file_read() -> None:
+    # protocol.tomlfile reads files: a core module importing it would be caught.
+    path = _source_of("protocol.tomlfile")
+    assert path is not None
+    names = _imports(ast.parse(path.read_text(encoding="utf-8")))
+    assert any(n.split(".")[0] in BANNED for n in names)

@@ -13,13 +13,13 @@ import math
 
 import pytest
 
-from controller.core.config import CoreConfig
 from controller.core.channel import make_estimator
+from controller.core.config import CoreConfig
 from controller.core.gains import resolve_gain
 from controller.core.table import builtin_table
+from lab.core_bench import SIGMA_POS_M, SIGMA_THETA_RAD, drive_slalom
 from protocol.messages import Mode
 from tests.controller.sim import loe_at, run_lockstep, solo
-from tools.core_bench import SIGMA_POS_M, SIGMA_THETA_RAD, drive_slalom
 
 DT = 0.01
 CFG = CoreConfig()

@@ -11,9 +11,9 @@ from controller.core.formation import (
     FormationNode,
     default_formation,
     dump_formation,
-    load_formation,
 )
 from controller.core.kinematics import Pose2, compose
+from controller.files import load_formation
 from protocol.errors import ConfigError
 
 F = default_formation()

@@ -4,13 +4,16 @@ docs/CONTROLLER.md shows the table as the code has it."""
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
 import pytest
 
 from controller.core.modes import TRANSITIONS, IllegalTransition, ModeMachine, Trigger, allowed
+from controller.docs import render
 from protocol.errors import FtcError
 from protocol.messages import Mode
-from tools import gen_docs
+
+DOC = Path(__file__).resolve().parents[2] / "docs" / "CONTROLLER.md"
 
 
 def _machine_in(mode: Mode, before_stale: Mode = Mode.NOMINAL) -> ModeMachine:
@@ -69,17 +72,16 @@ def test_nominal_cannot_jump_to_failed_or_compensated() -> None:
 
 
 def test_controller_doc_is_fresh() -> None:
-    text = gen_docs.DOC.read_text(encoding="utf-8")
-    assert gen_docs.render(text) == text, "docs/CONTROLLER.md is stale: python -m tools.gen_docs"
-    assert gen_docs.main(["--check"]) == 0
+    text = DOC.read_text(encoding="utf-8")
+    assert render(text) == text, "docs/CONTROLLER.md is stale: python -m tools.gen_docs"
 
 
 def test_stale_doc_is_detected() -> None:
-    text = gen_docs.DOC.read_text(encoding="utf-8")
+    text = DOC.read_text(encoding="utf-8")
     stale = text.replace("| `nominal` | `detect` |", "| `nominal` | `detected` |")
-    assert gen_docs.render(stale) != stale
+    assert render(stale) != stale
     with pytest.raises(ValueError, match="lacks"):
-        gen_docs.render("# nothing generated here\n")
+        render("# nothing generated here\n")
 
 
 def test_no_guard_holds_without_evidence() -> None:

@@ -12,8 +12,8 @@ from controller.core.table import (
     OutOfRangePolicy,
     builtin_table,
     dump_table,
-    load_table,
 )
+from controller.files import load_table
 from protocol.errors import ConfigError
 
 T4 = builtin_table()

@@ -21,11 +21,11 @@ from typing import Any
 
 import zenoh
 
+from lab.fleet import STOP_BOUND_S, reap
 from protocol import Keys, decode, encode
 from protocol.messages import Command, PlantStatus, RobotState, Status, Twist
 from tests.hil.harness import Observer, Program
 from tests.netutil import wait_for
-from tools.fleet import STOP_BOUND_S, reap
 
 REPO = Path(__file__).resolve().parents[2]
 DEPLOY = REPO / "deploy"

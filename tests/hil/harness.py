@@ -21,13 +21,13 @@ from typing import TypeVar
 
 import zenoh
 
+from lab.fleet import BIN, Program, launch, reap
 from protocol.codec import decode
 from protocol.errors import DecodeError
 from protocol.keys import Keys
 from protocol.messages import Event, Mode, PlantStatus, RobotTruth, Status
 from protocol.session import Role, ZenohSettings, open_session
 from tests.netutil import STOP_ALLOWED_S, endpoint, free_port, wait_for
-from tools.fleet import BIN, Program, launch, reap
 
 T = TypeVar("T")
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import pytest
 
-from controller.calibration.experiment import Setup, Trial, run_trial
 from controller.core.api import TickInput
 from controller.core.config import CoreConfig
 from controller.core.controller import Controller
 from controller.core.formation import default_formation
 from controller.core.table import builtin_table
+from lab.calibration.experiment import Setup, Trial, run_trial
 from plant.scene import default_scene
 from plant.sim import Simulator
 from protocol.messages import (

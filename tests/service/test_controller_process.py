@@ -51,7 +51,8 @@ def test_status_goal_target_and_clean_stop(rig: Rig) -> None:
     controller = rig.start_controller()  # before any Zenoh session exists in this process
     with _plant_session(rig) as z, FakePlant(z, rig.keys) as plant:
         rig.wait_alive("controller")
-        _status(rig, lambda s: all(r.mode is Mode.NOMINAL for r in s.robots) and s.robots)
+        first = _status(rig, lambda s: all(r.mode is Mode.NOMINAL for r in s.robots) and s.robots)
+        assert first.target_settling_s == 2.0  # CoreConfig's default, before the request
 
         proc = rig.controller_cli("status", "--json", "--once")
         assert proc.returncode == 0, proc.stderr
@@ -68,7 +69,8 @@ def test_status_goal_target_and_clean_stop(rig: Rig) -> None:
 
         result = runner.invoke(app, ["target", "3.5", *flags])
         assert result.exit_code == 0 and "target settling time 3.5 s" in result.stdout
-        assert _status(rig, lambda s: s.target_settling_s == 3.5).target_settling_s == 3.5
+        # The request reaches the core: the published status says so (or this times out).
+        _status(rig, lambda s: s.target_settling_s == 3.5)
 
         result = runner.invoke(app, ["status", "--once", *flags])
         assert result.exit_code == 0 and "F4" in result.stdout

@@ -13,8 +13,8 @@ from controller.core.config import CoreConfig
 from tools.demo.scenario import ROUTE
 
 if TYPE_CHECKING:
-    from tools.demo.report import Series
     from tools.demo.scenario import DemoRun
+    from tools.demo.series import Series
 
 ROBOTS = ("L", "F1", "F2", "F3", "F4")
 COLORS = {"L": "black", "F1": "tab:blue", "F2": "tab:orange", "F3": "tab:green", "F4": "tab:red"}

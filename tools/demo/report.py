@@ -15,23 +15,9 @@ import numpy as np
 from controller.service.recorder import Recording
 from protocol.messages import Mode
 from tools.demo.scenario import FIGURE_2, ROUTE, DemoRun
+from tools.demo.series import Series
 
 ROBOTS = ("L", "F1", "F2", "F3", "F4")
-
-
-@dataclass(frozen=True)
-class Series:
-    """Per tick, from the recording: plant time (s, from the route) and each robot's row."""
-
-    t: np.ndarray
-    gamma: dict[str, np.ndarray]
-    gain: dict[str, np.ndarray]
-    residual: dict[str, np.ndarray]
-    error_m: dict[str, np.ndarray]
-    settled: dict[str, np.ndarray]
-    x: dict[str, np.ndarray]
-    y: dict[str, np.ndarray]
-    mode: dict[str, list[str]]
 
 
 @dataclass(frozen=True)

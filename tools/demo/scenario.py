@@ -14,12 +14,12 @@ from pathlib import Path
 
 import zenoh
 
+from lab.fleet import BIN, Program, free_port, launch, reap
 from protocol.codec import decode, from_plain
 from protocol.errors import DecodeError
 from protocol.keys import Keys
 from protocol.messages import ActiveFault, Event, Status
 from protocol.session import Role, ZenohSettings, open_session
-from tools.fleet import BIN, Program, free_port, launch, reap
 
 FLEET = "demo"
 # The paper's Figure 2 pattern: (robot, γ, seconds after the route starts).

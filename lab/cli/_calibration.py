@@ -1,7 +1,7 @@
 """What the calibration commands share: option types, parsing of level and gain lists, building
 the experiment's setup from files, the progress bar and JSON output.
 
-Knows nothing of Zenoh. The experiments themselves live in controller.calibration.
+Knows nothing of Zenoh. The experiments themselves live in lab.calibration.
 """
 
 from __future__ import annotations
@@ -18,10 +18,11 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
-from controller.calibration.experiment import Setup
-from controller.calibration.sweep import Progress as ProgressFn
 from controller.core.config import CoreConfig
-from controller.core.formation import default_formation, load_formation
+from controller.core.formation import default_formation
+from controller.files import load_formation
+from lab.calibration.experiment import Setup
+from lab.calibration.sweep import Progress as ProgressFn
 from plant.scene import default_scene, load_scene
 from protocol.errors import ConfigError
 

@@ -13,15 +13,18 @@ from typing import Annotated
 
 import typer
 
-from controller.calibration.plots import PlotError, plot_compensation, plot_loss
-from controller.calibration.report import (
+from controller.core.config import CoreConfig
+from controller.core.table import builtin_table
+from controller.files import load_table
+from lab.calibration.plots import PlotError, plot_compensation, plot_loss
+from lab.calibration.report import (
     compensation_plain,
     compensation_table,
     loss_plain,
     table_5,
 )
-from controller.calibration.studies import LOSS_LEVELS, Arm, compensation_study, loss_study
-from controller.cli._calibration import (
+from lab.calibration.studies import LOSS_LEVELS, Arm, compensation_study, loss_study
+from lab.cli._calibration import (
     FormationFile,
     GoalAhead,
     Horizon,
@@ -38,8 +41,6 @@ from controller.cli._calibration import (
     parse_levels,
     progress_bar,
 )
-from controller.core.config import CoreConfig
-from controller.core.table import builtin_table, load_table
 from protocol.cli_options import EXIT_FAILED, EXIT_REFUSED, fail
 from protocol.errors import ConfigError
 from protocol.messages import Strategy
@@ -48,6 +49,7 @@ app = typer.Typer(
     name="study",
     help="The paper's studies on this plant (in-process, no Zenoh).",
     no_args_is_help=True,
+    add_completion=False,
 )
 _DEFAULTS = CoreConfig()
 

@@ -12,15 +12,15 @@ from typing import Any
 
 from rich.table import Table
 
-from controller.calibration.experiment import Leg, Setup
-from controller.calibration.studies import (
+from controller.core.table import CoefficientTable, builtin_table
+from lab.calibration.experiment import Leg, Setup
+from lab.calibration.studies import (
     PAPER_ROBOTS,
     PAPER_TABLE_5,
     CompensationCell,
     LossRow,
 )
-from controller.calibration.sweep import Calibration, LevelFit
-from controller.core.table import CoefficientTable, builtin_table
+from lab.calibration.sweep import Calibration, LevelFit
 
 
 def num(value: float | None) -> float | None:

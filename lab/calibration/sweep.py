@@ -19,9 +19,9 @@ from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from typing import TypeVar
 
-from controller.calibration.experiment import Leg, Setup, Trial, TrialResult, run_trial
-from controller.calibration.fit import ExpFit, FitError, fit_exp_decay
 from controller.core.table import CoefficientTable, Level
+from lab.calibration.experiment import Leg, Setup, Trial, TrialResult, run_trial
+from lab.calibration.fit import ExpFit, FitError, fit_exp_decay
 
 T = TypeVar("T")
 R = TypeVar("R")

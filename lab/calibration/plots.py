@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from controller.calibration.studies import PAPER_ROBOTS, PAPER_TABLE_5, CompensationCell, LossRow
-from controller.calibration.sweep import Calibration
+from lab.calibration.studies import PAPER_ROBOTS, PAPER_TABLE_5, CompensationCell, LossRow
+from lab.calibration.sweep import Calibration
 from protocol.errors import FtcError
 
 DPI = 120

@@ -1,8 +1,8 @@
 """Measure the controller core: step time for the default formation, and the detector's
 latency, accuracy and false alarms on synthetic kinematic data (the numbers in CONTROLLER.md).
 
-    python -m tools.core_bench            # step time (µs) for 5 robots, closed loop
-    python -m tools.core_bench --detector # detection latency, γ̂ error, false alarms (slow)
+    python -m lab.core_bench            # step time (µs) for 5 robots, closed loop
+    python -m lab.core_bench --detector # detection latency, γ̂ error, false alarms (slow)
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ import time
 import numpy as np
 
 from controller.core.api import TickInput
-from controller.core.config import CoreConfig
 from controller.core.channel import make_estimator
+from controller.core.config import CoreConfig
 from controller.core.controller import Controller
 from controller.core.estimator import LossEstimator
 from controller.core.formation import Formation, default_formation

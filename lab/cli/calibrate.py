@@ -11,16 +11,17 @@ from typing import Annotated
 
 import typer
 
-from controller.calibration.fit import FitError
-from controller.calibration.plots import PlotError, plot_calibration
-from controller.calibration.report import (
+from controller.core.table import dump_table
+from lab.calibration.fit import FitError
+from lab.calibration.plots import PlotError, plot_calibration
+from lab.calibration.report import (
     calibration_plain,
     table_2,
     table_2_notes,
     versus_table_4,
 )
-from controller.calibration.sweep import Calibration, FitRange, Grid, Metric, calibrate
-from controller.cli._calibration import (
+from lab.calibration.sweep import Calibration, FitRange, Grid, Metric, calibrate
+from lab.cli._calibration import (
     FormationFile,
     GoalAhead,
     Horizon,
@@ -39,7 +40,6 @@ from controller.cli._calibration import (
     parse_levels,
     progress_bar,
 )
-from controller.core.table import dump_table
 from protocol.cli_options import EXIT_FAILED, EXIT_REFUSED, fail
 from protocol.errors import ConfigError
 

@@ -21,7 +21,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from controller.calibration.experiment import (
+from controller.core.table import CoefficientTable
+from lab.calibration.experiment import (
     Leg,
     Rig,
     Setup,
@@ -29,8 +30,7 @@ from controller.calibration.experiment import (
     TrialResult,
     loe_everywhere,
 )
-from controller.calibration.sweep import Progress, TrialJob, run_all
-from controller.core.table import CoefficientTable
+from lab.calibration.sweep import Progress, TrialJob, run_all
 from protocol.errors import ConfigError
 from protocol.messages import Mode, Strategy
 
