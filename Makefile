@@ -39,6 +39,11 @@ unit: $(STAMP)
 
 test: lint typecheck unit
 
+# Every benchmark and one JSON summary (bench/__main__.py); BENCH_ARGS=--quick for a smoke run.
+BENCH_ARGS ?=
+bench: $(STAMP)
+	$(BIN)/python -m bench $(BENCH_ARGS)
+
 # Run tests many times, optionally beside CPU-bound load, and report every failure with its
 # output (tools/stress.py): make stress TESTS=tests/hil N=20 LOAD=1
 TESTS ?= tests

@@ -1,0 +1,66 @@
+"""Every benchmark, one after the other, and one JSON summary: `make bench`.
+
+    .venv/bin/python -m bench [--quick] [--only NAME ...]
+
+Each benchmark runs as its own process (so one cannot warm the caches of the next, and a crash
+is reported, not fatal) and prints JSON; the summary holds each one's JSON under its name, or
+its exit code and the tail of its error output. `--quick` shortens the long ones (for a smoke
+run; the numbers in the docs come from the full run). Speed goals are measured here, never
+asserted in tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+
+# name -> (arguments after `python`, the same shortened for --quick)
+BENCHES: dict[str, tuple[list[str], list[str]]] = {
+    "scale": (["-m", "bench.scale"], ["-m", "bench.scale", "--ticks", "200"]),
+    "plant_rtf": (["-m", "bench.plant_rtf"], ["-m", "bench.plant_rtf", "--seconds", "3"]),
+    "latency": (["bench/latency.py"], ["bench/latency.py", "--ticks", "500"]),
+    "loop_jitter": (
+        ["-m", "bench.loop_jitter", "--seconds", "30"],
+        ["-m", "bench.loop_jitter", "--seconds", "5"],
+    ),
+    "false_alarms": (
+        ["-m", "bench.false_alarms"],
+        ["-m", "bench.false_alarms", "--seeds", "2", "--fault-seeds", "2", "--minutes", "1"],
+    ),
+}
+
+
+def run_one(argv: list[str]) -> dict[str, object]:
+    start = time.monotonic()
+    proc = subprocess.run([sys.executable, *argv], capture_output=True, text=True)
+    took = round(time.monotonic() - start, 1)
+    if proc.returncode != 0:
+        return {"error": proc.returncode, "stderr": proc.stderr[-2000:], "seconds": took}
+    try:
+        result: dict[str, object] = json.loads(proc.stdout)
+    except json.JSONDecodeError:
+        return {"error": "no JSON on stdout", "stdout": proc.stdout[-2000:], "seconds": took}
+    return {"result": result, "seconds": took}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="shortened runs (a smoke test)")
+    parser.add_argument("--only", nargs="*", choices=sorted(BENCHES), default=None)
+    args = parser.parse_args()
+    names = args.only or list(BENCHES)
+    summary: dict[str, object] = {}
+    for name in names:
+        full, quick = BENCHES[name]
+        print(f"bench: {name} ...", file=sys.stderr, flush=True)
+        summary[name] = run_one(quick if args.quick else full)
+    json.dump(summary, sys.stdout, indent=2)
+    print()
+    return 1 if any("error" in v for v in summary.values() if isinstance(v, dict)) else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
