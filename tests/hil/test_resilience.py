@@ -63,7 +63,8 @@ def test_plant_killed_makes_every_robot_stale_and_a_new_plant_resets_estimators(
         "operation resumed on the new plant",
     )
     # F2's estimator was reset with the new session: no loss, nominal gain.
-    assert resumed.robot("F2").gamma_est == 0.0 and resumed.robot("F2").gain == 1.0
+    # (a fresh estimator: whatever it has seen of the new session since is healthy motion)
+    assert resumed.robot("F2").gamma_est < 0.01 and resumed.robot("F2").gain == 1.0
     goal(rig, 1.0, 1.0)
     wait_status(rig, lambda s: s.robot("L").v > 0.1, 10.0, "the leader driving again")
     assert_clean_exit(rig.stop_all(), [p for p in rig.programs if p is not plant])
