@@ -14,6 +14,7 @@ early once the formation is at rest), trials per second, and whether the budget 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -21,6 +22,7 @@ import sys
 import time
 from collections.abc import Sequence
 
+from controller.core.config import CoreConfig, Law
 from controller.core.formation import default_formation
 from lab.calibration.experiment import Setup
 from lab.calibration.sweep import Grid, calibrate
@@ -38,11 +40,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, default=command.DEFAULT_SEEDS)
     parser.add_argument("--horizon", type=float, default=command.DEFAULT_HORIZON_S)
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--law", choices=[law.value for law in Law], default=CoreConfig().law)
     args = parser.parse_args(argv)
     grid = Grid(parse_levels(args.levels), parse_gains(args.gains), args.seeds)
     setup = Setup(
         default_scene(),
         default_formation(),
+        base=dataclasses.replace(CoreConfig(), law=Law(args.law)),
         horizon_s=args.horizon,
         goal_ahead_m=command.DEFAULT_GOAL_AHEAD_M,
     )

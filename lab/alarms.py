@@ -7,8 +7,10 @@ This module knows nothing of processes, the command line or JSON.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
+from controller.core.config import CoreConfig
 from lab.closedloop import TickRecord, run_closed_loop
 from lab.driving import plan_driving
 from protocol.messages import Event, Mode, Trigger
@@ -43,9 +45,13 @@ def _cause(event: Event, events: list[Event], stalls_end: list[float], sent: lis
     return "other"
 
 
-def run_seed(seed: int, minutes: float, faulty: bool) -> SeedResult:
+def run_seed(
+    seed: int, minutes: float, faulty: bool, config: CoreConfig | None = None
+) -> SeedResult:
     plan = plan_driving(seed, minutes * 60.0, fault=faulty)
     scenario = plan.scenario
+    if config is not None:
+        scenario = dataclasses.replace(scenario, config=config)
     # plant tick -> the faulty robot was commanded to move and its samples were evidence
     moving: dict[int, bool] = {}
     robot = plan.fault[1].robot if plan.fault else None

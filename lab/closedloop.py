@@ -35,7 +35,7 @@ from controller.core.formation import Formation, default_formation
 from controller.core.table import CoefficientTable, builtin_table
 from plant.scene import Scene, default_scene
 from plant.sim import Simulator
-from protocol.messages import Event, FaultSpec, GoalRequest, RobotState
+from protocol.messages import Event, FaultSpec, GoalRequest, RobotState, RobotTruth
 
 PLANT_SESSION = 1
 CONTROLLER_SESSION = 2
@@ -78,6 +78,7 @@ class TickRecord:
     output: TickOutput
     true_min_separation_m: float
     core: Controller  # read-only views (e.g. `excluded(robot)`); do not step it
+    truths: tuple[RobotTruth, ...]  # the plant's ground truth at that tick
 
 
 @dataclass(frozen=True, slots=True)
@@ -144,7 +145,7 @@ def run_closed_loop(
                 sim.command(cmd)
             events.extend(out.events)
             if observe is not None:
-                observe(TickRecord(sim.tick, sim.t, out, min_sep, core))
+                observe(TickRecord(sim.tick, sim.t, out, min_sep, core, sim.truths()))
         if wall >= frozen[StallSide.PLANT]:
             extra = min(owed, CATCH_UP_STEPS - 1)
             owed -= extra

@@ -154,6 +154,7 @@ robot_statuses = st.builds(
     st.booleans(),
     floats(-5, 5),
     floats(-10, 10),
+    st.none() | floats(0, 100),
 )
 loop_stats = st.builds(LoopStats, floats(0, 1e4), i63, i63, *[floats(0, 1e6)] * 6)
 rejected = st.lists(
@@ -172,6 +173,8 @@ statuses = st.builds(
     st.lists(robot_statuses, max_size=5, unique_by=lambda r: r.robot).map(tuple),
     loop_stats,
     rejected,
+    st.none() | floats(0, 100),
+    st.none() | floats(0, 5),
 )
 events = st.builds(
     Event,
@@ -186,6 +189,7 @@ events = st.builds(
     floats(0, 1),
     floats(0, 100),
     st.none() | st.sampled_from(Trigger),
+    st.none() | floats(0, 100),
 )
 plant_statuses = st.builds(PlantStatus, u64, i63, times, st.booleans(), i63, i63, i63, rejected)
 tick_dones = st.builds(

@@ -32,5 +32,7 @@ class TickOutput:
     tick: int
     commands: tuple[Command, ...]  # exactly one per robot of the formation, in formation order
     robots: tuple[RobotStatus, ...]  # one per robot, in formation order
-    events: tuple[Event, ...]  # mode transitions of this tick, in order
+    events: tuple[Event, ...]  # mode transitions (and notices) of this tick, in order
     replies: tuple[GoalReply, ...]  # one per request of the input, same order
+    min_separation_m: float | None = None  # closest two robot centres this tick (measured)
+    pace_mps: float | None = None  # the goal holder's speed cap when the slowest robot binds

@@ -8,6 +8,7 @@ knows nothing of files or command lines: the service builds a `CoreConfig` from 
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -16,6 +17,13 @@ from controller.core.kinematics import RobotLimits
 from controller.core.table import OutOfRangePolicy
 from protocol.errors import ConfigError
 from protocol.messages import Strategy, Waypoint
+
+
+class Law(enum.StrEnum):
+    """Which control law turns a pose and a desired pose into a command."""
+
+    PAPER = "paper"  # the paper's go-to-point law (controller.core.law)
+    TRACKING = "tracking"  # Kanayama tracking with feedforward of the moving place
 
 
 def _f(default: Any, unit: str, doc: str) -> Any:
@@ -54,6 +62,47 @@ class CoreConfig:
         "leader at full speed could never close a gap, nor keep up when a fault takes part of "
         "its speed (the paper's kinematic model has no speed limit at all)",
     )
+    law: Law = _f(
+        Law.TRACKING,
+        "—",
+        "`tracking`: Kanayama trajectory tracking with feedforward of how each robot's place "
+        "moves (the paper's point law once the place stands still); `paper`: the paper's point "
+        "law throughout. Chosen by measurement (docs/CONTROLLER.md, Control quality)",
+    )
+    k_x: float = _f(
+        3.0, "1/s", "tracking law: along-track error → speed (v = v_r cos e_θ + x·k_x·e_x)"
+    )
+    k_y: float = _f(
+        15.0, "1/m²", "tracking law: cross-track error → turn rate, per m/s of the place's speed"
+    )
+    k_theta: float = _f(
+        8.0, "1/m", "tracking law: heading error → turn rate, per m/s of the place's speed"
+    )
+    track_capture_m: float = _f(
+        1.0,
+        "m",
+        "tracking law: within this distance of its place (and facing within 90° of its heading) "
+        "a robot tracks it; farther out it catches up with the point law plus feedforward",
+    )
+    pursuit_lookahead_m: float = _f(
+        2.0,
+        "m",
+        "tracking law: the goal holder pursues the point this far ahead on its route's polyline "
+        "(a smooth curve the formation can follow), and approaches the last waypoint with the "
+        "point law from this far out",
+    )
+    pursuit_margin: float = _f(
+        0.8,
+        "—",
+        "tracking law: in a turn the goal holder slows so that the formation's farthest place "
+        "moves at most this fraction of the robots' top speed",
+    )
+    v_track_min_mps: float = _f(
+        0.05,
+        "m/s",
+        "below this speed of its place a robot is brought to rest on it by the point law (the "
+        "tracking law cannot steer out a lateral error of a place that does not move)",
+    )
     x_nom: float = _f(1.0, "—", "nominal scalar gain x: the gains k1, k3 as given")
     x_max: float = _f(
         5.0,
@@ -64,7 +113,10 @@ class CoreConfig:
     )
     # --- compensation (paper §9) ----------------------------------------------------------
     strategy: Strategy = _f(
-        Strategy.TABLE, "—", "`table`: the paper's gain scheduling; `off`: gain stays x_nom"
+        Strategy.TABLE,
+        "—",
+        "`table`: the paper's gain scheduling; `inverse`: the command divided by 1 − γ̂ (the loss "
+        "cancelled within the robot's limits); `off`: gain stays x_nom",
     )
     target_settling_s: float = _f(
         2.0,
@@ -210,6 +262,38 @@ class CoreConfig:
     stuck_min_change_radps: float = _f(
         0.1, "rad/s", "see stuck_min_change_mps: the same for the turn rate"
     )
+    # --- keeping robots apart, and the pace of the weakest ----------------------------------
+    safety: bool = _f(
+        True,
+        "—",
+        "the pairwise barrier (controller.core.safety) between the law and the limits: the "
+        "commands closest to the law's that keep every pair at least safety_clearance_m apart",
+    )
+    safety_clearance_m: float = _f(
+        0.5,
+        "m",
+        "closest two robot centres may come: the chassis' circumscribed diameter (0.39 m) plus "
+        "a margin for the acceleration limit the barrier does not see",
+    )
+    safety_lookahead_m: float = _f(
+        0.15,
+        "m",
+        "the barrier steers a point this far ahead of each robot's centre: 15 cm keeps the turn "
+        "rates it asks for within what the wheels give (5 cm asked for 20 rad/s)",
+    )
+    safety_gain_per_s: float = _f(
+        3.0, "1/s", "γ of the barrier: how fast a pair may close on the clearance"
+    )
+    safety_sensing_m: float = _f(
+        2.0, "m", "pairs farther apart than this are not constrained (the barrier is local)"
+    )
+    pace_margin: float = _f(
+        0.8,
+        "—",
+        "the goal holder's speed is held to this fraction of the slowest robot's deliverable "
+        "speed (its top speed × (1 − γ̂)) while that is below the leader's cap, so every "
+        "robot keeps its place",
+    )
     # --- the way back from FAILED ------------------------------------------------------------
     probe_interval_s: float = _f(
         5.0,
@@ -322,6 +406,18 @@ class CoreConfig:
             "probe_speed_mps",
             "probe_duration_s",
             "probe_clearance_m",
+            "k_x",
+            "k_y",
+            "k_theta",
+            "v_track_min_mps",
+            "pursuit_lookahead_m",
+            "track_capture_m",
+            "pursuit_margin",
+            "safety_clearance_m",
+            "safety_lookahead_m",
+            "safety_gain_per_s",
+            "safety_sensing_m",
+            "pace_margin",
             "push_sigma",
             "clear_threshold",
             "converge_se",
@@ -385,6 +481,14 @@ class CoreConfig:
                 "thresholds must satisfy clear_threshold < detect_threshold < gamma_fail <= 1, "
                 f"got {self.clear_threshold}, {self.detect_threshold}, {self.gamma_fail}"
             )
+        if not isinstance(self.law, Law):
+            raise ConfigError(f"law must be a Law, got {self.law!r}")
+        if not isinstance(self.safety, bool):
+            raise ConfigError(f"safety must be true or false, got {self.safety!r}")
+        if self.pursuit_margin > 1.0:
+            raise ConfigError(f"pursuit_margin must be in (0, 1], got {self.pursuit_margin}")
+        if self.pace_margin > 1.0:
+            raise ConfigError(f"pace_margin must be in (0, 1], got {self.pace_margin}")
         if not isinstance(self.strategy, Strategy):
             raise ConfigError(f"strategy must be a Strategy, got {self.strategy!r}")
         if not isinstance(self.out_of_range, OutOfRangePolicy):

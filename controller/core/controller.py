@@ -18,7 +18,7 @@ from collections.abc import Iterable
 
 from controller.core.api import TickInput, TickOutput
 from controller.core.channel import RobotChannel, Watch
-from controller.core.config import CoreConfig
+from controller.core.config import CoreConfig, Law
 from controller.core.formation import Formation
 from controller.core.gains import GainResolution
 from controller.core.kinematics import Pose2
@@ -26,10 +26,13 @@ from controller.core.modes import Evidence
 from controller.core.placement import Placement
 from controller.core.policy import RESOLVED, ModePolicy, Robot
 from controller.core.probe import Probe, ProbePhase
+from controller.core.pursuit import pursue, pursued_point
+from controller.core.safety import SafetySettings, safe_commands
 from controller.core.screen import Exclusion, nearest_neighbours
 from controller.core.settling import SettleTracker
 from controller.core.shaper import CommandShaper
 from controller.core.table import CoefficientTable
+from controller.core.tracking_law import reference_twist
 from protocol.errors import ConfigError
 from protocol.messages import (
     Command,
@@ -40,6 +43,7 @@ from protocol.messages import (
     RobotState,
     RobotStatus,
     Strategy,
+    Trigger,
     Twist,
     Waypoint,
 )
@@ -79,6 +83,14 @@ class Controller:
             initial_goal=config.initial_goal,
         )
         self._shaper = CommandShaper(config)
+        self._safety = SafetySettings(
+            clearance_m=config.safety_clearance_m,
+            lookahead_m=config.safety_lookahead_m,
+            gain_per_s=config.safety_gain_per_s,
+            sensing_m=config.safety_sensing_m,
+            iterations=50,
+        )
+        self._pace_mps: float | None = None
         self._plant_session: int | None = None
         self._tick = 0
         self._t = 0.0
@@ -145,17 +157,23 @@ class Controller:
                     self._ingest(self._robots[rid], latest[rid], now, near.get(rid))
         self._check_stale(inputs.plant_alive, now)
         self._disturb(self._place.set_failed(r for r in self._order if self._failed(r)))
-        if self._place.advance_route(self._pose_of):
+        if self._place.advance_route(self._pose_of, self.config.law is Law.TRACKING):
             self._disturb(self._order)
         self._place.begin_tick(self._pose_of)
         answers = self._command_tick()
-        commands = tuple(self._command(self._robots[rid], answers) for rid in self._order)
+        pace = self._pace()
+        self._announce_pace(pace)
+        wanted = {rid: self._shape(self._robots[rid], pace) for rid in self._order}
+        safe, min_sep = self._keep_apart(wanted)
+        commands = tuple(self._send(self._robots[rid], *safe[rid], answers) for rid in self._order)
         return TickOutput(
             tick=inputs.tick,
             commands=commands,
             robots=tuple(self._status(self._robots[rid]) for rid in self._order),
             events=tuple(self._policy.events),
             replies=replies,
+            min_separation_m=min_sep,
+            pace_mps=pace,
         )
 
     # --- requests ------------------------------------------------------------------------
@@ -233,21 +251,167 @@ class Controller:
             self._policy.lose(robot, plant_alive, quiet, last is not None)
 
     # --- commands --------------------------------------------------------------------------
-    def _command(self, robot: Robot, answers: int) -> Command:
-        track = robot.ch.track
-        pose = track.pose
+    def _pace(self) -> float | None:
+        """The goal holder's delivered-speed cap while the slowest other robot cannot follow the
+        usual one: `pace_margin` of its deliverable speed, its top speed × (1 − γ̂)."""
+        cfg = self.config
+        holder = self._place.holder()
+        slowest = min(
+            (cfg.limits.v_max_mps * (1.0 - r.ch.est.gamma) for r in self._robots.values()
+             if r.mode in RESOLVED and r.id != holder),
+            default=math.inf,
+        )  # fmt: skip
+        pace = cfg.pace_margin * slowest
+        return pace if pace < cfg.leader_speed_max_mps else None
+
+    def _announce_pace(self, pace: float | None) -> None:
+        """A `pace` notice on the goal holder when the pace starts, moves by 5 cm/s from what
+        was announced, or ends."""
+        was = self._pace_mps
+        moved = (was is None) != (pace is None) or (
+            was is not None and pace is not None and abs(pace - was) >= 0.05
+        )
+        holder = self._place.holder()
+        if not moved or holder is None:
+            return
+        self._pace_mps = pace
+        why = (
+            "the formation moves at its usual pace again"
+            if pace is None
+            else f"the formation slows to {pace:.2f} m/s: its slowest robot keeps its place"
+        )
+        self._policy.notice(self._robots[holder], Trigger.PACE, why, self._clock_t())
+
+    def _reference_motion(self, rid: str) -> tuple[float, float, float | None]:
+        """How `rid`'s place moves: its reference's measured speed along its heading and the
+        goal holder's turn rate (every frame's heading is the holder's plus fixed offsets),
+        carried through the offset. (0, 0) for the goal holder: its waypoints stand still."""
+        placed = self._place.placed_in(rid)
+        holder = self._place.holder()
+        if placed is None or holder is None:
+            return 0.0, 0.0, None
+        ref, frame, offset = placed
+        ref_state = self._robots[ref].ch.track.state
+        top = self._robots[holder].ch.track.state
+        if ref_state is None or top is None:
+            return 0.0, 0.0, None
+        return reference_twist(
+            frame,
+            float(ref_state.twist.v),
+            float(top.twist.w),
+            offset,
+            float(ref_state.pose.theta),
+        )
+
+    def _shape(self, robot: Robot, pace: float | None) -> tuple[float, float]:
+        """The command the law and the shaping rules give `robot`, before the safety layer."""
+        pose = robot.ch.track.pose
         desired = self._place.desired(robot.id)
         v = w = 0.0
         if pose is not None and desired is not None:
-            out = self._shaper.law(pose, desired, robot.gain)
+            v_ref, w_ref, path = self._reference_motion(robot.id)
+            target = desired if path is None else Pose2(desired.x, desired.y, path)
+            out = self._shaper.law(pose, target, robot.gain, v_ref, w_ref)
+            if not self._shaper.tracks(v_ref):
+                out = self._shaper.law(pose, desired, robot.gain, v_ref, w_ref)
             robot.error_m = out.distance_m
-            robot.settle.update(out.distance_m)
-            if robot.mode not in (Mode.STALE, Mode.FAILED):
-                v, w = self._shaper.drive(out, robot.loss, self._place.is_holder(robot.id))
+            if robot.settle.update(out.distance_m):
+                self._announce_settled(robot)
+            holder = self._place.is_holder(robot.id)
+            pursuit = self._pursuit(robot, pose, pace) if holder else None
+            if robot.mode in (Mode.STALE, Mode.FAILED):
+                pass
+            elif pursuit is not None:
+                v, w = pursuit
+            else:
+                v, w = self._shaper.drive(
+                    out,
+                    robot.loss,
+                    holder,
+                    tracking=self._shaper.tracks(v_ref),
+                    cancel=self.config.strategy is Strategy.INVERSE,
+                    pace_mps=pace,
+                )
         else:
             robot.settle.reset()
         if robot.mode is Mode.FAILED:
             v, w = self._probe(robot)
+        return v, w
+
+    def _pursuit(self, robot: Robot, pose: Pose2, pace: float | None) -> tuple[float, float] | None:
+        """The goal holder's command along its route (tracking law), or None for the final
+        approach to the last waypoint (the point law's) and for the paper's law."""
+        cfg = self.config
+        start = self._place.route_start
+        route = self._place.route
+        if cfg.law is not Law.TRACKING or start is None or not route:
+            return None
+        target, rest = pursued_point((pose.x, pose.y), start, route, cfg.pursuit_lookahead_m)
+        if rest <= 0.0:
+            return None
+        loss = robot.loss
+        keep = 1.0 - loss if loss < 1.0 else 1.0
+        # Speeds here are delivered speeds; a compensated holder is commanded 1/(1 − γ̂) more.
+        cap = self._shaper.leader_cap(0.0, pace)
+        v, w = pursue(
+            pose,
+            target,
+            cap,
+            cfg.limits.v_max_mps,
+            self._place.reach_m,
+            cfg.pursuit_margin,
+            robot.gain * cfg.k3,
+        )
+        return v / keep, w
+
+    def _announce_settled(self, robot: Robot) -> None:
+        if robot.announced or robot.mode not in RESOLVED:
+            return
+        robot.announced = True
+        now = self._clock_t()
+        took = max(0.0, now - robot.disturbed_t)
+        promised = robot.resolution.predicted_settling_s if robot.resolution else math.nan
+        why = f"settled {took:.2f} s after the last change; promised {promised:.2f} s"
+        self._policy.notice(robot, Trigger.SETTLED, why, now, achieved_settling_s=took)
+
+    def _keep_apart(
+        self, wanted: dict[str, tuple[float, float]]
+    ) -> tuple[dict[str, tuple[float, float]], float | None]:
+        """The safety layer over every robot with a pose, and the closest two robot centres
+        this tick. The barrier reasons about the motion robots *deliver*: a compensated robot's
+        command is scaled by 1 − γ̂ going in and back coming out, and a robot that is not
+        steered (STALE, FAILED) moves as it was last measured to."""
+        ids = [rid for rid in self._order if self._pose_of(rid) is not None]
+        if len(ids) < 2:
+            return wanted, None
+        poses = [p for rid in ids if (p := self._pose_of(rid)) is not None]
+        movable: list[bool] = []
+        delivered: list[tuple[float, float]] = []
+        keeps: list[float] = []
+        for rid in ids:
+            robot = self._robots[rid]
+            steered = self.config.safety and robot.mode not in (Mode.STALE, Mode.FAILED)
+            keep = 1.0 - robot.loss if robot.loss < 1.0 else 1.0
+            state = robot.ch.track.state
+            if not steered and state is not None:
+                delivered.append((float(state.twist.v), float(state.twist.w)))
+            else:
+                # What the robot can do at all: the barrier's answer then stays near feasible.
+                v, w = self.config.limits.saturate(*wanted[rid])
+                delivered.append((v * keep, w))
+            movable.append(steered)
+            keeps.append(keep)
+        result = safe_commands(poses, delivered, movable, self._safety)
+        safe = dict(wanted)
+        for rid, steered, keep, (v, w), before in zip(
+            ids, movable, keeps, result.commands, delivered, strict=True
+        ):
+            if steered and (v, w) != before:
+                safe[rid] = (v / keep, w)
+        return safe, result.min_separation_m
+
+    def _send(self, robot: Robot, v: float, w: float, answers: int) -> Command:
+        track = robot.ch.track
         v, w = track.limited(v, w)
         seq = track.record(v, w)
         return Command(robot.id, self.session, seq, answers, Twist(v, w))
@@ -296,6 +460,11 @@ class Controller:
             settled=robot.settle.settled,
             v=track.cmd_v,
             w=track.cmd_w,
+            predicted_settling_s=(
+                robot.resolution.predicted_settling_s
+                if robot.resolution is not None and robot.mode in RESOLVED
+                else None
+            ),
         )
 
     # --- helpers -----------------------------------------------------------------------------
@@ -306,8 +475,9 @@ class Controller:
         return self._robots[rid].mode is Mode.FAILED
 
     def _disturb(self, robots: Iterable[str]) -> None:
+        now = self._clock_t()
         for rid in robots:
-            self._robots[rid].settle.reset()
+            self._robots[rid].disturb(now)
 
     def _clock_t(self) -> float:
         """Now on the plant's clock: the newest plant time seen, advanced by the controller

@@ -25,6 +25,7 @@ from protocol.errors import FtcError
 from protocol.messages import Mode, Trigger
 
 __all__ = [
+    "NOTICES",
     "TRANSITIONS",
     "Entry",
     "Evidence",
@@ -36,6 +37,10 @@ __all__ = [
     "decide",
     "markdown_table",
 ]
+
+
+# Triggers of events that report something and change no mode (from_mode == to_mode).
+NOTICES = frozenset({Trigger.CONTACT, Trigger.SETTLED, Trigger.PACE})
 
 
 class IllegalTransition(FtcError):

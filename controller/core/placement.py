@@ -11,6 +11,7 @@ This module knows nothing of modes, gains or messages other than `Waypoint`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable, Sequence
 
 from controller.core.formation import Formation, Reference
@@ -24,7 +25,7 @@ PoseOf = Callable[[str], Pose2 | None]
 class Placement:
     """The formation's references and route, and the desired poses derived from them."""
 
-    __slots__ = ("formation", "_route", "_failed", "_refs", "_memo", "_pose_of")
+    __slots__ = ("formation", "_route", "_failed", "_refs", "_memo", "_pose_of", "reach_m")
 
     def __init__(
         self, *, formation: Formation, waypoint_tol_m: float, initial_goal: Waypoint | None
@@ -35,6 +36,14 @@ class Placement:
         self._refs: dict[str, Reference] = formation.references(self._failed)
         self._memo: dict[str, Pose2 | None] = {}
         self._pose_of: PoseOf = lambda _rid: None
+        # The farthest any place is from the root's: how fast a turn of the root moves it.
+        places = (formation.placement(rid) for rid in formation.robots)
+        self.reach_m = max((math.hypot(p.x, p.y) for p in places), default=0.0)
+
+    @property
+    def route_start(self) -> tuple[float, float] | None:
+        """Where the holder's current leg began (None before the route was first advanced)."""
+        return self._route.start
 
     @property
     def route(self) -> tuple[Waypoint, ...]:
@@ -70,10 +79,11 @@ class Placement:
         self._refs = self.formation.references(frozen)
         return [rid for rid, ref in self._refs.items() if old.get(rid) != ref]
 
-    def advance_route(self, pose_of: PoseOf) -> bool:
-        """Advance the route when its holder has reached the current waypoint; True if it did."""
+    def advance_route(self, pose_of: PoseOf, pass_by: bool = False) -> bool:
+        """Advance the route when its holder has reached (or, `pass_by`, passed) the current
+        waypoint; True if it did."""
         holder = self.holder()
-        return holder is not None and self._route.advance(pose_of(holder))
+        return holder is not None and self._route.advance(pose_of(holder), pass_by)
 
     def begin_tick(self, pose_of: PoseOf) -> None:
         """Desired poses are computed afresh each tick from these measured poses."""
@@ -96,6 +106,15 @@ class Placement:
             desired = None if anchor is None else compose(anchor, ref.offset)
         self._memo[rid] = desired
         return desired
+
+    def placed_in(self, rid: str) -> tuple[str, Pose2, Pose2] | None:
+        """(reference robot, the frame `rid`'s place is in, the offset) this tick; None for the
+        goal holder, and for a robot without a reference or whose reference has no pose."""
+        ref = self._refs.get(rid)
+        if ref is None or ref.ref is None:
+            return None
+        frame = self._frame(ref.ref)
+        return None if frame is None else (ref.ref, frame, ref.offset)
 
     def _frame(self, rid: str) -> Pose2 | None:
         """The frame `rid`'s children are placed in (see the module docs)."""

@@ -41,10 +41,18 @@ class Robot:
     resolution: GainResolution | None = None
     gamma_used: float = 0.0  # the γ̂ the gain in force was resolved for
     error_m: float = 0.0
+    disturbed_t: float = 0.0  # plant time of the last disturbance (settling is measured from it)
+    announced: bool = False  # its settling since that disturbance has been reported
 
     @property
     def mode(self) -> Mode:
         return self.machine.mode
+
+    def disturb(self, t: float) -> None:
+        """A goal, mode or reference change at plant time `t`: settling is measured afresh."""
+        self.settle.reset()
+        self.disturbed_t = t
+        self.announced = False
 
     @property
     def loss(self) -> float:
@@ -153,28 +161,33 @@ class ModePolicy:
             )
         elif evidence.clearing:
             self.take(robot, evidence, reasons.clear(cfg, gamma, ch.clear_run), t)
-        elif cfg.strategy is Strategy.TABLE:
+        elif cfg.strategy is not Strategy.OFF:
             if robot.mode is Mode.DETECTED:
                 if converged:
                     self.resolve(robot, t, "estimate converged")
-            elif abs(gamma - robot.gamma_used) >= cfg.regain_delta:
+            elif (
+                cfg.strategy is Strategy.TABLE and abs(gamma - robot.gamma_used) >= cfg.regain_delta
+            ):
                 self.resolve(robot, t, "γ̂ moved")
 
     def resolve(self, robot: Robot, t: float, why: str) -> None:
         cfg = self.config
         est = robot.ch.est
+        # `inverse` cancels the loss in the command and keeps the nominal gain: what it
+        # promises is the healthy robot's settling time.
+        inverse = cfg.strategy is Strategy.INVERSE
         res = resolve_gain(
             self.table,
-            est.gamma,
+            0.0 if inverse else est.gamma,
             self.target_s,
             cfg.x_nom,
-            cfg.x_max,
+            cfg.x_nom if inverse else cfg.x_max,
             cfg.out_of_range,
             plateau_eps_s=cfg.plateau_eps_s,
         )
         robot.resolution = res
         robot.gamma_used = est.gamma
-        evidence = Evidence(resolved=True, saturated=res.saturated)
+        evidence = Evidence(resolved=True, saturated=res.saturated and not inverse)
         text = reasons.resolution(why, est.gamma, est.se, est.since_restart, res)
         if not self.take(robot, evidence, text, t):
             robot.gain = res.x  # the same mode: a new gain, no event
@@ -191,7 +204,7 @@ class ModePolicy:
         when = self._clock() if t is None else t
         self._enter(robot, row.entry, when, onset)
         self._emit(robot, row.trigger, before, row.target, reason, when)
-        robot.settle.reset()
+        robot.disturb(when)
         if Entry.RESOLVE_AGAIN in row.entry:
             self.resolve(robot, when, "resumed")
         return row
@@ -217,12 +230,26 @@ class ModePolicy:
             elif action is Entry.ZERO_RUNS:
                 ch.clear_run = ch.fail_run = 0
 
-    def notice(self, robot: Robot, trigger: Trigger, reason: str, t: float) -> None:
+    def notice(
+        self,
+        robot: Robot,
+        trigger: Trigger,
+        reason: str,
+        t: float,
+        achieved_settling_s: float | None = None,
+    ) -> None:
         """An event that is not a transition: the mode stays as it is."""
-        self._emit(robot, trigger, robot.mode, robot.mode, reason, t)
+        self._emit(robot, trigger, robot.mode, robot.mode, reason, t, achieved_settling_s)
 
     def _emit(
-        self, robot: Robot, trigger: Trigger, before: Mode, after: Mode, reason: str, t: float
+        self,
+        robot: Robot,
+        trigger: Trigger,
+        before: Mode,
+        after: Mode,
+        reason: str,
+        t: float,
+        achieved_settling_s: float | None = None,
     ) -> None:
         self.events.append(
             Event(
@@ -237,6 +264,7 @@ class ModePolicy:
                 gamma_est=robot.ch.est.gamma,
                 gain=robot.gain,
                 trigger=trigger,
+                achieved_settling_s=achieved_settling_s,
             )
         )
         self._event_seq += 1

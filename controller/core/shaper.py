@@ -11,9 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from controller.core.config import CoreConfig
+from controller.core.config import CoreConfig, Law
 from controller.core.kinematics import Pose2
 from controller.core.law import LawOutput, control
+from controller.core.tracking_law import TrackingGains, track
 
 STOP_MARGIN = 0.8  # of the wheels' deceleration, for a stop made of discrete 10 ms steps
 
@@ -28,20 +29,51 @@ class Shaped:
 class CommandShaper:
     """The shaping rules, tuned by the core's config."""
 
-    __slots__ = ("config",)
+    __slots__ = ("config", "_gains")
 
     def __init__(self, config: CoreConfig) -> None:
         self.config = config
+        self._gains = TrackingGains(
+            config.k_x, config.k_y, config.k_theta, config.v_track_min_mps, config.track_capture_m
+        )
 
-    def law(self, pose: Pose2, desired: Pose2, gain: float) -> LawOutput:
+    def tracks(self, v_ref_mps: float) -> bool:
+        """Whether the tracking law (not the point law) drives toward a place moving this fast."""
+        return self.config.law is Law.TRACKING and abs(v_ref_mps) >= self.config.v_track_min_mps
+
+    def law(
+        self, pose: Pose2, desired: Pose2, gain: float, v_ref_mps: float, w_ref_radps: float
+    ) -> LawOutput:
+        """The control law in use toward `desired`, which moves with (v_ref, w_ref)."""
         cfg = self.config
+        if self.tracks(v_ref_mps):
+            return track(
+                pose, desired, v_ref_mps, w_ref_radps, gain, self._gains, cfg.k1, cfg.k3,
+                cfg.epsilon_m,
+            )  # fmt: skip
         return control(pose, desired, cfg.k1, cfg.k3, gain, cfg.epsilon_m)
 
-    def drive(self, out: LawOutput, loss: float, holder: bool) -> tuple[float, float]:
-        """The law's command, stoppable and, for the goal holder, capped. `loss` is the loss of
-        effectiveness compensated (γ̂ when COMPENSATED or SATURATED, else 0)."""
-        v, w = self._stoppable(out.v_mps, out.w_radps, out.distance_m, out.psi_rad, loss)
-        cap = self.leader_cap(loss)
+    def drive(
+        self,
+        out: LawOutput,
+        loss: float,
+        holder: bool,
+        *,
+        tracking: bool = False,
+        cancel: bool = False,
+        pace_mps: float | None = None,
+    ) -> tuple[float, float]:
+        """The law's command, shaped. `loss` is the loss of effectiveness compensated (γ̂ when
+        COMPENSATED or SATURATED, else 0); `cancel` divides the speed by 1 − loss (strategy
+        `inverse`); a place in motion (`tracking`) is followed, not stopped at, so the stopping
+        caps do not apply; the goal holder is capped, at `pace_mps` (delivered) when the
+        slowest robot needs it."""
+        v, w = out.v_mps, out.w_radps
+        if cancel and loss < 1.0:
+            v /= 1.0 - loss
+        if not tracking:
+            v, w = self._stoppable(v, w, out.distance_m, out.psi_rad, loss)
+        cap = self.leader_cap(loss, pace_mps)
         if holder and abs(v) > cap:
             # The goal holder drives slower than the others can, keeping the curvature,
             # so that followers can close up, and a faulty follower can keep up.
@@ -70,11 +102,14 @@ class CommandShaper:
             w = math.copysign(w_cap, w)
         return v, w
 
-    def leader_cap(self, loss: float) -> float:
+    def leader_cap(self, loss: float, pace_mps: float | None = None) -> float:
         """The goal holder's commanded-speed cap. Compensating a loss γ̂ raises it to
         cap/(1 − γ̂), so the speed the robot delivers is the cap again: the cap is this
-        project's addition and must not undo the paper's compensation of a faulty leader."""
+        project's addition and must not undo the paper's compensation of a faulty leader.
+        `pace_mps` lowers the delivered cap to what the slowest robot can follow."""
         cap = self.config.leader_speed_max_mps
+        if pace_mps is not None:
+            cap = min(cap, pace_mps)
         if loss < 1.0:
             cap /= 1.0 - loss
         return min(cap, self.config.limits.v_max_mps)

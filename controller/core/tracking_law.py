@@ -12,9 +12,13 @@ in the robot's frame
     ω = ω_r + v_r (x·k_y·e_y + x·k_θ·sin e_θ)
 
 the scalar gain x scaling the feedback terms only (the feedforward is what the reference does,
-whatever the gain). It cannot steer out a lateral error of a reference that does not move
-(ω then has no term in e_y), so for |v_r| below `v_track_min_mps` the paper's point law takes
-over and brings the robot to rest on its place.
+whatever the gain). The law is only locally stable: a robot facing away from its place (|e_θ|
+near π) would drive backwards in step with it for ever, and a far one comes back slowly. So
+beyond `capture_m` of its place, or facing more than 90° away from its heading, the robot is
+steered by the paper's point law toward the place plus the place's own motion as feedforward
+(v += v_r·cos(θ_r − θ), ω += ω_r), which turns it toward the place and catches up. It cannot
+steer out a lateral error of a reference that does not move (ω then has no term in e_y), so for
+|v_r| below `v_track_min_mps` the paper's point law alone brings the robot to rest on its place.
 
 The reference's motion comes from the formation: a follower's place is its reference's frame
 composed with an offset, and the frame moves with its reference robot. `reference_twist` carries
@@ -36,6 +40,7 @@ class TrackingGains:
     k_y: float  # 1/m²: cross-track error → turn rate, per m/s of reference speed
     k_theta: float  # 1/m: heading error → turn rate, per m/s of reference speed
     v_track_min_mps: float  # below this reference speed the point law takes over
+    capture_m: float  # beyond this distance from its place the robot catches up first
 
 
 def reference_twist(
@@ -44,18 +49,27 @@ def reference_twist(
     frame_w_radps: float,
     offset: Pose2,
     motion_heading_rad: float,
-) -> tuple[float, float]:
-    """(v_r, ω_r) of the place at `offset` in a frame that moves with speed `frame_v_mps`
-    along `motion_heading_rad` (the reference robot's heading) and turns at `frame_w_radps`:
-    the velocity of that point, projected on the place's heading θ_frame + dθ (a unicycle
-    reference cannot move sideways), and the frame's turn rate."""
+) -> tuple[float, float, float]:
+    """(v_r, ω_r, θ_r) of the place at `offset` in a frame that moves with speed `frame_v_mps`
+    along `motion_heading_rad` (the reference robot's heading) and turns at `frame_w_radps`.
+    In a turn a place beside or behind the turning point moves partly sideways to the frame's
+    heading, so the unicycle the robot tracks heads along the place's path: θ_r the direction
+    of the place's velocity, v_r its speed (signed: negative when the place backs up), ω_r the
+    frame's turn rate (the velocity of a point of a rigid frame turns with it)."""
     c, s = math.cos(frame.theta), math.sin(frame.theta)
     rx = c * offset.x - s * offset.y  # the offset in the world frame
     ry = s * offset.x + c * offset.y
     vx = frame_v_mps * math.cos(motion_heading_rad) - frame_w_radps * ry
     vy = frame_v_mps * math.sin(motion_heading_rad) + frame_w_radps * rx
     heading = frame.theta + offset.theta
-    return vx * math.cos(heading) + vy * math.sin(heading), frame_w_radps
+    speed = math.hypot(vx, vy)
+    if speed <= 1e-9:
+        return 0.0, frame_w_radps, heading
+    along = vx * math.cos(heading) + vy * math.sin(heading)
+    path = math.atan2(vy, vx)
+    if along < 0.0:  # the place backs up: a unicycle reversing along the path
+        return -speed, frame_w_radps, wrap(path + math.pi)
+    return speed, frame_w_radps, path
 
 
 def track(
@@ -79,6 +93,14 @@ def track(
     e_x = c * dx + s * dy
     e_y = -s * dx + c * dy
     e_th = wrap(reference.theta - pose.theta)
+    if math.hypot(dx, dy) > gains.capture_m or abs(e_th) > math.pi / 2:
+        out = control(pose, reference, k1, k3, gain, epsilon_m)
+        return LawOutput(
+            out.v_mps + v_r_mps * math.cos(e_th),
+            out.w_radps + w_r_radps,
+            out.distance_m,
+            out.psi_rad,
+        )
     v = v_r_mps * math.cos(e_th) + gain * gains.k_x * e_x
     w = w_r_radps + v_r_mps * (gain * gains.k_y * e_y + gain * gains.k_theta * math.sin(e_th))
     return LawOutput(v, w, math.hypot(dx, dy), e_th)

@@ -6,6 +6,7 @@ Knows nothing of Zenoh. The experiments themselves live in lab.calibration.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -18,7 +19,7 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
-from controller.core.config import CoreConfig
+from controller.core.config import CoreConfig, Law
 from controller.core.formation import default_formation
 from controller.files import load_formation
 from lab.calibration.experiment import Setup
@@ -54,6 +55,10 @@ Jobs = Annotated[
     int | None, typer.Option("--jobs", help="Worker processes (default: one per CPU).")
 ]
 JsonOut = Annotated[bool, typer.Option("--json", help="Print JSON (and no progress bar).")]
+DEFAULT_LAW = CoreConfig().law
+LawOption = Annotated[
+    Law, typer.Option("--law", help="The control law of the trials (the controller's default).")
+]
 PlotDir = Annotated[Path | None, typer.Option("--plot", help="Write PNG figures into DIR.")]
 
 
@@ -128,12 +133,16 @@ def make_setup(
     goal_ahead_m: float,
     settle_floor_m: float | None,
     base: CoreConfig | None = None,
+    law: Law | None = None,
 ) -> Setup:
     """The experiment setup from the command line's files and values. Raises ConfigError."""
+    config = base or CoreConfig()
+    if law is not None:
+        config = dataclasses.replace(config, law=law)
     return Setup(
         scene=load_scene(scene) if scene else default_scene(),
         formation=load_formation(formation) if formation else default_formation(),
-        base=base or CoreConfig(),
+        base=config,
         horizon_s=horizon_s,
         goal_ahead_m=goal_ahead_m,
         settle_floor_m=settle_floor_m,

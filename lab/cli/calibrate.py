@@ -22,11 +22,13 @@ from lab.calibration.report import (
 )
 from lab.calibration.sweep import Calibration, FitRange, Grid, Metric, calibrate
 from lab.cli._calibration import (
+    DEFAULT_LAW,
     FormationFile,
     GoalAhead,
     Horizon,
     Jobs,
     JsonOut,
+    LawOption,
     Levels,
     PlotDir,
     SceneFile,
@@ -78,6 +80,7 @@ def calibrate_command(
     ] = None,
     plot: PlotDir = None,
     json_out: JsonOut = False,
+    law: LawOption = DEFAULT_LAW,
 ) -> None:
     """Sweep gains × fault levels × seeds, fit y = a·e^(−b·x) + c per level, write the table."""
     try:
@@ -90,6 +93,7 @@ def calibrate_command(
             horizon_s=horizon,
             goal_ahead_m=goal_ahead,
             settle_floor_m=settle_floor,
+            law=law,
         )
     except ConfigError as exc:
         raise fail(str(exc), EXIT_REFUSED) from None

@@ -25,11 +25,13 @@ from lab.calibration.report import (
 )
 from lab.calibration.studies import LOSS_LEVELS, Arm, compensation_study, loss_study
 from lab.cli._calibration import (
+    DEFAULT_LAW,
     FormationFile,
     GoalAhead,
     Horizon,
     Jobs,
     JsonOut,
+    LawOption,
     PlotDir,
     SceneFile,
     Seeds,
@@ -71,6 +73,7 @@ def loss(
     jobs: Jobs = None,
     plot: PlotDir = None,
     json_out: JsonOut = False,
+    law: LawOption = DEFAULT_LAW,
 ) -> None:
     """Table 5: every robot's settling time against actuation loss, at the nominal gain."""
     try:
@@ -82,6 +85,7 @@ def loss(
             horizon_s=horizon,
             goal_ahead_m=goal_ahead,
             settle_floor_m=settle_floor,
+            law=law,
         )
         if not 1e-3 <= gain <= 1e3:
             raise ConfigError(f"--gain must be in [0.001, 1000], got {gain:g}")
@@ -133,6 +137,7 @@ def compensation(
     jobs: Jobs = None,
     plot: PlotDir = None,
     json_out: JsonOut = False,
+    law: LawOption = DEFAULT_LAW,
 ) -> None:
     """Fault at runtime on a settled formation: settling time with `table` against `off`."""
     try:
@@ -146,6 +151,7 @@ def compensation(
             goal_ahead_m=goal_ahead,
             settle_floor_m=settle_floor,
             base=base,
+            law=law,
         )
         faulty = _robots(robots, setup.formation.robots)
     except ConfigError as exc:

@@ -37,10 +37,13 @@ class Trigger(enum.StrEnum):
     RECOVER = "recover"  # a FAILED robot's probe move showed it healthy
     OPERATOR = "operator"  # an operator's reset request (`ftc-controller reset`)
     CONTACT = "contact"  # notice: touching another robot; its samples are not evidence
+    SETTLED = "settled"  # notice: a compensated robot settled (achieved_settling_s says when)
+    PACE = "pace"  # notice: the formation's speed follows what its weakest robot can deliver
 
 
 class Strategy(enum.StrEnum):
     TABLE = "table"  # the paper's method: gain from the interpolated coefficient table
+    INVERSE = "inverse"  # the command divided by (1 − γ̂): the loss cancelled within the limits
     OFF = "off"  # no compensation, for comparison
 
 
@@ -56,6 +59,9 @@ class RobotStatus:
     settled: bool  # error below 2 % of its value at the last disturbance, and staying there
     v: float  # last commanded forward speed, m/s
     w: float  # last commanded turn rate, rad/s
+    # Additive in v1: what the gain in force promises (the model's settling time; nil unless
+    # COMPENSATED or SATURATED), s.
+    predicted_settling_s: float | None = None
 
     def __post_init__(self) -> None:
         check.name("robot", self.robot)
@@ -67,6 +73,7 @@ class RobotStatus:
         check.finite("error_m", self.error_m, 0.0)
         check.finite("v", self.v, -check.SPEED_LIMIT_MPS, check.SPEED_LIMIT_MPS)
         check.finite("w", self.w, -check.TURN_RATE_LIMIT_RADPS, check.TURN_RATE_LIMIT_RADPS)
+        check.optional_finite("predicted_settling_s", self.predicted_settling_s, 0.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -122,11 +129,17 @@ class Status:
     robots: tuple[RobotStatus, ...]
     loop: LoopStats
     rejected: tuple[RejectCount, ...]  # messages dropped, by reason (only non-zero counts)
+    # Additive in v1: the closest two robot centres are this tick (measured), m, and the goal
+    # holder's speed cap when the slowest robot holds the formation back (nil otherwise), m/s.
+    min_separation_m: float | None = None
+    pace_mps: float | None = None
 
     def __post_init__(self) -> None:
         check.integer("session", self.session, 0, check.UINT64_MAX)
         check.integer("tick", self.tick, 0, check.INT64_MAX)
         check.finite("t", self.t, 0.0, check.TIME_LIMIT_S)
+        check.optional_finite("min_separation_m", self.min_separation_m, 0.0)
+        check.optional_finite("pace_mps", self.pace_mps, 0.0, check.SPEED_LIMIT_MPS)
         if self.plant_session is not None:
             check.integer("plant_session", self.plant_session, 0, check.UINT64_MAX)
         check.finite("target_settling_s", self.target_settling_s, 0.0)
@@ -161,8 +174,11 @@ class Event:
     gamma_est: float  # the estimate at the transition
     gain: float  # the gain x in force after the transition
     # Additive in v1 (nil from older controllers): the trigger, so that nobody parses `reason`.
-    # A notice (`contact`) has from_mode == to_mode.
+    # A notice (`contact`, `settled`, `pace`) has from_mode == to_mode.
     trigger: Trigger | None = None
+    # `settled` notices: how long the compensated robot took to settle, s (the promise is
+    # RobotStatus.predicted_settling_s).
+    achieved_settling_s: float | None = None
 
     def __post_init__(self) -> None:
         check.integer("session", self.session, 0, check.UINT64_MAX)
@@ -173,6 +189,7 @@ class Event:
         check.text("reason", self.reason)
         check.finite("gamma_est", self.gamma_est, 0.0, 1.0)
         check.finite("gain", self.gain, 0.0, 1.0e6)
+        check.optional_finite("achieved_settling_s", self.achieved_settling_s, 0.0)
 
 
 @dataclass(frozen=True, slots=True)

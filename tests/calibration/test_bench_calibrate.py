@@ -11,6 +11,7 @@ from bench import calibrate_time
 
 def test_bench_prints_json(capsys: pytest.CaptureFixture[str]) -> None:
     args = ["--levels", "0.4", "--gains", "2,3,4,5", "--seeds", "1", "--horizon", "10"]
+    args += ["--law", "paper"]  # whose settling time falls with the gain on this short grid
     assert calibrate_time.main([*args, "--jobs", "1"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["trials"] == 4 and report["fitted"] is True

@@ -19,7 +19,11 @@ from protocol.errors import ConfigError
 
 BIN = Path(sys.executable).parent
 runner = CliRunner()
-SMALL = ["--levels", "0.2,0.4", "--gains", "1,1.5,2,2.5,3", "--seeds", "1", "--horizon", "15"]
+# The paper's law, whose settling time falls steeply with the gain: the small grid fits.
+SMALL = [
+    *("--levels", "0.2,0.4", "--gains", "1,1.5,2,2.5,3", "--seeds", "1", "--horizon", "15"),
+    *("--law", "paper"),
+]
 
 
 @pytest.fixture(scope="module")
@@ -62,6 +66,7 @@ def test_same_seeds_same_file_with_any_number_of_jobs(small_table: Path, tmp_pat
 
 def test_json_and_plots(tmp_path: Path) -> None:
     args = ["--levels", "0.4", "--gains", "2,3,4,5", "--seeds", "1", "--horizon", "12"]
+    args += ["--law", "paper"]
     result = runner.invoke(
         app, ["calibrate", *args, "--jobs", "1", "--json", "--plot", str(tmp_path)]
     )

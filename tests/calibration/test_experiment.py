@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 import lab.calibration.experiment as experiment
+from controller.core.config import CoreConfig, Law
 from controller.core.formation import default_formation
 from controller.files import load_formation
 from lab.calibration.experiment import Setup, Trial, run_trial, settling_time_banded
@@ -17,7 +18,13 @@ from plant.scene import default_scene
 from protocol.errors import ConfigError
 from protocol.messages import Mode
 
-SETUP = Setup(default_scene(), default_formation(), horizon_s=15.0)
+# The paper's law: the experiments' premises (more gain, faster) are the paper's.
+SETUP = Setup(
+    default_scene(),
+    default_formation(),
+    base=dataclasses.replace(CoreConfig(), law=Law.PAPER),
+    horizon_s=15.0,
+)
 
 
 def test_healthy_run_settles() -> None:

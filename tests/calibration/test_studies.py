@@ -3,6 +3,7 @@ injected at runtime, `table` settles no robot slower than `off`."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sys
@@ -13,6 +14,7 @@ import pytest
 from typer.testing import CliRunner
 
 from controller.cli import app
+from controller.core.config import CoreConfig, Law
 from controller.core.formation import default_formation
 from controller.core.table import builtin_table
 from lab.calibration import plots
@@ -28,7 +30,9 @@ from lab.calibration.sweep import run_all
 from plant.scene import default_scene
 from protocol.messages import Mode, Strategy
 
-SETUP = Setup(default_scene(), default_formation())
+# The paper's method on the paper's law (docs/CALIBRATION.md has both laws).
+PAPER = dataclasses.replace(CoreConfig(), law=Law.PAPER)
+SETUP = Setup(default_scene(), default_formation(), base=PAPER)
 runner = CliRunner()
 TICK_S = 0.01
 
@@ -78,7 +82,7 @@ def test_the_fault_is_detected_and_the_gain_raised(cells: tuple[CompensationCell
 
 def test_loss_study_is_table_5_shaped() -> None:
     # 30 s: at 0.8 the leader, held to 0.5 m/s and left at x_nom, moves at 0.1 m/s.
-    long = Setup(default_scene(), default_formation(), horizon_s=30.0)
+    long = Setup(default_scene(), default_formation(), base=PAPER, horizon_s=30.0)
     rows = loss_study(long, (0.0, 0.4, 0.8), seeds=1, jobs=2)
     healthy, mid, heavy = (row.median_s for row in rows)
     assert all(math.isfinite(s) for s in healthy + mid)

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from controller.core.config import CoreConfig
+from controller.core.config import CoreConfig, Law
 from controller.core.controller import Controller
 from controller.core.formation import default_formation
 from controller.core.kinematics import Pose2, compose, inverse, wrap
@@ -60,7 +60,9 @@ def _settle(strategy: Strategy, robot: str, gamma: float, seed: int) -> float:
             float(rng.uniform(-1, 1)),
         )
     plant = KinematicPlant(poses)
-    ctl = Controller(dataclasses.replace(CoreConfig(), strategy=strategy), F, builtin_table(), 1)
+    # The paper's method on the paper's law.
+    cfg = dataclasses.replace(CoreConfig(), strategy=strategy, law=Law.PAPER)
+    ctl = Controller(cfg, F, builtin_table(), 1)
     trace = run_lockstep(ctl, plant, 1500, schedule=loe_at({10: {robot: gamma}}), requests=GOAL)
     modes = {r.mode for o in trace.outputs for r in o.robots if r.robot == robot}
     expected = Mode.COMPENSATED if strategy is Strategy.TABLE else Mode.DETECTED

@@ -10,6 +10,7 @@ import random
 import pytest
 
 from controller.core.api import TickInput
+from controller.core.config import Law
 from controller.core.kinematics import Pose2
 from controller.core.screen import Exclusion, SampleScreen, nearest_neighbours
 from controller.core.stuck import StuckTest
@@ -70,7 +71,7 @@ def test_a_push_is_found_against_the_lateral_scale_and_a_noisier_sensor_is_learn
 def test_robots_driving_through_each_other_are_not_faulty() -> None:
     """The kinematic plant has no collisions: two robots swap places through each other, and
     every sample while they overlap is excluded (announced by a `contact` notice)."""
-    ctl, plant = solo(goal=Waypoint(3.0, 0.0))
+    ctl, plant = solo(goal=Waypoint(3.0, 0.0), safety=False, law=Law.PAPER)
     # A second robot is not in the formation: its pose reaches the core only through the
     # states, so build a two-robot formation instead.
     from controller.core.formation import Formation, FormationNode

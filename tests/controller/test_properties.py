@@ -14,7 +14,7 @@ from controller.core.api import TickInput, TickOutput
 from controller.core.config import CoreConfig
 from controller.core.controller import Controller
 from controller.core.formation import default_formation
-from controller.core.modes import TRANSITIONS, Trigger
+from controller.core.modes import NOTICES, TRANSITIONS
 from controller.core.table import builtin_table
 from protocol.messages import GoalRequest, Mode, Pose, RobotState, Twist
 from tests.strategies import goal_requests
@@ -160,7 +160,7 @@ def test_never_raises_and_commands_are_within_limits(
             assert e.seq == event_seq
             event_seq += 1
             assert e.trigger is not None and e.reason.startswith(f"{e.trigger.value}: ")
-            if e.trigger is Trigger.CONTACT:  # a notice: the mode stays
+            if e.trigger in NOTICES:  # a notice: the mode stays
                 assert e.from_mode is e.to_mode
             else:
                 assert (e.from_mode, e.trigger, e.to_mode) in TABLE
@@ -249,7 +249,7 @@ def test_closed_loop_episodes_are_safe_and_deterministic(ep: Episode) -> None:
             assert LIM.within_speed(c.twist.v, c.twist.w)
         for e in out.events:
             assert e.trigger is not None and e.reason.startswith(f"{e.trigger.value}: ")
-            if e.trigger is Trigger.CONTACT:  # a notice: the mode stays
+            if e.trigger in NOTICES:  # a notice: the mode stays
                 assert e.from_mode is e.to_mode
             else:
                 assert (e.from_mode, e.trigger, e.to_mode) in TABLE

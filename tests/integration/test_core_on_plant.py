@@ -3,10 +3,12 @@ two halves agree on the kinematics, so a healthy fleet never looks faulty."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from controller.core.api import TickInput
-from controller.core.config import CoreConfig
+from controller.core.config import CoreConfig, Law
 from controller.core.controller import Controller
 from controller.core.formation import default_formation
 from controller.core.table import builtin_table
@@ -101,7 +103,8 @@ def test_more_gain_never_settles_slower() -> None:
     the real plant only because commands never ask for more speed than the robot can shed in
     the distance (or heading) left: without that cap, x = 5 overshot and looped (10.6 s against
     4.8 s at x = 3.75) and x = 6 never settled."""
-    setup = Setup(default_scene(), default_formation())
+    paper = dataclasses.replace(CoreConfig(), law=Law.PAPER)
+    setup = Setup(default_scene(), default_formation(), base=paper)
     times = [run_trial(setup, Trial(0.2, x, 0)).leg.formation_s for x in (2.0, 3.75, 5.0, 6.0)]
     assert all(b <= a + 0.05 for a, b in zip(times, times[1:], strict=False)), times
 
@@ -110,13 +113,30 @@ def test_more_gain_never_settles_slower() -> None:
 def test_turning_through_the_followers_on_the_pymunk_plant_is_contact_not_a_fault(
     seed: int,
 ) -> None:
-    """A goal behind the formation: the leader turns round through its followers, which it
-    touches (the physics pushes them). Before contact was excluded this gave a loss of 0.3–0.9
-    on two or three robots per seed, and once FAILED the leader."""
+    """A goal behind the formation with the paper's law and no safety layer: the leader turns
+    round through its followers, which it touches (the physics pushes them). Before contact
+    was excluded this gave a loss of 0.3–0.9 on two or three robots per seed, and once FAILED
+    the leader."""
+    from lab.closedloop import Scenario, run_closed_loop
+
+    bare = dataclasses.replace(CoreConfig(), law=Law.PAPER, safety=False)
+    behind = (GoalRequest(GoalOp.GOAL, waypoints=(Waypoint(-3.0, 0.0),)),)
+    run = run_closed_loop(
+        Scenario(seed=seed, duration_s=15.0, requests=((0, behind[0]),), config=bare)
+    )
+    assert [e for e in run.events if e.from_mode is not e.to_mode] == []
+    assert any(e.trigger is Trigger.CONTACT for e in run.events)
+    assert run.min_separation_m < 0.39  # they did touch
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_safety_layer_keeps_every_pair_apart_in_the_same_turn(seed: int) -> None:
+    """The same goal behind with the defaults (tracking law, safety layer): no pair of robot
+    centres ever closer than the clearance, so no contact at all, and no fault."""
     from lab.closedloop import Scenario, run_closed_loop
 
     behind = (GoalRequest(GoalOp.GOAL, waypoints=(Waypoint(-3.0, 0.0),)),)
     run = run_closed_loop(Scenario(seed=seed, duration_s=15.0, requests=((0, behind[0]),)))
     assert [e for e in run.events if e.from_mode is not e.to_mode] == []
-    assert any(e.trigger is Trigger.CONTACT for e in run.events)
-    assert run.min_separation_m < 0.39  # they did touch
+    assert not any(e.trigger is Trigger.CONTACT for e in run.events)
+    assert run.min_separation_m >= CoreConfig().safety_clearance_m

@@ -4,8 +4,11 @@ fault; a real loss in the same driving is found within 0.3 s of the robot moving
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
+from controller.core.config import CoreConfig, Law
 from lab.alarms import run_seed
 from lab.closedloop import Scenario, Stall, StallSide, run_closed_loop
 from lab.driving import Manoeuvre, plan_driving
@@ -27,7 +30,17 @@ def test_a_plan_is_a_function_of_its_seed_and_covers_every_manoeuvre() -> None:
 def test_ordinary_driving_raises_no_false_alarm(seed: int) -> None:
     result = run_seed(seed, 0.75, faulty=False)
     assert result.false_alarms == ()
-    assert result.contacts > 0  # the driving does bring robots into contact
+    assert result.contacts == 0  # the safety layer keeps the robots apart
+
+
+@pytest.mark.parametrize("seed", [3, 11])
+def test_without_the_safety_layer_contact_happens_and_is_no_fault(seed: int) -> None:
+    """The paper's law and no safety layer: the same driving brings robots into contact, and
+    the exclusion rules keep the detector quiet all the same."""
+    bare = dataclasses.replace(CoreConfig(), law=Law.PAPER, safety=False)
+    result = run_seed(seed, 0.75, faulty=False, config=bare)
+    assert result.false_alarms == ()
+    assert result.contacts > 0
 
 
 def test_a_real_loss_in_the_same_driving_is_found_at_once() -> None:
