@@ -1,0 +1,222 @@
+"""The `ftc-ros2` command line: `run` the adapter, print the `keys` it uses, and `fault`
+(the same commands as `ftc-plant fault`, pointed at the adapter the same way).
+
+`run` checks the robots file and every option before opening Zenoh (exit 2 with the reason,
+naming the file and the entry at fault), prints one start-up line on stderr, serves until
+SIGINT, SIGTERM or `--duration`, sends every robot a zero command, closes the session and exits
+0. This module does not know ROS messages or the protocol beyond handing them to the node.
+"""
+
+# No `from __future__ import annotations` here: typer reads the options from the evaluated
+# `Annotated[...]` hints of the signature that `zenoh_options` rebuilds.
+
+import logging
+import math
+import os
+import signal
+import sys
+from pathlib import Path
+from types import FrameType
+from typing import Annotated
+
+import typer
+
+from plant.cli import fault
+from protocol.cli_options import fail, zenoh_options
+from protocol.errors import ConfigError
+from protocol.session import Role, ZenohSettings, build_config, closing, describe, open_session
+from ros2.names import DOMAIN_MAX, Distro, KeyForm, Node, Qos
+from ros2.robots import RobotEntry, load_robots
+
+app = typer.Typer(
+    name="ftc-ros2",
+    help="The plant side of the ftc protocol for ROS 2 robots reached over Zenoh.",
+    no_args_is_help=True,
+    add_completion=False,
+)
+app.add_typer(
+    fault.app, name="fault", help="Inject, list and clear faults through a running ftc-ros2."
+)
+log = logging.getLogger("ftc-ros2")
+
+Robots = Annotated[
+    Path, typer.Option("--robots", metavar="FILE", help="Robots TOML (docs/ROS2.md).")
+]
+Keys_ = Annotated[
+    KeyForm,
+    typer.Option("--keys", help="rmw_zenoh (ROS 2 on Zenoh) or ros2dds (zenoh-bridge-ros2dds)."),
+]
+Domain = Annotated[
+    int | None,
+    typer.Option("--domain", help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else 0)."),
+]
+Distro_ = Annotated[
+    Distro | None,
+    typer.Option("--distro", help="The robots' ROS 2 (default: $ROS_DISTRO, else jazzy)."),
+]
+
+
+def _domain(value: int | None) -> int:
+    if value is None:
+        text = os.environ.get("ROS_DOMAIN_ID", "0") or "0"
+        try:
+            value = int(text)
+        except ValueError:
+            raise ConfigError(f"ROS_DOMAIN_ID={text!r} is not a number") from None
+    if not 0 <= value <= DOMAIN_MAX:
+        raise ConfigError(f"--domain must be in [0, {DOMAIN_MAX}], got {value}")
+    return value
+
+
+def _distro(value: Distro | None) -> Distro:
+    if value is not None:
+        return value
+    env = os.environ.get("ROS_DISTRO", "")
+    return Distro(env) if env in {d.value for d in Distro} else Distro.JAZZY
+
+
+def _positive(name: str, value: float | None) -> None:
+    if value is not None and not (math.isfinite(value) and value > 0.0):
+        raise ConfigError(f"{name} must be a number > 0, got {value!r}")
+
+
+@app.command()
+@zenoh_options
+def run(
+    link: ZenohSettings,
+    robots: Robots,
+    keys: Keys_ = KeyForm.RMW_ZENOH,
+    domain: Domain = None,
+    distro: Distro_ = None,
+    rate: Annotated[
+        float,
+        typer.Option(
+            metavar="HZ",
+            help="Odometry rate = the controller's --rate (one command per odometry sample).",
+        ),
+    ] = 20.0,
+    cmd_timeout: Annotated[
+        float | None,
+        typer.Option(metavar="S", help="Send zeros after this long without a command."),
+    ] = None,
+    silence: Annotated[
+        float | None,
+        typer.Option(metavar="S", help="A robot without odometry for this long is not heard."),
+    ] = None,
+    faults: Annotated[
+        bool, typer.Option(help="Answer fault injection requests (plant/fault).")
+    ] = True,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the noise and drop faults.")] = 0,
+    duration: Annotated[float | None, typer.Option(metavar="S", help="Stop after S s.")] = None,
+) -> None:
+    """Bridge the robots of FILE to the controller until SIGINT/SIGTERM (or --duration)."""
+    from ros2 import cdr
+    from ros2.node import Ros2Node, Ros2Options
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    try:
+        cdr.available()
+        _positive("--rate", rate)
+        if not rate <= 1000.0:
+            raise ConfigError(f"--rate must be at most 1000 Hz, got {rate:g}")
+        _positive("--cmd-timeout", cmd_timeout)
+        _positive("--silence", silence)
+        _positive("--duration", duration)
+        entries = load_robots(robots)
+        options = Ros2Options(
+            form=keys,
+            domain=_domain(domain),
+            distro=_distro(distro),
+            rate_hz=rate,
+            cmd_timeout_s=cmd_timeout,
+            silence_s=silence,
+            faults=faults,
+            seed=seed,
+            duration_s=duration,
+        )
+        conf_line = describe(build_config(link, Role.LISTENER))
+    except ConfigError as exc:
+        raise fail(str(exc), 2) from None
+    stopping: list[int] = []
+
+    def on_signal(signum: int, _frame: FrameType | None) -> None:
+        stopping.append(signum)  # only note it: the loop sees it within one period
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        try:
+            session = open_session(link, Role.LISTENER)
+        except ConfigError as exc:
+            raise fail(str(exc), 1) from None
+        with closing(session, "ftc-ros2"):
+            node = Ros2Node(session, link.keys, entries, options)
+            t = node.timing
+            log.info(
+                "%d robots (%s), %s keys, domain %d, %s, %g Hz, cmd timeout %g s, silence %g s, "
+                "faults %s, fleet %s, session %016x; %s",
+                len(entries),
+                ", ".join(e.id for e in entries),
+                options.form.value,
+                options.domain,
+                options.distro.value,
+                rate,
+                t.cmd_timeout_s,
+                t.silence_s,
+                "on" if faults else "off",
+                link.fleet,
+                node.session_id,
+                conf_line,
+            )
+            try:
+                node.run(lambda: bool(stopping))
+            finally:
+                node.close()
+            log.info(
+                "stopped at t=%.3f s; odometry dropped: %s; messages rejected: %s",
+                node.now_s(),
+                node.drop_summary(),
+                ", ".join(f"{r.reason.value} {r.count}" for r in node.counters()) or "none",
+            )
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    sys.stderr.flush()
+
+
+@app.command("keys")
+def keys_(
+    robots: Robots,
+    keys: Keys_ = KeyForm.RMW_ZENOH,
+    domain: Domain = None,
+    distro: Distro_ = None,
+) -> None:
+    """Print the Zenoh keys (and rmw_zenoh tokens) ftc-ros2 uses for the robots of FILE."""
+    try:
+        entries = load_robots(robots)
+        dom, dist = _domain(domain), _distro(distro)
+    except ConfigError as exc:
+        raise fail(str(exc), 2) from None
+    node = Node(dom, "<zid>")
+    if keys is KeyForm.RMW_ZENOH:
+        typer.echo(f"node token   {node.token()}")
+    for index, entry in enumerate(entries):
+        typer.echo(_describe(entry, index, node, keys, dom, dist))
+
+
+def _describe(
+    entry: RobotEntry, index: int, node: Node, form: KeyForm, domain: int, distro: Distro
+) -> str:
+    lines = [
+        f"robot {entry.id}:",
+        f"  odometry   {entry.odom.key(form, domain, distro)}",
+        f"  cmd_vel    {entry.cmd.key(form, domain, distro)} ({entry.cmd_type.value})",
+    ]
+    if form is KeyForm.RMW_ZENOH:
+        sub = node.entity_token(2 * index + 1, False, entry.odom, distro, Qos(1, True))
+        pub = node.entity_token(2 * index + 2, True, entry.cmd, distro, Qos())
+        lines += [f"  MS token   {sub}", f"  MP token   {pub}"]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    app()
