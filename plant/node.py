@@ -16,8 +16,8 @@ Real time: tick k's commands are taken and its states published at start + k * T
 step to k+1 is computed and the loop sleeps until k+1 is due; late ticks are counted.
 Lockstep: before tick 0 the plant waits for the controller's liveliness token `alive/controller`
 (a controller declares its state subscribers before its token, so no state is lost), then for
-each tick publishes the states and a `TickDone` listing them, and waits until every robot holds a command with `tick` >= k, or
-`lockstep_timeout_s` (counted), before stepping.
+each tick publishes the states and a `TickDone` listing them, and waits until every robot holds
+a command with `tick` >= k, or `lockstep_timeout_s` (counted), before stepping.
 
 Nothing a peer sends can stop the loop: payloads go through the codec (which raises only
 DecodeError), the simulator's seq filter and the fault service, and every refusal is counted

@@ -3,7 +3,8 @@
 Per tick: take the newest state of every robot without blocking, collect goal requests, run the
 core once, publish one Command per robot (congestion DROP), the tick's Events (BLOCK: never
 dropped) and the goal replies; Status at 10 Hz; optionally record the tick. Real time runs on
-absolute deadlines (`pacing`); lockstep runs a tick whenever the plant announces (`TickDone`) that a tick's states are out.
+absolute deadlines (`pacing`); lockstep runs a tick whenever the plant announces (`TickDone`)
+that a tick's states are out.
 This module owns time and the wire; every decision about robots belongs to the core.
 """
 

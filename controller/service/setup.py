@@ -20,6 +20,9 @@ from protocol.codec import from_plain, plain
 from protocol.errors import ConfigError, DecodeError
 from protocol.messages import Strategy, Waypoint
 
+STALE_PERIODS = 10
+SAMPLE_DT_PERIODS = 5
+
 
 @dataclass(frozen=True, slots=True)
 class CoreSetup:
@@ -69,14 +72,22 @@ def make_setup(
     """The core for the given options (None: the documented default). Raises ConfigError."""
     if not 1.0 <= rate_hz <= 10_000.0:
         raise ConfigError(f"--rate must be in [1, 10000] Hz, got {rate_hz:g}")
-    changes: dict[str, Any] = {"period_s": 1.0 / rate_hz}
+    period_s = 1.0 / rate_hz
+    changes: dict[str, Any] = {"period_s": period_s}
+    config = base or CoreConfig()
+    # Below the default 100 Hz (a ROS robot's odometry at 20-50 Hz, docs/ROS2.md), the two
+    # time tolerances keep their meaning in periods: STALE after 10 periods without a fresh
+    # state, residuals across at most 5. At 20 Hz the defaults (0.1 s, 0.05 s) would be 2 and
+    # 1 periods: one late sample would make a robot STALE or skip its residual.
+    changes["stale_timeout_s"] = max(config.stale_timeout_s, STALE_PERIODS * period_s)
+    changes["max_sample_dt_s"] = max(config.max_sample_dt_s, SAMPLE_DT_PERIODS * period_s)
     if strategy is not None:
         changes["strategy"] = strategy
     if target_settling_s is not None:
         changes["target_settling_s"] = target_settling_s
     if initial_goal is not None:
         changes["initial_goal"] = initial_goal
-    config = dataclasses.replace(base or CoreConfig(), **changes)
+    config = dataclasses.replace(config, **changes)
     formation = load_formation(formation_file) if formation_file else default_formation()
     table = load_table(table_file) if table_file else builtin_table()
     return CoreSetup(config, formation, table, session)
