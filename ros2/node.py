@@ -179,6 +179,7 @@ class Ros2Node:
         self._session = session
         self._alive: zenoh.LivelinessToken | None = None
         self._next_status = 0.0
+        self._plant_t: float | None = None
 
     def _catch_all_keys(self, robots: Sequence[RobotEntry]) -> list[str]:
         if self.options.form is KeyForm.RMW_ZENOH:
@@ -208,11 +209,17 @@ class Ros2Node:
     # ---- time ------------------------------------------------------------------------------
 
     def now_s(self) -> float:
-        """Adapter time: seconds since start (the time axis of states and faults)."""
+        """Adapter time: seconds since start. A robot's first state is put at this time."""
         return (self._clock_ns() - self._start_ns) / 1e9
 
+    def plant_t(self) -> float:
+        """Plant time: the time of the newest state published (the robots' clocks moved onto
+        the adapter's), adapter time before any. Faults are scheduled on it, so that `at_s`,
+        `after_s` and `start_t` mean the same as the states' `t` whatever the latency."""
+        return self.now_s() if self._plant_t is None else self._plant_t
+
     def tick(self) -> int:
-        return max(0, round(self.now_s() / self.timing.period_s))
+        return max(0, round(self.plant_t() / self.timing.period_s))
 
     # ---- inputs ----------------------------------------------------------------------------
 
@@ -264,9 +271,10 @@ class Ros2Node:
                 return
             with query:
                 payload = query.payload.to_bytes() if query.payload is not None else b""
-                result = answer_fault(
-                    payload, self.faults, self.now_s(), self.options.faults, self._tracks
-                )
+                # The next step to run starts at the next sample: an actuator fault set now acts
+                # on the command sent there, as the plant's acts on its next step.
+                now = self.plant_t() + (0.0 if self._plant_t is None else self.timing.period_s)
+                result = answer_fault(payload, self.faults, now, self.options.faults, self._tracks)
                 if result.rejected is not None:
                     self.rejected.count(result.rejected)
                 try:
@@ -291,6 +299,8 @@ class Ros2Node:
 
     def _publish_state(self, robot: _Robot, state: RobotState) -> None:
         robot.state_pub.put(encode(state))
+        if self._plant_t is None or state.t > self._plant_t:
+            self._plant_t = state.t
 
     def _stop_silent(self, now_ns: int) -> None:
         """Robots heard before and silent now get zeros at the rate: the controller cannot see
@@ -321,7 +331,7 @@ class Ros2Node:
         return PlantStatus(
             session=self.session_id,
             tick=self.tick(),
-            t=self.now_s(),
+            t=self.plant_t(),
             lockstep=False,
             late_steps=0,
             lockstep_timeouts=0,

@@ -12,9 +12,12 @@ attachments with zenoh's own serializer. Every sample received in the ROS key sp
 source time, payload bytes canonical and of the right type) and every violation is reported.
 
 The robots are ideal actuators: a cmd_vel acts from the odometry instant it answers. After
-publishing sample k the fleet waits (at most 60 % of a period) until each robot whose odometry
-went out got a cmd_vel, then steps the physics one period with the newest command of each.
-docs/ROS2.md says what a real robot adds (its actuation delay).
+publishing sample k the fleet waits until each robot whose odometry went out got a cmd_vel
+(from the first answer on; at most ANSWER_WAIT_S: on a loaded machine the answer may take
+longer than a period, and the fleet then falls behind the wall clock and catches up; its
+stamps are its own clock's), then
+steps the physics one period with the newest command of each. docs/ROS2.md says what a real
+robot adds (its actuation delay).
 
 A queryable `standin/control` takes JSON: {"op": "silence"|"resume", "robot": ID} and
 {"op": "report"}; the report (also written to --report at exit) is JSON. Exits 0 on SIGINT.
@@ -54,6 +57,7 @@ CONTROL_KEY = "standin/control"
 # delivered within the first physics step: the robot does what it is told.
 ACCEL_RADPS2 = 4000.0
 MAX_VIOLATIONS = 50
+ANSWER_WAIT_S = 0.5  # longest wait for the adapter's answer to one odometry sample
 
 
 def _dds(msg: str) -> str:
@@ -212,7 +216,7 @@ def main() -> int:
     settings = ZenohSettings(connect=tuple(args.connect), listen=tuple(args.listen))
     gids = {r: secrets.token_bytes(16) for r in robots}
     encode_odom = msgdefs.encoder("nav_msgs/msg/Odometry")
-    waits = {"timeouts": 0, "samples": 0}
+    waits: dict[str, float] = {"timeouts": 0, "samples": 0, "longest_s": 0.0}
     start_wall = time.time_ns()
 
     def report() -> dict[str, Any]:
@@ -224,6 +228,7 @@ def main() -> int:
                 "gids": {r: g.hex() for r, g in checker.gids.items()},
                 "wait_timeouts": waits["timeouts"],
                 "samples": waits["samples"],
+                "longest_wait_s": waits["longest_s"],
                 "tick": sim.tick,
                 "odom_hash": odom_hash,
             }
@@ -280,9 +285,11 @@ def main() -> int:
                     published.append(r)
                 # wait for each published robot's answer, then step with the newest commands
                 waits["samples"] += 1
-                limit = time.monotonic() + 0.6 * period
+                began = time.monotonic()
+                limit = began + ANSWER_WAIT_S
+                answered_before = any(before.values())  # nobody to wait for before that
                 with checker.arrived:
-                    while True:
+                    while answered_before:
                         now = checker.counts()
                         if all(now.get(r, 0) > before.get(r, 0) for r in published):
                             break
@@ -291,6 +298,7 @@ def main() -> int:
                             waits["timeouts"] += 1
                             break
                         checker.arrived.wait(left)
+                waits["longest_s"] = max(waits["longest_s"], time.monotonic() - began)
                 with checker.lock:
                     newest = dict(checker.newest)
                     checker.newest.clear()
