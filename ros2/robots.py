@@ -140,13 +140,13 @@ def parse_robots(
             where = f"robot #{index + 1}"
             if not isinstance(table, dict):
                 raise ConfigError(f"{where} must be a table ([[robot]])")
-            _unknown(where, table, (*_ROBOT_KEYS, *_DEFAULT_KEYS))
             robot_id = table.get("id")
             problem = name_problem(robot_id)
             if problem is not None:
                 raise ConfigError(f"{where}: id {problem}")
             assert isinstance(robot_id, str)
             where = f"robot {robot_id!r}"
+            _unknown(where, table, (*_ROBOT_KEYS, *_DEFAULT_KEYS))
             if any(e.id == robot_id for e in entries):
                 raise ConfigError(f"{where}: listed twice")
             if "namespace" not in table:

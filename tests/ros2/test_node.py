@@ -1,0 +1,177 @@
+"""The adapter's node on real Zenoh sessions (in this process, loopback, free ports): bad input
+from the ROS side counted by reason and never fatal, refused faults with their reason,
+`alive/plant` held while robots are heard, zeros to a robot gone silent."""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Iterator
+from dataclasses import replace
+
+import pytest
+import zenoh
+import zenoh.ext as ze
+
+from protocol import encode
+from protocol.codec import decode
+from protocol.messages import (
+    FaultKind,
+    FaultOp,
+    FaultReply,
+    FaultRequest,
+    FaultSpec,
+    RobotState,
+    WheelSide,
+)
+from protocol.session import Role, ZenohSettings, open_session
+from ros2.bridge import Drop
+from ros2.node import Ros2Node, Ros2Options
+from ros2.robots import parse_robots
+from tests.netutil import endpoint, free_port, wait_for
+from tests.ros2 import msgdefs
+
+pytestmark = [pytest.mark.zenoh, pytest.mark.timeout(60)]
+ODOM = (
+    "nav_msgs::msg::dds_::Odometry_/"
+    "RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0"
+)
+ROBOTS = parse_robots(
+    {
+        "robot": [
+            {"id": "L", "namespace": "/tb1"},
+            {"id": "F1", "namespace": "/tb2", "track_m": 0.3},
+        ]
+    }
+)
+encode_odom = msgdefs.encoder("nav_msgs/msg/Odometry")
+
+
+class Harness:
+    """A node running in a thread, and a peer session playing robots and tools."""
+
+    def __init__(self, options: Ros2Options) -> None:
+        ep = endpoint(free_port())
+        self.node_session = open_session(ZenohSettings(listen=(ep,), fleet="t"), Role.LISTENER)
+        self.peer = open_session(ZenohSettings(connect=(ep,), fleet="t"), Role.CONNECTOR)
+        self.node = Ros2Node(self.node_session, ZenohSettings(fleet="t").keys, ROBOTS, options)
+        self.keys = self.node.keys
+        self._stop = threading.Event()
+        self.states: list[RobotState] = []
+        self.cmd_vel: list[bytes] = []
+        self.peer.declare_subscriber(self.keys.all_states, self._on_state)
+        self.peer.declare_subscriber("0/tb2/cmd_vel/**", lambda s: self.cmd_vel.append(b""))
+        self.seq = 0
+        self.thread = threading.Thread(target=self.node.run, args=(self._stop.is_set,))
+        self.thread.start()
+
+    def _on_state(self, sample: zenoh.Sample) -> None:
+        self.states.append(decode(sample.payload.to_bytes(), RobotState))
+
+    def odom(
+        self,
+        key: str,
+        payload: bytes,
+        attachment: bytes | None | str = "auto",
+    ) -> None:
+        if attachment == "auto":
+            self.seq += 1
+            attachment = ze.z_serialize(
+                (ze.Int64(self.seq), ze.Int64(0), bytes(range(16)))
+            ).to_bytes()
+        self.peer.put(key, payload, attachment=attachment)
+
+    def close(self) -> None:
+        self._stop.set()
+        self.thread.join(10)
+        self.node.close()
+        self.peer.close()
+        self.node_session.close()
+
+    def ask(self, request: FaultRequest) -> FaultReply:
+        replies = list(self.peer.get(self.keys.plant_fault, payload=encode(request), timeout=5))
+        assert replies and replies[0].ok is not None
+        return decode(replies[0].ok.payload.to_bytes(), FaultReply)
+
+
+@pytest.fixture
+def harness() -> Iterator[Harness]:
+    h = Harness(Ros2Options(rate_hz=20.0))
+    try:
+        yield h
+    finally:
+        h.close()
+
+
+def good(k: int, yaw: float = 0.0) -> bytes:
+    return encode_odom(msgdefs.odometry(1_000_000_000 + k * 50_000_000, 0.01 * k, 0, yaw, 0, 0))
+
+
+def test_every_kind_of_bad_odometry_is_counted_and_good_ones_still_flow(harness: Harness) -> None:
+    f1 = f"0/tb2/odom/{ODOM}"
+    harness.odom(f1, good(0))
+    wait_for(lambda: True if harness.states else None, 10, "a first state")
+    bad_quaternion = msgdefs.odometry(1_060_000_000, 0, 0, 0, 0, 0)
+    bad_quaternion["pose"]["pose"]["orientation"]["w"] = 0.5
+    nan = msgdefs.odometry(1_070_000_000, math.nan, 0, 0, 0, 0)
+    cases = [
+        (f"0/tb9/odom/{ODOM}", good(1), "auto", Drop.UNKNOWN_ROBOT),
+        ("0/tb2/odom/geometry_msgs::msg::dds_::Twist_/RIHS01_x", good(1), "auto", Drop.WRONG_TYPE),
+        (f1.replace("RIHS01_3cc9", "RIHS01_0000"), good(1), "auto", Drop.WRONG_TYPE_HASH),
+        (f1, good(1), None, Drop.MISSING_ATTACHMENT),
+        (f1, good(1), b"sequence_number=1", Drop.BAD_ATTACHMENT),
+        (f1, b"\x07\x07" + good(1)[2:], "auto", Drop.BAD_CDR),
+        (f1, good(1)[:-10], "auto", Drop.WRONG_SIZE),
+        (f1, encode_odom(bad_quaternion), "auto", Drop.BAD_QUATERNION),
+        (f1, encode_odom(nan), "auto", Drop.NON_FINITE),
+        (f1, good(0), "auto", Drop.STAMP_BACKWARDS),
+    ]
+    for key, payload, attachment, _ in cases:
+        harness.odom(key, payload, attachment)
+    harness.odom(f1, good(2))
+    expected = {reason: 1 for *_, reason in cases}
+    wait_for(
+        lambda: True if dict(harness.node.drops) == expected else None,
+        10,
+        f"drops {expected}, have {dict(harness.node.drops)}",
+    )
+    wait_for(lambda: True if len(harness.states) == 2 else None, 10, "the good sample's state")
+    assert [s.seq for s in harness.states] == [0, 1]
+    assert harness.thread.is_alive()
+
+
+def test_alive_plant_while_heard_and_zeros_to_a_silent_robot(harness: Harness) -> None:
+    def alive() -> bool:
+        replies = harness.peer.liveliness().get(harness.keys.alive_plant, timeout=1.0)
+        return any(r.ok is not None for r in replies)
+
+    assert not alive()  # nobody heard yet
+    harness.odom(f"0/tb2/odom/{ODOM}", good(0))
+    wait_for(lambda: True if alive() else None, 10, "alive/plant declared")
+    wait_for(lambda: True if harness.cmd_vel else None, 10, "the command answering the sample")
+    sent = len(harness.cmd_vel)
+    wait_for(lambda: None if alive() else True, 10, "alive/plant undeclared after silence")
+    assert len(harness.cmd_vel) > sent  # zeros at the rate while F1 is silent
+
+
+def test_fault_requests_are_answered_and_refused_with_reasons(harness: Harness) -> None:
+    loe = harness.ask(FaultRequest(FaultOp.SET, spec=FaultSpec("F1", FaultKind.LOE, gamma=0.3)))
+    assert loe.ok and loe.fault is not None and loe.fault.id == 1
+    wheel = FaultSpec("L", FaultKind.WHEEL, gamma=0.3, side=WheelSide.LEFT)
+    refused = harness.ask(FaultRequest(FaultOp.SET, spec=wheel))
+    assert not refused.ok and "track_m" in refused.reason
+    assert harness.ask(FaultRequest(FaultOp.SET, spec=replace(wheel, robot="F1"))).ok
+    unknown = harness.ask(FaultRequest(FaultOp.SET, spec=FaultSpec("F9", FaultKind.LOE, gamma=0.1)))
+    assert not unknown.ok and "unknown robot" in unknown.reason
+    listed = harness.ask(FaultRequest(FaultOp.LIST))
+    assert [f.spec.kind for f in listed.faults] == [FaultKind.LOE, FaultKind.WHEEL]
+
+
+def test_fault_injection_can_be_switched_off() -> None:
+    h = Harness(Ros2Options(rate_hz=20.0, faults=False))
+    try:
+        reply = h.ask(FaultRequest(FaultOp.SET, spec=FaultSpec("F1", FaultKind.LOE, gamma=0.3)))
+        assert not reply.ok and "--no-faults" in reply.reason
+        assert h.ask(FaultRequest(FaultOp.LIST)).ok
+    finally:
+        h.close()
