@@ -25,7 +25,7 @@ from plant.cli import fault
 from protocol.cli_options import fail, zenoh_options
 from protocol.errors import ConfigError
 from protocol.session import Role, ZenohSettings, build_config, closing, describe, open_session
-from ros2.names import DOMAIN_MAX, Distro, KeyForm, Node, Qos
+from ros2.names import DOMAIN_MAX, Distro, KeyForm, MsgType, Node, Qos
 from ros2.robots import RobotEntry, load_robots
 
 app = typer.Typer(
@@ -216,6 +216,62 @@ def _describe(
         pub = node.entity_token(2 * index + 2, True, entry.cmd, distro, Qos())
         lines += [f"  MS token   {sub}", f"  MP token   {pub}"]
     return "\n".join(lines)
+
+
+_DDS_TYPES = {m.dds_name: m.value for m in MsgType}
+
+
+@app.command()
+@zenoh_options
+def capture(
+    link: ZenohSettings,
+    key: Annotated[str, typer.Argument(help="Key expression, e.g. '0/tb1/odom/**'.")],
+    out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Folder for the files.")],
+    count: Annotated[int, typer.Option(min=1, help="Samples to keep.")] = 5,
+    type_: Annotated[
+        str | None,
+        typer.Option("--type", help="ROS type, for plain (ros2dds) keys: nav_msgs/msg/Odometry."),
+    ] = None,
+    timeout: Annotated[float, typer.Option(metavar="S", help="Give up after S s.")] = 10.0,
+) -> None:
+    """Save real samples (key, attachment, payload) for tests/ros2/samples (docs/ROS2.md)."""
+    import json
+    import queue
+
+    import zenoh
+
+    samples: queue.Queue[zenoh.Sample] = queue.Queue()
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        session = open_session(link, Role.CONNECTOR)
+    except ConfigError as exc:
+        raise fail(str(exc), 1) from None
+    saved = 0
+    with closing(session, "ftc-ros2"):
+        sub = session.declare_subscriber(key, samples.put)
+        try:
+            while saved < count:
+                try:
+                    sample = samples.get(timeout=timeout)
+                except queue.Empty:
+                    raise fail(f"no sample on {key} within {timeout:g} s", 3) from None
+                name = str(sample.key_expr)
+                chunks = name.split("/")
+                ros_type = type_ or (_DDS_TYPES.get(chunks[-2]) if len(chunks) > 2 else None)
+                attachment = sample.attachment
+                record = {
+                    "key": name,
+                    "type": ros_type,
+                    "attachment": None if attachment is None else attachment.to_bytes().hex(),
+                    "payload": sample.payload.to_bytes().hex(),
+                    "source": "",
+                }
+                path = out / f"{chunks[1] if len(chunks) > 1 else 'sample'}-{saved}.json"
+                path.write_text(json.dumps(record, indent=1) + "\n")
+                typer.echo(f"saved {path} ({name})")
+                saved += 1
+        finally:
+            sub.undeclare()  # type: ignore[no-untyped-call]
 
 
 def main() -> None:
