@@ -19,6 +19,7 @@ BIN = Path(sys.executable).parent
             "ftc-controller",
             ["run", "goal", "route", "target", "status", "gains", "replay", "calibrate", "study"],
         ),
+        ("ftc-ros2", ["run", "keys", "capture", "fault"]),
     ],
 )
 def test_help_lists_commands(program: str, commands: list[str]) -> None:

@@ -46,6 +46,14 @@ def run(
     table: Annotated[
         Path | None, typer.Option("--table", help="Coefficient table TOML (default: Table 4).")
     ] = None,
+    core_config: Annotated[
+        Path | None,
+        typer.Option(
+            "--core-config",
+            metavar="FILE",
+            help="TOML of core settings over the defaults, e.g. a real robot's [limits].",
+        ),
+    ] = None,
     goal: Annotated[
         str | None,
         typer.Option(
@@ -75,7 +83,7 @@ def run(
     from controller.service.node import ControllerNode, ServiceOptions
     from controller.service.realtime import RealtimeError, pin_cpu, set_fifo_priority
     from controller.service.recorder import Recorder
-    from controller.service.setup import make_setup, parse_waypoint
+    from controller.service.setup import load_core_config, make_setup, parse_waypoint
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     if not 1.0 <= rate <= 1000.0:
@@ -92,6 +100,7 @@ def run(
             table_file=table,
             strategy=strategy,
             target_settling_s=target_settling,
+            base=load_core_config(core_config) if core_config is not None else None,
         )
         conf_line = describe(build_config(link, Role.CONNECTOR))
     except ConfigError as exc:

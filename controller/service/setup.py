@@ -19,6 +19,7 @@ from controller.core.table import CoefficientTable, builtin_table, load_table
 from protocol.codec import from_plain, plain
 from protocol.errors import ConfigError, DecodeError
 from protocol.messages import Strategy, Waypoint
+from protocol.tomlfile import read_toml
 
 STALE_PERIODS = 10
 SAMPLE_DT_PERIODS = 5
@@ -91,6 +92,40 @@ def make_setup(
     formation = load_formation(formation_file) if formation_file else default_formation()
     table = load_table(table_file) if table_file else builtin_table()
     return CoreSetup(config, formation, table, session)
+
+
+def load_core_config(path: Path) -> CoreConfig:
+    """`ftc-controller run --core-config FILE`: a TOML file of CoreConfig fields (docs/
+    CONTROLLER.md) over the defaults, with the robot model in a [limits] table, e.g. a real
+    robot's wheels (docs/ROS2.md). `period_s` is `--rate`'s. Raises ConfigError naming the file
+    and the key."""
+    origin = f"--core-config {path}"
+    document = read_toml(path, "--core-config")
+    defaults = plain(CoreConfig())
+    assert isinstance(defaults, dict)
+    allowed = sorted(k for k in defaults if k != "period_s")
+    for key in document:
+        if key == "period_s":
+            raise ConfigError(f"{origin}: period_s is set by --rate")
+        if key not in defaults:
+            raise ConfigError(f"{origin}: unknown key {key!r} (allowed: {', '.join(allowed)})")
+    merged = {**defaults, **document}
+    limits = document.get("limits")
+    if limits is not None:
+        if not isinstance(limits, dict):
+            raise ConfigError(f"{origin}: limits must be a table ([limits])")
+        known = defaults["limits"]
+        assert isinstance(known, dict)
+        extra = sorted(set(limits) - set(known))
+        if extra:
+            raise ConfigError(
+                f"{origin}: [limits]: unknown key {extra[0]!r} (allowed: {', '.join(known)})"
+            )
+        merged["limits"] = {**known, **limits}
+    try:
+        return from_plain(CoreConfig, merged)
+    except (DecodeError, ConfigError) as exc:
+        raise ConfigError(f"{origin}: {exc}") from None
 
 
 def parse_waypoint(text: str) -> Waypoint:

@@ -98,3 +98,29 @@ def test_keys_prints_every_key_and_token() -> None:
         check=True,
     ).stdout
     assert "cmd_vel    tb5/cmd_vel (geometry_msgs/msg/Twist)" in dds and "token" not in dds
+
+
+CORE_EXAMPLE = EXAMPLE.with_name("turtlebot4-core.toml")
+
+
+def test_the_controllers_core_config_for_a_turtlebot(tmp_path: Path) -> None:
+    from controller.service.setup import load_core_config, make_setup
+
+    config = load_core_config(CORE_EXAMPLE)
+    assert config.limits.v_max_mps == pytest.approx(0.306)
+    assert config.leader_speed_max_mps == 0.15 and config.x_max == 5.0  # the rest: defaults
+    setup = make_setup(session=1, rate_hz=20.0, base=config)
+    assert setup.config.period_s == 0.05 and setup.config.limits == config.limits
+    for text, message in [
+        ("period_s = 0.05", "period_s is set by --rate"),
+        ("x_maxx = 3", "unknown key 'x_maxx'"),
+        ("[limits]\nwheel = 1", "[limits]: unknown key 'wheel'"),
+        ("[limits]\ntrack_m = -1", "limits.track_m must be a finite number > 0"),
+        ('strategy = "sometimes"', "strategy"),
+    ]:
+        bad = tmp_path / "core.toml"
+        bad.write_text(text + "\n")
+        with pytest.raises(ConfigError) as info:
+            load_core_config(bad)
+        assert str(info.value).startswith(f"--core-config {bad}: "), info.value
+        assert message in str(info.value)
