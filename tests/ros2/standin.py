@@ -218,6 +218,11 @@ def main() -> int:
     encode_odom = msgdefs.encoder("nav_msgs/msg/Odometry")
     waits: dict[str, float] = {"timeouts": 0, "samples": 0, "longest_s": 0.0}
     start_wall = time.time_ns()
+    answer_s: list[float] = []  # odometry out -> every robot's cmd_vel back, s
+
+    def quantile(q: float) -> float | None:
+        ordered = sorted(answer_s)
+        return ordered[min(len(ordered) - 1, int(q * len(ordered)))] if ordered else None
 
     def report() -> dict[str, Any]:
         with checker.lock:
@@ -229,6 +234,8 @@ def main() -> int:
                 "wait_timeouts": waits["timeouts"],
                 "samples": waits["samples"],
                 "longest_wait_s": waits["longest_s"],
+                "answer_p50_s": quantile(0.5),
+                "answer_p99_s": quantile(0.99),
                 "tick": sim.tick,
                 "odom_hash": odom_hash,
             }
@@ -298,6 +305,8 @@ def main() -> int:
                             waits["timeouts"] += 1
                             break
                         checker.arrived.wait(left)
+                if answered_before and published:
+                    answer_s.append(time.monotonic() - began)
                 waits["longest_s"] = max(waits["longest_s"], time.monotonic() - began)
                 with checker.lock:
                     newest = dict(checker.newest)
