@@ -85,6 +85,7 @@ class _Robot:
     state_pub: zenoh.Publisher
     gid: bytes
     sent: int = 0  # cmd_vel samples sent (the attachment's sequence number)
+    idle_ns: int = 0  # when zeros last went to this robot while it was silent
     # the newest odometry stamps, ns: to tell the operator when the rate is not `--rate`
     stamps: collections.deque[int] = field(default_factory=lambda: collections.deque(maxlen=20))
 
@@ -303,11 +304,15 @@ class Ros2Node:
             self._plant_t = state.t
 
     def _stop_silent(self, now_ns: int) -> None:
-        """Robots heard before and silent now get zeros at the rate: the controller cannot see
+        """Robots heard before and silent now get zeros once a period: the controller cannot see
         them, so nobody else would stop them."""
+        period_ns = round(self.timing.period_s * 1e9)
         for robot in self._robots.values():
             bridge = robot.bridge
-            if bridge.heard_ns is not None and not bridge.heard(now_ns):
+            if bridge.heard_ns is None or bridge.heard(now_ns):
+                continue
+            if now_ns - robot.idle_ns >= period_ns:
+                robot.idle_ns = now_ns
                 self._send(robot, bridge.idle_send())
 
     def _update_token(self, now_ns: int) -> None:

@@ -1,7 +1,10 @@
 """The loopback rig of the ROS 2 tests: the stand-in fleet (tests/ros2/standin.py), `ftc-ros2`
 and the real `ftc-controller`, three OS processes on free loopback ports, plus the HIL
 observer. The adapter listens on the rig's endpoint (the plant's place) and connects to the
-fleet's, as it would connect to the robots' routers.
+fleet's. With `via_router`, the topology docs/ROS2.md recommends for rmw_zenoh: the fleet is a
+peer of its own router (deploy/router.py standing in for rmw_zenohd, gossip off so that nobody
+learns the fleet's own address) and ftc-ros2 runs in router mode, connected to that router:
+every sample between robots and adapter then crosses two routers.
 
 Started with subprocess in their own process groups and always reaped (tests.hil.harness).
 """
@@ -25,10 +28,11 @@ CONTROL_KEY = "standin/control"
 
 
 class Ros2Rig(Rig):
-    def __init__(self, workdir: Path, form: str, rate_hz: float) -> None:
+    def __init__(self, workdir: Path, form: str, rate_hz: float, via_router: bool = False) -> None:
         super().__init__(workdir, fleet=f"ros2-{form}")
         self.form = form
         self.rate_hz = rate_hz
+        self.via_router = via_router
         self.fleet_endpoint = endpoint(free_port())
         self.robots_file = workdir / "robots.toml"
         self.report_file = workdir / "standin-report.json"
@@ -37,23 +41,8 @@ class Ros2Rig(Rig):
     def period_s(self) -> float:
         return 1.0 / self.rate_hz
 
-    def start_standin(self) -> Program:
-        log = self.workdir / "standin.log"
-        argv = [
-            str(BIN / "python"),
-            "-m",
-            "tests.ros2.standin",
-            "--listen",
-            self.fleet_endpoint,
-            "--keys",
-            self.form,
-            "--rate",
-            repr(self.rate_hz),
-            "--write-robots",
-            str(self.robots_file),
-            "--report",
-            str(self.report_file),
-        ]
+    def _spawn(self, name: str, argv: list[str]) -> Program:
+        log = self.workdir / f"{name}.log"
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         with log.open("wb") as out:
             proc = subprocess.Popen(
@@ -64,9 +53,43 @@ class Ros2Rig(Rig):
                 cwd=ROOT,
                 start_new_session=True,
             )
-        prog = Program("standin", argv, log, proc)
+        prog = Program(name, argv, log, proc)
         self.programs.append(prog)
         return prog
+
+    def start_router(self) -> Program:
+        """The robots' router (rmw_zenohd's place), listening on the fleet's endpoint."""
+        return self._spawn(
+            "router",
+            [
+                str(BIN / "python"),
+                str(ROOT / "deploy" / "router.py"),
+                "-l",
+                self.fleet_endpoint,
+                "--cfg",
+                "scouting/gossip/enabled:false",
+            ],
+        )
+
+    def start_standin(self) -> Program:
+        link = ["--connect" if self.via_router else "--listen", self.fleet_endpoint]
+        return self._spawn(
+            "standin",
+            [
+                str(BIN / "python"),
+                "-m",
+                "tests.ros2.standin",
+                *link,
+                "--keys",
+                self.form,
+                "--rate",
+                repr(self.rate_hz),
+                "--write-robots",
+                str(self.robots_file),
+                "--report",
+                str(self.report_file),
+            ],
+        )
 
     def start_adapter(self, *args: str) -> Program:
         return self.start(
@@ -82,6 +105,7 @@ class Ros2Rig(Rig):
                 repr(self.rate_hz),
                 "--connect",
                 self.fleet_endpoint,
+                *(("--mode", "router") if self.via_router else ()),
                 *args,
             ],
             listen=True,
@@ -89,6 +113,8 @@ class Ros2Rig(Rig):
 
     def start_all(self) -> Status:
         """Fleet, adapter and controller up, every robot seen and NOMINAL."""
+        if self.via_router:
+            self.start_router()
         self.start_standin()
         wait_for(lambda: True if self.robots_file.exists() else None, STARTUP_S, "robots file")
         self.start_adapter()

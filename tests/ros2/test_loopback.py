@@ -27,8 +27,9 @@ GAMMA_TOL = 0.05  # the simulated plant's HIL tolerance on γ̂
 def fleet(
     request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
 ) -> Iterator[Ros2Rig]:
-    form, rate = request.param
-    with Ros2Rig(Path(tmp_path_factory.mktemp(f"ros2-{form}")), form, rate) as rig:
+    form, rate, *via = request.param
+    workdir = Path(tmp_path_factory.mktemp(f"ros2-{form}"))
+    with Ros2Rig(workdir, form, rate, via_router=bool(via)) as rig:
         rig.start_all()
         yield rig
         report = rig.control("report")
@@ -129,3 +130,18 @@ class TestRos2Dds:
             5.0,
             "F4 commanded again",
         )
+
+
+@pytest.mark.parametrize("fleet", [("rmw_zenoh", 20.0, "via_router")], indirect=True)
+class TestThroughRouters:
+    """docs/ROS2.md's rmw_zenoh topology: ftc-ros2 a router, the fleet behind its own."""
+
+    def test_a_loe_is_compensated_and_a_silent_robot_goes_stale(self, fleet: Ros2Rig) -> None:
+        tokens = [
+            str(r.ok.key_expr)
+            for r in fleet.observer.session.liveliness().get("@ros2_lv/0/**", timeout=2.0)
+            if r.ok is not None
+        ]
+        assert any(t.endswith("/NN/%/%/ftc_ros2") for t in tokens), tokens
+        _loe(fleet, "F4", 2.0, 0.0)
+        _silence(fleet, "L")
