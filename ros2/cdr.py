@@ -59,7 +59,7 @@ class OdometrySample:
 def _store() -> Any:
     try:
         from rosbags.typesys import Stores, get_typestore
-    except ImportError:  # pragma: no cover - exercised by the install check in docs
+    except ImportError:  # tests/ros2/test_robots_file.py runs without rosbags
         raise ConfigError(INSTALL_HINT) from None
     # The three types have the same layout in every ROS 2 distribution since Foxy.
     return get_typestore(Stores.ROS2_JAZZY)

@@ -124,3 +124,17 @@ def test_the_controllers_core_config_for_a_turtlebot(tmp_path: Path) -> None:
             load_core_config(bad)
         assert str(info.value).startswith(f"--core-config {bad}: "), info.value
         assert message in str(info.value)
+
+
+def test_run_without_rosbags_says_how_to_install_it(tmp_path: Path) -> None:
+    script = (
+        "import sys; sys.modules['rosbags'] = None; sys.modules['rosbags.typesys'] = None\n"
+        "from ros2.cli import main\n"
+        f"sys.argv = ['ftc-ros2', 'run', '--robots', {str(EXAMPLE)!r}]\n"
+        "main()\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=60
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert "ftc-ros2 needs rosbags: pip install 'ftc-formation[ros2]'" in proc.stderr
