@@ -24,9 +24,13 @@ Sessions. rmw_zenoh: the session is a hash of the odometry publisher's GID, so a
 first is still heard is refused (`other_publisher`). zenoh-bridge-ros2dds carries no GID: a
 robot heard again after being silent for `silence_s` starts a new session.
 
+Shaping (ros2.drive): each command is limited like the simulated plant's drive limits it, with
+the controller's robot model, before it is sent: when two controller commands fell between two
+samples, the robot then gets what the controller predicts.
+
 Faults (docs/PROTOCOL.md, FaultKind): actuator kinds transform the command sent (plant's
-FaultedDrive), measurement kinds the state published (plant's `measure`); both evaluated on the
-sample's tick. A robot's own limits act after the fault here, before it on the simulated plant.
+FaultedDrive, after the limits as on the plant), measurement kinds the state published (plant's
+`measure`); both evaluated on the sample's tick.
 
 This module does not know Zenoh, CDR, the clock or the command line.
 """
@@ -40,13 +44,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plant.actuator import DriveLimits, Motion
+from plant.actuator import STOP, DriveLimiter, DriveLimits, Motion
 from plant.fault_models import FaultedDrive, measure
 from plant.faults import FaultBook
 from protocol.errors import RejectReason
 from protocol.messages import Command, Pose, RobotState, StateFlag, Twist
 from ros2.attachment import Attachment, session_of
 from ros2.cdr import OdometrySample
+from ros2.drive import default_limits
 from ros2.robots import Frame, RobotEntry
 
 QUATERNION_TOL = 1.0e-3  # |‖q‖ − 1| above this is not an orientation
@@ -147,6 +152,7 @@ class RobotBridge:
         timing: Timing,
         faults: FaultBook,
         rng: np.random.Generator,
+        limits: DriveLimits | None = None,
     ) -> None:
         self.entry = entry
         self.robot = entry.id
@@ -154,8 +160,19 @@ class RobotBridge:
         self._adapter_session = adapter_session
         self._faults = faults
         self._rng = rng
-        # Only the track matters to the fault models' wheel speeds: the radius cancels out.
-        self._drive_limits = DriveLimits(1.0, entry.track_m or 1.0, math.inf, math.inf, math.inf)
+        limits = limits or default_limits()
+        # ros2.drive: every command is shaped as the controller predicts the drive shapes it.
+        self._limiter = DriveLimiter(limits, timing.period_s)
+        # The wheel fault needs the wheel separation: the robots file's, else the model's.
+        if entry.track_m is not None:
+            limits = DriveLimits(
+                limits.wheel_radius_m,
+                entry.track_m,
+                limits.wheel_speed_limit_radps,
+                limits.wheel_accel_limit_radps2,
+                limits.brake_accel_limit_radps2,
+            )
+        self._drive_limits = limits
         self._drive = FaultedDrive(self._drive_limits, timing.period_s)
         self._incarnation = 0
         # the newest accepted command and when it arrived (ns, adapter clock)
@@ -207,13 +224,15 @@ class RobotBridge:
         return held
 
     def idle_send(self) -> Motion:
-        """What to send a robot that is not heard from: stop it (its controller cannot see it),
-        and make the first state after it resumes report a command timeout."""
+        """What to send a robot that is not heard from: brake it to a stop (its controller
+        cannot see it), and make its first state when it resumes report a command timeout."""
         self._in_effect, self._in_effect_flags = -1, _TIMEOUT
-        return Motion(0.0, 0.0)
+        return self._limiter.limit(STOP, braking=True)
 
     def stop(self) -> Motion:
-        return Motion(0.0, 0.0)
+        """The last command of all, on exit: zero, whatever the limits."""
+        self._limiter.previous = STOP
+        return STOP
 
     # ---- odometry ----------------------------------------------------------------------
 
@@ -254,12 +273,14 @@ class RobotBridge:
         self.last_tick = tick
         self._faults.expire(tick)
         held = self._faults.held(self.robot)
-        # 1. send: the newest command (zeros after the timeout), actuator faults applied
+        # 1. send: the newest command (braking to zero after the timeout), shaped by the drive
+        # model, then the actuator faults, in the simulated plant's order
         cmd = self._fresh_command(now_ns)
-        wanted = Motion(0.0, 0.0) if cmd is None else Motion(cmd.twist.v, cmd.twist.w)
+        wanted = STOP if cmd is None else Motion(cmd.twist.v, cmd.twist.w)
+        limited = self._limiter.limit(wanted, braking=cmd is None)
         # A command timeout stops the robot whatever its faults (a `stuck` fault must not keep
         # a robot driving on a dead controller): the faults act on live commands only.
-        send = wanted if cmd is None else self._drive.apply(wanted, held, tick)
+        send = limited if cmd is None else self._drive.apply(limited, held, tick)
         # 2. state: what drove the robot since the previous sample, measured now
         x, y, yaw = world_pose(
             self.entry.odom_frame, odo.x_m, odo.y_m, yaw_of(odo.qx, odo.qy, odo.qz, odo.qw)

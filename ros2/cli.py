@@ -106,11 +106,24 @@ def run(
     faults: Annotated[
         bool, typer.Option(help="Answer fault injection requests (plant/fault).")
     ] = True,
+    rounds: Annotated[
+        bool,
+        typer.Option(help="Announce odometry rounds (TickDone) for ftc-controller --lockstep."),
+    ] = True,
     seed: Annotated[int, typer.Option(min=0, help="Seed of the noise and drop faults.")] = 0,
     duration: Annotated[float | None, typer.Option(metavar="S", help="Stop after S s.")] = None,
+    core_config: Annotated[
+        Path | None,
+        typer.Option(
+            "--core-config",
+            metavar="FILE",
+            help="The controller's --core-config: its [limits] shape every command sent.",
+        ),
+    ] = None,
 ) -> None:
     """Bridge the robots of FILE to the controller until SIGINT/SIGTERM (or --duration)."""
     from ros2 import cdr
+    from ros2.drive import load_limits
     from ros2.node import Ros2Node, Ros2Options
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
@@ -133,6 +146,8 @@ def run(
             faults=faults,
             seed=seed,
             duration_s=duration,
+            limits=None if core_config is None else load_limits(core_config),
+            rounds=rounds,
         )
         conf_line = describe(build_config(link, Role.LISTENER))
     except ConfigError as exc:

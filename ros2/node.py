@@ -36,10 +36,10 @@ from typing import Any, Protocol
 import numpy as np
 import zenoh
 
-from plant.actuator import Motion
+from plant.actuator import DriveLimits, Motion
 from plant.faults import FaultBook
 from protocol import DecodeError, Keys, RejectReason, decode, encode
-from protocol.messages import Command, PlantStatus, RejectCount, RobotState, Status
+from protocol.messages import Command, PlantStatus, RejectCount, RobotState, Status, TickDone
 from protocol.receive import RejectCounters
 from ros2.attachment import Attachment, gid_of
 from ros2.bridge import Drop, RobotBridge, Timing
@@ -73,6 +73,11 @@ class Ros2Options:
     faults: bool = True  # answer fault `set` requests
     seed: int = 0  # of the noise and drop faults' draws
     duration_s: float | None = None
+    # The controller's robot model (ros2.drive); None: the simulated robot's defaults.
+    limits: DriveLimits | None = None
+    # Announce each odometry round with a `TickDone`, for `ftc-controller run --lockstep`.
+    rounds: bool = True
+    round_wait: float = 0.5  # periods a round waits for the robots after its first state
 
 
 @dataclass(slots=True)
@@ -112,7 +117,9 @@ class Ros2Node:
         self._entries = {r.id: r for r in robots}
         self._known = frozenset(self._entries)
         self.faults = FaultBook(tuple(self._entries), self.timing.period_s)
-        self._tracks = {r.id: r.track_m for r in robots}
+        # A wheel fault needs a wheel separation: the robots file's, else a given model's.
+        model_track = None if options.limits is None else options.limits.track_m
+        self._tracks = {r.id: r.track_m or model_track for r in robots}
         self.drops: Counter[Drop] = Counter()
         self.rejected = RejectCounters()
         self._first_seen: set[tuple[Drop, str]] = set()
@@ -143,7 +150,7 @@ class Ros2Node:
                 self._tokens.append(session.liveliness().declare_token(sub_token))
                 self._tokens.append(session.liveliness().declare_token(pub_token))
             robot = _Robot(
-                RobotBridge(entry, self.session_id, self.timing, self.faults, rng),
+                RobotBridge(entry, self.session_id, self.timing, self.faults, rng, options.limits),
                 cmd_key,
                 session.declare_publisher(cmd_key, congestion_control=drop),
                 session.declare_publisher(
@@ -177,6 +184,19 @@ class Ros2Node:
         self._controller = session.declare_subscriber(
             keys.controller_status, zenoh.handlers.RingChannel(1)
         )
+        self._tick_pub = (
+            session.declare_publisher(
+                keys.plant_tick,
+                encoding=MSGPACK,
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                priority=zenoh.Priority.REAL_TIME,
+            )
+            if options.rounds
+            else None
+        )
+        # tick -> (robots whose state of that tick went out, first state's arrival ns, its t)
+        self._rounds: dict[int, tuple[list[str], int, float]] = {}
+        self._announced = -1
         self._session = session
         self._alive: zenoh.LivelinessToken | None = None
         self._next_status = 0.0
@@ -264,6 +284,14 @@ class Ros2Node:
                 self._send(robot, outcome.send)
             if outcome.state is not None:
                 self._publish_state(robot, outcome.state)
+            if outcome.send is not None:
+                tick = robot.bridge.last_tick
+                if tick > self._announced:
+                    robots, first_ns, t = self._rounds.get(tick, ([], now_ns, 0.0))
+                    if outcome.state is not None:
+                        robots.append(taken.robot)
+                        t = max(t, outcome.state.t)
+                    self._rounds[tick] = (robots, first_ns, t)
 
     def _serve_queries(self) -> None:
         for _ in range(QUERY_RING):
@@ -302,6 +330,31 @@ class Ros2Node:
         robot.state_pub.put(encode(state))
         if self._plant_t is None or state.t > self._plant_t:
             self._plant_t = state.t
+
+    def _announce_rounds(self, now_ns: int) -> None:
+        """`TickDone` for each odometry round, oldest first, once every robot heard has sent
+        its sample of that tick (or a later one), or `round_wait` periods after the round's
+        first sample: robots whose odometry runs on their own clocks are never held up by a
+        late one, which then joins the next round. A robot whose state a `drop` fault withheld
+        counts as done and is not listed, as on the simulated plant."""
+        if self._tick_pub is None:
+            return
+        wait_ns = self.options.round_wait * self.timing.period_s * 1e9
+        while self._rounds:
+            tick = min(self._rounds)
+            robots, first_ns, t = self._rounds[tick]
+            waiting = [
+                r
+                for r in self._robots.values()
+                if r.bridge.heard(now_ns) and r.bridge.last_tick < tick
+            ]
+            if waiting and now_ns - first_ns < wait_ns:
+                return
+            del self._rounds[tick]
+            self._announced = tick
+            if robots:
+                done = TickDone(self.session_id, tick, t, tuple(robots))
+                self._tick_pub.put(encode(done))
 
     def _stop_silent(self, now_ns: int) -> None:
         """Robots heard before and silent now get zeros once a period: the controller cannot see
@@ -415,6 +468,7 @@ class Ros2Node:
                 now_ns = self._clock_ns()
                 self._take_commands(now_ns)
                 self._take_odometry(now_ns)
+                self._announce_rounds(now_ns)
                 self._serve_queries()
                 self._stop_silent(now_ns)
                 self._update_token(now_ns)
@@ -435,6 +489,7 @@ class Ros2Node:
             self._cmd_sub,
             self._controller,
             self._status_pub,
+            *([self._tick_pub] if self._tick_pub is not None else []),
             *self._odom_subs,
             *self._catch_all,
             *(r.cmd_pub for r in self._robots.values()),

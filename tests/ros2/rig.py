@@ -28,11 +28,20 @@ CONTROL_KEY = "standin/control"
 
 
 class Ros2Rig(Rig):
-    def __init__(self, workdir: Path, form: str, rate_hz: float, via_router: bool = False) -> None:
+    def __init__(
+        self,
+        workdir: Path,
+        form: str,
+        rate_hz: float,
+        via_router: bool = False,
+        lockstep: bool = True,
+    ) -> None:
         super().__init__(workdir, fleet=f"ros2-{form}")
         self.form = form
         self.rate_hz = rate_hz
         self.via_router = via_router
+        self.lockstep = lockstep
+        self.faulted: set[str] = set()  # robots the test injected a fault into
         self.fleet_endpoint = endpoint(free_port())
         self.robots_file = workdir / "robots.toml"
         self.report_file = workdir / "standin-report.json"
@@ -119,7 +128,9 @@ class Ros2Rig(Rig):
         wait_for(lambda: True if self.robots_file.exists() else None, STARTUP_S, "robots file")
         self.start_adapter()
         self.wait_alive("plant", STARTUP_S)
-        self.start_controller("--rate", repr(self.rate_hz))
+        self.start_controller(
+            "--rate", repr(self.rate_hz), *(("--lockstep",) if self.lockstep else ())
+        )
         self.wait_alive("controller", STARTUP_S)
         return wait_status(
             self, lambda s: len(s.robots) == 5 and all_in(s, Mode.NOMINAL, ROBOTS), STARTUP_S

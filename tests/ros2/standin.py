@@ -11,7 +11,9 @@ attachments with zenoh's own serializer. Every sample received in the ROS key sp
 (exact key, attachment form, sequence numbers from 1 per publisher, one GID per publisher,
 source time, payload bytes canonical and of the right type) and every violation is reported.
 
-The robots are ideal actuators: a cmd_vel acts from the odometry instant it answers. After
+The robots are ideal actuators: a cmd_vel acts from the odometry instant it answers, constant
+over the step, and their acceleration limit is above the controller's, so they deliver it
+unchanged. After
 publishing sample k the fleet waits until each robot whose odometry went out got a cmd_vel
 (from the first answer on; at most ANSWER_WAIT_S: on a loaded machine the answer may take
 longer than a period, and the fleet then falls behind the wall clock and catches up; its
@@ -53,11 +55,10 @@ NAMESPACES = {"L": "/tb1", "F1": "/tb2", "F2": "/tb3", "F3": "/tb4", "F4": "/tb5
 CMD_TYPES = {"L": "TwistStamped", "F1": "Twist", "F2": "TwistStamped", "F3": "Twist", "F4": "Twist"}
 TRACK_M = 0.30  # the default scene's wheel separation
 CONTROL_KEY = "standin/control"
-# Faster than any command change the controller makes in one period, so each command is
-# delivered within the first physics step: the robot does what it is told.
-ACCEL_RADPS2 = 4000.0
 MAX_VIOLATIONS = 50
+ACCEL_RADPS2 = 10 * 40.0  # 10x the controller's default model (40 rad/s^2)
 ANSWER_WAIT_S = 0.5  # longest wait for the adapter's answer to one odometry sample
+QUIET_S = 0.08  # no cmd_vel for this long: every answer to past samples is in (< any silence)
 
 
 def _dds(msg: str) -> str:
@@ -182,6 +183,8 @@ def main() -> int:
     signal.signal(signal.SIGTERM, on_signal)
 
     period = 1.0 / args.rate
+    # The default robots with 10x the acceleration the controller assumes: as docs/ROS2.md asks
+    # of a real base, so that the base never reshapes a command, not even a fault's step.
     scene = parse_scene({"defaults": {"wheel_accel_limit_radps2": ACCEL_RADPS2}})
     sim = Simulator(scene, seed=args.seed, session=1, control_period_s=period, cmd_timeout_s=0.5)
     robots = sim.robots
@@ -216,7 +219,7 @@ def main() -> int:
     settings = ZenohSettings(connect=tuple(args.connect), listen=tuple(args.listen))
     gids = {r: secrets.token_bytes(16) for r in robots}
     encode_odom = msgdefs.encoder("nav_msgs/msg/Odometry")
-    waits: dict[str, float] = {"timeouts": 0, "samples": 0, "longest_s": 0.0}
+    waits: dict[str, float] = {"timeouts": 0, "samples": 0, "longest_s": 0.0, "resyncs": 0}
     start_wall = time.time_ns()
     answer_s: list[float] = []  # odometry out -> every robot's cmd_vel back, s
 
@@ -232,6 +235,7 @@ def main() -> int:
                 "received": dict(checker.received),
                 "gids": {r: g.hex() for r, g in checker.gids.items()},
                 "wait_timeouts": waits["timeouts"],
+                "resyncs": waits["resyncs"],
                 "samples": waits["samples"],
                 "longest_wait_s": waits["longest_s"],
                 "answer_p50_s": quantile(0.5),
@@ -252,6 +256,9 @@ def main() -> int:
         deadlines = Deadlines(period, 0.5 * period)
         seqs = dict.fromkeys(robots, 0)
         cmd_seq = 0
+        in_step = False  # whether each cmd_vel received answers the sample before it
+        fresh: set[str] = set()  # robots back from silence, not yet in step
+        first_tick = 0  # the tick the deadlines count from
         try:
             while not stopping:
                 # control requests between steps, never racing the physics
@@ -260,8 +267,11 @@ def main() -> int:
                         req = json.loads(query.payload.to_bytes() if query.payload else b"{}")
                         if req.get("op") == "silence":
                             silenced.add(req["robot"])
-                        elif req.get("op") == "resume":
+                        elif req.get("op") == "resume" and req["robot"] in silenced:
                             silenced.discard(req["robot"])
+                            # The adapter sent it zeros while it was silent: one may still be
+                            # on its way, so its first answer is not to be trusted.
+                            fresh.add(req["robot"])
                         query.reply(CONTROL_KEY, json.dumps(report()).encode())
                 # publish odometry k, stamped at the fleet's clock for tick k
                 stamp = start_wall + round(sim.tick * period * 1e9)
@@ -290,23 +300,24 @@ def main() -> int:
                         )
                     pubs[r].put(encode_odom(odom), **put)
                     published.append(r)
-                # wait for each published robot's answer, then step with the newest commands
+                # In step: the next cmd_vel of each robot answers this sample; wait for them
                 waits["samples"] += 1
                 began = time.monotonic()
-                limit = began + ANSWER_WAIT_S
-                answered_before = any(before.values())  # nobody to wait for before that
-                with checker.arrived:
-                    while answered_before:
-                        now = checker.counts()
-                        if all(now.get(r, 0) > before.get(r, 0) for r in published):
-                            break
-                        left = limit - time.monotonic()
-                        if left <= 0:
-                            waits["timeouts"] += 1
-                            break
-                        checker.arrived.wait(left)
-                if answered_before and published:
-                    answer_s.append(time.monotonic() - began)
+                expected = [r for r in published if r not in fresh]
+                if in_step:
+                    limit = began + ANSWER_WAIT_S
+                    with checker.arrived:
+                        while not all(
+                            checker.counts().get(r, 0) > before.get(r, 0) for r in expected
+                        ):
+                            left = limit - time.monotonic()
+                            if left <= 0:
+                                waits["timeouts"] += 1
+                                in_step = False
+                                break
+                            checker.arrived.wait(left)
+                    if expected:
+                        answer_s.append(time.monotonic() - began)
                 waits["longest_s"] = max(waits["longest_s"], time.monotonic() - began)
                 with checker.lock:
                     newest = dict(checker.newest)
@@ -315,7 +326,25 @@ def main() -> int:
                     cmd_seq += 1
                     sim.command(Command(r, 1, cmd_seq, sim.tick, Twist(v, w)))
                 sim.step()
-                deadlines.wait(sim.tick, lambda: bool(stopping))
+                if (not in_step or fresh) and any(checker.counts().values()):
+                    # Out of step (start, a timeout, a robot back from silence): publish
+                    # nothing until no answer has arrived for QUIET_S, so that every late
+                    # answer is in; from then on each cmd_vel answers the sample before it.
+                    waits["resyncs"] += 1
+                    quiet_until = time.monotonic() + QUIET_S
+                    seen = sum(checker.counts().values())
+                    give_up = time.monotonic() + 2.0
+                    while time.monotonic() < min(quiet_until, give_up) and not stopping:
+                        time.sleep(0.005)
+                        now_seen = sum(checker.counts().values())
+                        if now_seen != seen:
+                            seen, quiet_until = now_seen, time.monotonic() + QUIET_S
+                    with checker.lock:
+                        checker.newest.clear()  # answers to samples already stepped past
+                    in_step, fresh = True, set()
+                    deadlines.restart()
+                    first_tick = sim.tick
+                deadlines.wait(sim.tick - first_tick, lambda: bool(stopping))
         finally:
             args.report.write_text(json.dumps(report()))
             for entity in (*subs, *pubs.values(), control):

@@ -4,16 +4,20 @@ exact), time mapping, sessions from GIDs, command timeout, faults, bad values.""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from controller.service.setup import make_setup
+from plant.actuator import DriveLimits
 from plant.faults import FaultBook
+from protocol.errors import ConfigError
 from protocol.messages import Command, FaultKind, FaultSpec, StateFlag, Twist
 from ros2.attachment import Attachment
 from ros2.bridge import Drop, Outcome, RobotBridge, Timing, yaw_of
 from ros2.cdr import OdometrySample
+from ros2.drive import default_limits, load_limits
 from ros2.robots import Frame, RobotEntry
 
 pytestmark = pytest.mark.timeout(30)
@@ -43,11 +47,18 @@ def odo(k: int, x: float = 0.0, yaw: float = 0.0, v: float = 0.0, **kw: float) -
     return OdometrySample(**fields)  # type: ignore[arg-type]
 
 
-def make(frame: Frame | None = None, track: float | None = 0.3) -> tuple[RobotBridge, FaultBook]:
+# A drive that never limits, for the tests of everything else than the shaping.
+FREE = DriveLimits(0.05, 0.3, 1e6, 1e9, 1e10)
+
+
+def make(
+    frame: Frame | None = None, track: float | None = 0.3, limits: DriveLimits = FREE
+) -> tuple[RobotBridge, FaultBook]:
     frame = frame or Frame()
     book = FaultBook(("F1",), 1.0 / RATE)
     entry = RobotEntry("F1", "/tb1", frame, track_m=track)
-    return RobotBridge(entry, 7, Timing.for_rate(RATE), book, np.random.default_rng(0)), book
+    rng = np.random.default_rng(0)
+    return RobotBridge(entry, 7, Timing.for_rate(RATE), book, rng, limits), book
 
 
 def step(bridge: RobotBridge, k: int, now_ns: int, gid: bytes | None = GID, **kw: float) -> Outcome:
@@ -207,3 +218,35 @@ def test_controller_tolerances_keep_their_periods_below_100_hz() -> None:
     assert (nominal.stale_timeout_s, nominal.max_sample_dt_s) == (0.1, 0.05)
     fast = make_setup(session=1, rate_hz=500.0).config
     assert (fast.stale_timeout_s, fast.max_sample_dt_s) == (0.1, 0.05)
+
+
+def test_commands_are_shaped_as_the_controller_predicts_the_drive() -> None:
+    """Two controller commands between two samples: the robot gets the second, limited to one
+    period's acceleration from the first, which is what RobotLimits.deliver predicts."""
+    from controller.core.kinematics import RobotLimits
+
+    bridge, _ = make(limits=default_limits())
+    bridge.command(cmd(0, 0.1), 0)
+    assert step(bridge, 0, 0).send.v_mps == pytest.approx(0.1)  # type: ignore[union-attr]
+    bridge.command(cmd(1, 0.2), 1)
+    bridge.command(cmd(2, 0.3), 2)  # the controller accelerates by 0.1 per tick
+    sent = step(bridge, 1, T_NS).send
+    assert sent is not None
+    predicted = RobotLimits().deliver(0.3, 0.0, 0.1, 0.0, 1.0 / RATE)
+    assert (sent.v_mps, sent.w_radps) == pytest.approx(predicted)
+    assert predicted == pytest.approx((0.2, 0.0))
+    late = int(Timing.for_rate(RATE).cmd_timeout_s * 1e9) + 2 * T_NS
+    braking = step(bridge, 2, late).send  # timeout: brakes, at 10x the acceleration limit
+    assert braking is not None and braking.v_mps == pytest.approx(0.0)
+
+
+def test_the_drive_model_is_read_from_the_controllers_core_config(tmp_path: Path) -> None:
+    example = Path(__file__).resolve().parents[2] / "ros2" / "examples" / "turtlebot4-core.toml"
+    limits = load_limits(example)
+    assert (limits.wheel_radius_m, limits.track_m) == (0.036, 0.233)
+    assert limits.brake_accel_limit_radps2 == pytest.approx(139.0)
+    assert load_limits(None) == default_limits()
+    bad = tmp_path / "core.toml"
+    bad.write_text("[limits]\ntrack_m = 0\n")
+    with pytest.raises(ConfigError, match=r"--core-config .*: \[limits\]: track_m must be"):
+        load_limits(bad)

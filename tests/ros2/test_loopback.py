@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from controller.core.config import CoreConfig
 from protocol.codec import from_plain
 from protocol.messages import ActiveFault, Mode
 from ros2.names import RIHS01, MsgType
@@ -21,17 +22,28 @@ from tests.ros2.rig import Ros2Rig
 
 pytestmark = [pytest.mark.hil, pytest.mark.slow, pytest.mark.timeout(150)]
 GAMMA_TOL = 0.05  # the simulated plant's HIL tolerance on γ̂
+NOISE_WARMUP = CoreConfig().noise_warmup_ticks
 
 
 @pytest.fixture(scope="class")
 def fleet(
     request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
 ) -> Iterator[Ros2Rig]:
-    form, rate, *via = request.param
+    form, rate, *options = request.param
     workdir = Path(tmp_path_factory.mktemp(f"ros2-{form}"))
-    with Ros2Rig(workdir, form, rate, via_router=bool(via)) as rig:
+    rig_ = Ros2Rig(
+        workdir,
+        form,
+        rate,
+        via_router="via_router" in options,
+        lockstep="real_time" not in options,
+    )
+    with rig_ as rig:
         rig.start_all()
         yield rig
+        # A fault mode is a claim about a robot: only the robots given a fault may have one.
+        wrong = [e for e in fault_events(rig) if e.robot not in rig.faulted]
+        assert not wrong, wrong
         report = rig.control("report")
         codes = rig.stop_all()
         assert report["violation_count"] == 0, report["violations"]
@@ -54,8 +66,16 @@ def _converge(rig: Ros2Rig, x: float, y: float) -> None:
 
 
 def _loe(rig: Ros2Rig, robot: str, x: float, y: float) -> None:
+    """Inject a loe while the formation drives to (x, y): pick a goal ahead of it (it faces +x),
+    since a goal behind it drives the leader through its followers, and to the controller a
+    collision is a robot not moving as commanded: a fault."""
     goal(rig, x, y)
-    wait_status(rig, lambda s: s.robot(robot).v > 0.3, 20.0, f"{robot} moving")
+    moving = wait_status(rig, lambda s: s.robot(robot).v > 0.3, 20.0, f"{robot} moving")
+    # The detector arms after NOISE_WARMUP excited samples of each robot (1.25 s at 20 Hz): a
+    # fault before that is found later and its onset less precisely. Inject it once armed.
+    armed_t = moving.t + (NOISE_WARMUP + 5) * rig.period_s
+    wait_status(rig, lambda s: s.t >= armed_t, 20.0, f"{robot}'s detector armed")
+    rig.faulted.add(robot)
     fault = _inject(rig, robot, 0.3)
     # Detection needs 3 excited samples after the onset; the robot may be slowing down by the
     # time the CLI's request lands, and then its slow ticks do not count: 20 periods.
@@ -113,17 +133,17 @@ class TestRmwZenoh:
     def test_loe_through_the_fault_queryable_is_detected_and_compensated(
         self, fleet: Ros2Rig
     ) -> None:
-        _loe(fleet, "F1", 0.0, 2.0)
+        _loe(fleet, "F1", 6.0, 0.5)
 
     def test_a_silenced_robot_goes_stale(self, fleet: Ros2Rig) -> None:
         _silence(fleet, "F3")
 
 
-@pytest.mark.parametrize("fleet", [("ros2dds", 50.0)], indirect=True)
+@pytest.mark.parametrize("fleet", [("ros2dds", 50.0, "real_time")], indirect=True)
 class TestRos2Dds:
     def test_converges_detects_a_loe_and_marks_a_silent_robot_stale(self, fleet: Ros2Rig) -> None:
-        _converge(fleet, 2.0, 1.0)
-        _loe(fleet, "F2", 0.0, 0.0)
+        _converge(fleet, 2.0, 0.0)
+        _loe(fleet, "F2", 5.0, 0.5)
         _silence(fleet, "F4")
         wait_for(
             lambda: True if fleet.control("report")["received"].get("F4", 0) > 0 else None,
