@@ -22,6 +22,7 @@ from protocol.messages import (
     FaultRequest,
     FaultSpec,
     RobotState,
+    TickDone,
     WheelSide,
 )
 from protocol.session import Role, ZenohSettings, open_session
@@ -89,9 +90,15 @@ class Harness:
         self.node_session.close()
 
     def ask(self, request: FaultRequest) -> FaultReply:
-        replies = list(self.peer.get(self.keys.plant_fault, payload=encode(request), timeout=5))
-        assert replies and replies[0].ok is not None
-        return decode(replies[0].ok.payload.to_bytes(), FaultReply)
+        # Until the node's queryable has reached the peer, a query finds nobody and ends at
+        # once with no reply: ask again (a query that found the node has exactly one reply).
+        def once() -> FaultReply | None:
+            replies = list(self.peer.get(self.keys.plant_fault, payload=encode(request), timeout=5))
+            if not replies or replies[0].ok is None:
+                return None
+            return decode(replies[0].ok.payload.to_bytes(), FaultReply)
+
+        return wait_for(once, 10, "the node's fault queryable", every_s=0.05)
 
 
 @pytest.fixture
@@ -175,3 +182,28 @@ def test_fault_injection_can_be_switched_off() -> None:
         assert h.ask(FaultRequest(FaultOp.LIST)).ok
     finally:
         h.close()
+
+
+def test_each_odometry_round_is_announced_for_a_lockstep_controller(harness: Harness) -> None:
+    done: list[TickDone] = []
+    harness.peer.declare_subscriber(
+        harness.keys.plant_tick, lambda s: done.append(decode(s.payload.to_bytes(), TickDone))
+    )
+    l_key, f1_key = f"0/tb1/odom/{ODOM}", f"0/tb2/odom/{ODOM}"
+
+    def states_of(k: int) -> dict[str, RobotState] | None:
+        of_k = {s.robot: s for s in harness.states if s.seq == k}
+        return of_k if len(of_k) == 2 else None
+
+    for k in (0, 1):  # first both robots are heard, then a round can wait for both
+        harness.odom(l_key, good(k))
+        harness.odom(f1_key, good(k))
+        states = wait_for(lambda k=k: states_of(k), 10, f"both states of sample {k}")
+    tick = states["L"].tick
+    rounds = wait_for(lambda: [d for d in done if d.tick == tick] or None, 10, "the round")
+    together = states["F1"].tick == tick  # both first samples landed on the same tick
+    assert set(rounds[0].robots) == ({"L", "F1"} if together else {"L"})
+    assert rounds[0].t == pytest.approx(states["L"].t)
+    harness.odom(l_key, good(2))  # F1 late: the round goes out at its deadline without it
+    late = wait_for(lambda: [d for d in done if d.tick == tick + 1] or None, 10, "round 2")
+    assert late[0].robots == ("L",)
