@@ -7,14 +7,16 @@ Declared on the one session it is given, for the fleet `keys` and every robot of
   rmw_zenoh form, the node's liveliness token and one per publisher (MP) and subscription (MS),
   so `ros2 node list` and `ros2 topic info` see the adapter;
 - protocol side: a `RobotState` publisher per robot (DROP, REAL_TIME), one `Command` ring for
-  `robot/*/cmd`, the `plant/fault` queryable, `PlantStatus` at 2 Hz, a subscriber to the
-  controller's status (to warn when its rate is not `--rate`), and `alive/plant`, held while at
-  least one robot is heard from.
+  `robot/*/cmd`, the `plant/fault` queryable, `PlantStatus` at 2 Hz, a `TickDone` on
+  `plant/tick` for every odometry round (BLOCK, REAL_TIME, after the round's states: what a
+  lockstep controller ticks on), a subscriber to the controller's status (to warn when its rate
+  is not `--rate`), and `alive/plant`, held while at least one robot is heard from.
 
 The loop wakes on every odometry sample (a callback only queues it and sets an event) and at
 least every `period`: it takes the commands that arrived, handles each sample through the
 robot's `RobotBridge` (send the held command on `cmd_vel`, then publish the state), answers
-fault queries, stops robots that went silent and keeps the token in line with what is heard.
+fault queries, announces the rounds that are complete, stops robots that went silent and keeps
+the token in line with what is heard.
 Every sample or message that is refused is counted by reason; nothing a peer sends stops the
 loop. Callbacks never block and never call Zenoh.
 
