@@ -63,6 +63,11 @@ class Harness:
         self.peer.declare_subscriber(self.keys.all_states, self._on_state)
         self.peer.declare_subscriber("0/tb2/cmd_vel/**", lambda s: self.cmd_vel.append(b""))
         self.seq = 0
+        # and the other way: the node's state publishers must see the peer's subscriber
+        for robot in self.node._robots.values():
+            wait_for(
+                lambda pub=robot.state_pub: True if _matching(pub) else None, 10, "state subscriber"
+            )
         self.thread = threading.Thread(target=self.node.run, args=(self._stop.is_set,))
         self.thread.start()
 
@@ -81,6 +86,18 @@ class Harness:
                 (ze.Int64(self.seq), ze.Int64(0), bytes(range(16)))
             ).to_bytes()
         self.peer.put(key, payload, attachment=attachment)
+
+    def wait_matched(self, *keys: str) -> None:
+        """Until the node's subscribers have reached the peer, a sample finds nobody and is
+        lost: wait until a publisher on each key sees a subscriber."""
+        for key in keys:
+            pub = self.peer.declare_publisher(key)
+            try:
+                wait_for(
+                    lambda pub=pub: True if _matching(pub) else None, 10, f"a subscriber of {key}"
+                )
+            finally:
+                pub.undeclare()
 
     def close(self) -> None:
         self._stop.set()
@@ -101,6 +118,12 @@ class Harness:
         return wait_for(once, 10, "the node's fault queryable", every_s=0.05)
 
 
+def _matching(publisher: zenoh.Publisher) -> bool:
+    # zenoh 1.10 returns a MatchingStatus object (always truthy) where its stub says bool.
+    status: object = publisher.matching_status
+    return bool(getattr(status, "matching", status))
+
+
 @pytest.fixture
 def harness() -> Iterator[Harness]:
     h = Harness(Ros2Options(rate_hz=20.0))
@@ -116,6 +139,7 @@ def good(k: int, yaw: float = 0.0) -> bytes:
 
 def test_every_kind_of_bad_odometry_is_counted_and_good_ones_still_flow(harness: Harness) -> None:
     f1 = f"0/tb2/odom/{ODOM}"
+    harness.wait_matched(f1, f"0/tb9/odom/{ODOM}")
     harness.odom(f1, good(0))
     wait_for(lambda: True if harness.states else None, 10, "a first state")
     bad_quaternion = msgdefs.odometry(1_060_000_000, 0, 0, 0, 0, 0)
@@ -153,6 +177,7 @@ def test_alive_plant_while_heard_and_zeros_to_a_silent_robot(harness: Harness) -
         return any(r.ok is not None for r in replies)
 
     assert not alive()  # nobody heard yet
+    harness.wait_matched(f"0/tb2/odom/{ODOM}")
     harness.odom(f"0/tb2/odom/{ODOM}", good(0))
     wait_for(lambda: True if alive() else None, 10, "alive/plant declared")
     wait_for(lambda: True if harness.cmd_vel else None, 10, "the command answering the sample")
@@ -190,6 +215,10 @@ def test_each_odometry_round_is_announced_for_a_lockstep_controller(harness: Har
         harness.keys.plant_tick, lambda s: done.append(decode(s.payload.to_bytes(), TickDone))
     )
     l_key, f1_key = f"0/tb1/odom/{ODOM}", f"0/tb2/odom/{ODOM}"
+    harness.wait_matched(l_key, f1_key)
+    tick_pub = harness.node._tick_pub
+    assert tick_pub is not None
+    wait_for(lambda: True if _matching(tick_pub) else None, 10, "the TickDone subscriber")
 
     def states_of(k: int) -> dict[str, RobotState] | None:
         of_k = {s.robot: s for s in harness.states if s.seq == k}
