@@ -126,7 +126,9 @@ def _matching(publisher: zenoh.Publisher) -> bool:
 
 @pytest.fixture
 def harness() -> Iterator[Harness]:
-    h = Harness(Ros2Options(rate_hz=20.0))
+    # Rounds wait up to 1 s for a late robot, not half a period: two samples sent together
+    # must land in one round even when this machine is loaded.
+    h = Harness(Ros2Options(rate_hz=20.0, round_wait=20.0))
     try:
         yield h
     finally:
