@@ -8,9 +8,9 @@ each accepted odometry sample k first sends the newest command held (sample-and-
 publishes state k with `cmd_seq` = the command sent at sample k-1. The command in effect over
 every state interval is then exactly one, as on the simulated plant, up to the robot's own
 actuation delay (transport and its motor loop, a few ms). The controller must tick at the
-odometry rate (`ftc-controller run --rate` = `ftc-ros2 run --rate`): a faster controller's
-commands between two samples would never reach the robot, and its acceleration limit would
-assume the wrong period.
+odometry rate (`ftc-controller run --rate` = `ftc-ros2 run --rate`), best in lockstep on the
+odometry rounds ros2.node announces: a faster controller's commands between two samples would
+never reach the robot, and its acceleration limit would assume the wrong period.
 
 Time. The state's `t` is the odometry's `header.stamp` moved onto the adapter's clock by an
 offset fixed at the first sample of each session (robot clocks need not be synchronised, and
