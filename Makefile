@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "ftc needs Python >= 3.11, found " + sys.version.split()[0])'
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --upgrade pip
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev,plot,ros2]'
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev,plot,viz,ros2]'
 	@touch $(STAMP)
 
 demo: $(STAMP)
@@ -29,14 +29,20 @@ certs: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/lint-imports --no-cache
 
 typecheck: $(STAMP)
-	$(BIN)/mypy --strict protocol plant controller ros2
+	$(BIN)/mypy --strict protocol plant controller lab ros2
 
 unit: $(STAMP)
 	$(BIN)/pytest
 
 test: lint typecheck unit
+
+# Every benchmark and one JSON summary (bench/__main__.py); BENCH_ARGS=--quick for a smoke run.
+BENCH_ARGS ?=
+bench: $(STAMP)
+	$(BIN)/python -m bench $(BENCH_ARGS)
 
 # Run tests many times, optionally beside CPU-bound load, and report every failure with its
 # output (tools/stress.py): make stress TESTS=tests/hil N=20 LOAD=1

@@ -1,14 +1,8 @@
-"""Residuals (paper §8) and the windowed loss estimator and fault detector built on them.
+"""The windowed loss estimator and fault detector, fed with residual samples.
 
-Residual: predict the pose one step ahead with the command in effect and the plant's Δt, along
-the midpoint heading (exact for constant (v, w)), and compare with the measured pose:
-
-    q̂ = q_k + chord·(cos φ, sin φ),  φ = θ_k + w·Δt/2,  chord = v·Δt·sinc(w·Δt/2)
-    r = q_{k+1} − q̂;  along = r·h,  lateral = r·h⊥  (h the unit vector at φ)
-
-Under a loss of effectiveness γ, along = −γ·chord and lateral = 0: the paper's projection
-γ = −(r·h)/(v·Δt). One sample is useless under sensor noise (σ = 1 mm at 2 mm per tick gives
-σ_γ ≈ 0.7), so samples are combined:
+Under a loss of effectiveness γ a sample's along-track residual is −γ·chord and its lateral
+residual 0 (controller.core.residual). One sample is useless under sensor noise (σ = 1 mm at
+2 mm per tick gives σ_γ ≈ 0.7), so samples are combined:
 
 * Estimation: least squares on the *integrated* residual. Within a segment of consecutive
   excited samples the running sums Q = Σ|chord| and P = Σ(missing motion) satisfy P = γ·Q + noise,
@@ -22,9 +16,10 @@ Under a loss of effectiveness γ, along = −γ·chord and lateral = 0: the pape
   `min_m`. The noise floor is the RMS of the lateral residual, which under the fault model
   carries no signal but has the same noise as a telescoped along-track sum. Noise-free, one
   faulty sample is evidence; with σ = 1 mm it takes as many samples as the fault needs to stand
-  out. The caller confirms the evidence over consecutive ticks.
+  out. The caller confirms the evidence over consecutive ticks, and `fit_since` gives the
+  statistics of the fit since a located onset, on which a declaration must stand.
 
-This module knows nothing of robots, modes, messages or time.
+This module knows nothing of robots, modes, messages, geometry or time.
 """
 
 from __future__ import annotations
@@ -32,118 +27,9 @@ from __future__ import annotations
 import itertools
 import math
 from collections import deque
-from dataclasses import dataclass
 
-import numpy as np
-
-from controller.core.kinematics import Pose2, arc_step, sinc, wrap
-
-NORMALISED_MAX = 1.0e9  # the normalised residual is reported up to this (a pose jump)
-
-
-@dataclass(frozen=True, slots=True)
-class Residual:
-    """One step's residual, split along and across the predicted direction of motion."""
-
-    chord_m: float  # signed predicted displacement (v·Δt·sinc(w·Δt/2))
-    along_m: float  # r·h: negative when the robot fell short
-    lateral_m: float  # r·h⊥
-    theta_rad: float  # heading residual, wrapped
-    normalised: float  # ‖r_xy‖ / (|v|·Δt)
-
-
-def residual(
-    prev: Pose2,
-    cur: Pose2,
-    v_mps: float,
-    w_radps: float,
-    dt_s: float,
-    *,
-    before: tuple[float, float] | None = None,
-    delay_s: float = 0.0,
-) -> Residual:
-    """The residual of the step from `prev` to `cur` under command (v, w) for dt (> 0).
-
-    With `delay_s` > 0 the previous command `before` = (v, w) still acts for the first
-    `delay_s` of the step (an actuator, or a physics engine, that applies a new command late).
-    The predicted displacement D is then that of the two arcs; `along` is measured along D.
-    Under a loss of effectiveness the measured displacement is (1 − γ)·D whatever the path,
-    since the heading follows w alone, so along = −γ·|D| still.
-    """
-    if before is None or delay_s <= 0.0:
-        half = 0.5 * w_radps * dt_s
-        chord = v_mps * dt_s * sinc(half)
-        phi = prev.theta + half
-        hx, hy = math.cos(phi), math.sin(phi)
-        theta_pred = prev.theta + w_radps * dt_s
-    else:
-        lag = min(delay_s, dt_s)
-        mid = arc_step(prev, before[0], before[1], lag)
-        end = arc_step(mid, v_mps, w_radps, dt_s - lag)
-        dx, dy = end.x - prev.x, end.y - prev.y
-        length = math.hypot(dx, dy)
-        signed = before[0] * lag + v_mps * (dt_s - lag)
-        sign = 1.0 if signed >= 0.0 else -1.0
-        chord = sign * length
-        if length > 0.0:
-            hx, hy = sign * dx / length, sign * dy / length
-        else:
-            hx, hy = math.cos(prev.theta), math.sin(prev.theta)
-        theta_pred = end.theta
-    rx = cur.x - prev.x - chord * hx
-    ry = cur.y - prev.y - chord * hy
-    along = rx * hx + ry * hy
-    lateral = -rx * hy + ry * hx
-    scale = abs(v_mps) * dt_s
-    norm = min(math.hypot(rx, ry) / scale, NORMALISED_MAX) if scale > 0.0 else 0.0
-    return Residual(chord, along, lateral, wrap(cur.theta - theta_pred), norm)
-
-
-class _Segment:
-    """Running sums over the points (Q, P) of one segment inside the window.
-
-    A segment of m samples in the window has m + 1 points: the running sums before its first
-    sample in the window, then after each sample. Q = Σ|chord|, P = Σ(missing motion)."""
-
-    __slots__ = ("n", "sq", "sp", "sqq", "sqp", "spp", "q0", "p0", "q1", "p1", "samples")
-
-    def __init__(self, q: float = 0.0, p: float = 0.0) -> None:
-        self.n = 1
-        self.sq, self.sp = q, p
-        self.sqq, self.sqp, self.spp = q * q, q * p, p * p
-        self.q0, self.p0 = q, p  # first point
-        self.q1, self.p1 = q, p  # last point
-        self.samples = 0
-
-    def centered(self) -> tuple[float, float, float]:
-        n = self.n
-        return (
-            self.sqq - self.sq * self.sq / n,
-            self.sqp - self.sq * self.sp / n,
-            self.spp - self.sp * self.sp / n,
-        )
-
-    def push(self, d: float, y: float) -> None:
-        q, p = self.q1 + d, self.p1 + y
-        self.q1, self.p1 = q, p
-        self.n += 1
-        self.sq += q
-        self.sp += p
-        self.sqq += q * q
-        self.sqp += q * p
-        self.spp += p * p
-        self.samples += 1
-
-    def pop(self, d: float, y: float) -> None:
-        q, p = self.q0, self.p0
-        self.n -= 1
-        self.sq -= q
-        self.sp -= p
-        self.sqq -= q * q
-        self.sqp -= q * p
-        self.spp -= p * p
-        self.q0, self.p0 = q + d, p + y
-        self.samples -= 1
+from controller.core.onset import hinge_onset
+from controller.core.segment import Segment
 
 
 class LossEstimator:
@@ -190,6 +76,7 @@ class LossEstimator:
 
     def __init__(
         self,
+        *,
         window: int,
         span: int,
         threshold: float,
@@ -212,7 +99,7 @@ class LossEstimator:
     def _clear(self) -> None:
         # (|chord|, missing motion, segment, sample index), oldest first
         self._samples: deque[tuple[float, float, int, int]] = deque()
-        self._segments: dict[int, _Segment] = {}
+        self._segments: dict[int, Segment] = {}
         self._tot = [0.0, 0.0, 0.0, 0, 0]  # Σ centered qq, qp, pp; points; segments
         self._since_rebuild = 0
         # running sums of the current segment before each of its last `window` samples
@@ -268,36 +155,37 @@ class LossEstimator:
         self._open = False
 
     def locate_onset(self) -> int:
-        """The sample index where the current segment's motion deficit bends upward most clearly.
+        """The sample index where the current segment's motion deficit bends upward most
+        clearly (controller.core.onset), or the last evidence's onset when it cannot tell."""
+        found = hinge_onset(self._prefix, self._span)
+        return self.onset if found is None else found
 
-        Fits P = c + γ0·Q + γ1·max(0, Q − Q_j) (continuous, piecewise linear in the running
-        sums) for every candidate j in the last `span` samples and returns the j with the least
-        squared error: far more precise under noise than where the evidence first crossed.
-        """
-        if len(self._prefix) < 3:
-            return self.onset
-        arr = np.asarray(self._prefix, dtype=np.float64)
-        p_y = arr[:, 0] - arr[:, 0].mean()
-        q_a = arr[:, 1] - arr[0, 1]
-        n = len(arr)
-        cand = np.arange(max(0, n - 1 - self._span), n - 1)
-        hinge = np.maximum(0.0, q_a[None, :] - q_a[cand][:, None])  # (J, N)
-        hinge -= hinge.mean(axis=1, keepdims=True)
-        q_c = q_a - q_a.mean()
-        s_qq = float(q_c @ q_c)
-        s_qp = float(q_c @ p_y)
-        s_qh = hinge @ q_c
-        s_hh = np.einsum("jn,jn->j", hinge, hinge)
-        s_hp = hinge @ p_y
-        det = s_qq * s_hh - s_qh * s_qh
-        ok = det > 1e-12 * s_qq * s_hh
-        if s_qq <= 0.0 or not ok.any():
-            return self.onset
-        safe = np.where(ok, det, 1.0)
-        b_q = (s_hh * s_qp - s_qh * s_hp) / safe
-        b_h = (s_qq * s_hp - s_qh * s_qp) / safe
-        explained = np.where(ok, b_q * s_qp + b_h * s_hp, -np.inf)
-        return int(arr[cand[int(np.argmax(explained))], 2])
+    def fit_since(self, onset: int) -> tuple[float, float, int]:
+        """(slope, standard error, samples) of the loss fitted on the window's samples from index
+        `onset` on, exactly as `restart(onset)` would estimate it, without changing anything:
+        the statistics a detection must stand on before it is declared."""
+        segments: dict[int, Segment] = {}
+        n = 0
+        for d, y, seg_id, idx in self._samples:
+            if idx < onset:
+                continue
+            seg = segments.get(seg_id)
+            if seg is None:
+                seg = segments[seg_id] = Segment()
+            seg.push(d, y)
+            n += 1
+        sqq = sqp = spp = 0.0
+        points = 0
+        for seg in segments.values():
+            qq, qp, pp = seg.centered()
+            sqq, sqp, spp = sqq + qq, sqp + qp, spp + pp
+            points += seg.n
+        if sqq <= 1e-300:
+            return 0.0, math.inf, n
+        slope = sqp / sqq
+        dof = points - len(segments) - 1
+        se = math.sqrt(max(spp - slope * sqp, 0.0) / dof / sqq) if dof > 0 else math.inf
+        return slope, se, n
 
     def restart(self, onset: int) -> None:
         """Keep only samples from index `onset` on, so γ̂ describes the fault alone."""
@@ -328,7 +216,7 @@ class LossEstimator:
             self._prefix.clear()
             self._pmin.clear()
             self._push_prefix(0.0, 0.0, idx)
-            self._segments[self._seg] = _Segment()
+            self._segments[self._seg] = Segment()
             self._tot[3] += 1
             self._tot[4] += 1
         self._update(self._segments[self._seg], d, y, push=True)
@@ -349,7 +237,7 @@ class LossEstimator:
             self._rebuild()
         self._estimate()
 
-    def _update(self, seg: _Segment, d: float, y: float, *, push: bool) -> None:
+    def _update(self, seg: Segment, d: float, y: float, *, push: bool) -> None:
         tot = self._tot
         qq, qp, pp = seg.centered()
         tot[0] -= qq
@@ -386,7 +274,7 @@ class LossEstimator:
         for d, y, s, _ in self._samples:
             seg = self._segments.get(s)
             if seg is None:
-                seg = self._segments[s] = _Segment()
+                seg = self._segments[s] = Segment()
                 tot[3] += 1
                 tot[4] += 1
             seg.push(d, y)

@@ -5,15 +5,24 @@ from __future__ import annotations
 
 import pytest
 
-from controller.calibration.experiment import Setup, Trial, run_trial
 from controller.core.api import TickInput
 from controller.core.config import CoreConfig
 from controller.core.controller import Controller
 from controller.core.formation import default_formation
 from controller.core.table import builtin_table
+from lab.calibration.experiment import Setup, Trial, run_trial
 from plant.scene import default_scene
 from plant.sim import Simulator
-from protocol.messages import Event, FaultKind, FaultSpec, GoalOp, GoalRequest, Mode, Waypoint
+from protocol.messages import (
+    Event,
+    FaultKind,
+    FaultSpec,
+    GoalOp,
+    GoalRequest,
+    Mode,
+    Trigger,
+    Waypoint,
+)
 
 pytestmark = pytest.mark.timeout(120)
 GOAL = (GoalRequest(GoalOp.GOAL, waypoints=(Waypoint(4.0, 0.0),)),)
@@ -64,6 +73,19 @@ def test_commands_the_plant_skips_are_not_mistaken_for_a_fault() -> None:
     assert [e for e in events if e.to_mode is Mode.DETECTED] == []
 
 
+@pytest.mark.parametrize(("seed", "double_every", "miss_every"), [(0, 2, 7), (5, 3, 6)])
+def test_a_lost_state_while_the_drive_lags_its_commands_is_not_a_fault(
+    seed: int, double_every: int, miss_every: int
+) -> None:
+    """Skipped commands (two in one plant step) during a ramp leave the drive behind the
+    commands; a lost state then hides by how much. Restarting the drive model from the command
+    in effect read that lag as a loss of 0.12 under load, and declared it (seen in HIL). The
+    model restarts from a base that matches the measured twist, or holds its samples back."""
+    events, core = _run(seed, 600, double_every=double_every, miss_every=miss_every)
+    assert [e for e in events if e.to_mode is Mode.DETECTED] == []
+    assert all(core.mode(r) is Mode.NOMINAL for r in core.robots)
+
+
 def test_a_fault_is_estimated_exactly_when_the_core_misses_and_doubles_ticks() -> None:
     """After a gap the drive model restarts from the command in effect, not from the measured
     twist (which a loss of effectiveness shrinks): γ̂ stays on the truth at high gain."""
@@ -82,3 +104,19 @@ def test_more_gain_never_settles_slower() -> None:
     setup = Setup(default_scene(), default_formation())
     times = [run_trial(setup, Trial(0.2, x, 0)).leg.formation_s for x in (2.0, 3.75, 5.0, 6.0)]
     assert all(b <= a + 0.05 for a, b in zip(times, times[1:], strict=False)), times
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_turning_through_the_followers_on_the_pymunk_plant_is_contact_not_a_fault(
+    seed: int,
+) -> None:
+    """A goal behind the formation: the leader turns round through its followers, which it
+    touches (the physics pushes them). Before contact was excluded this gave a loss of 0.3–0.9
+    on two or three robots per seed, and once FAILED the leader."""
+    from lab.closedloop import Scenario, run_closed_loop
+
+    behind = (GoalRequest(GoalOp.GOAL, waypoints=(Waypoint(-3.0, 0.0),)),)
+    run = run_closed_loop(Scenario(seed=seed, duration_s=15.0, requests=((0, behind[0]),)))
+    assert [e for e in run.events if e.from_mode is not e.to_mode] == []
+    assert any(e.trigger is Trigger.CONTACT for e in run.events)
+    assert run.min_separation_m < 0.39  # they did touch

@@ -17,11 +17,11 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
+from lab.fleet import BIN, Program
 from protocol.messages import Mode, Status
 from tests.hil.harness import Rig
 from tests.hil.scenario import ROBOTS, STARTUP_S, all_in, wait_status
 from tests.netutil import endpoint, free_port, wait_for
-from tools.fleet import BIN, Program
 
 ROOT = Path(__file__).resolve().parents[2]
 CONTROL_KEY = "standin/control"
