@@ -27,6 +27,7 @@ CONTROLLER_COMMANDS = {
     "study",
 }
 PLANT_COMMANDS = {"run", "fault"}
+ROS2_COMMANDS = {"run", "keys", "capture", "fault"}
 
 
 def _commands(program: str) -> set[str]:
@@ -34,8 +35,10 @@ def _commands(program: str) -> set[str]:
 
     from controller.cli import app as controller_app
     from plant.cli import app as plant_app
+    from ros2.cli import app as ros2_app
 
-    group = typer.main.get_command(controller_app if program == "ftc-controller" else plant_app)
+    apps = {"ftc-controller": controller_app, "ftc-plant": plant_app, "ftc-ros2": ros2_app}
+    group = typer.main.get_command(apps[program])
     names: list[str] = group.list_commands(
         group.make_context(program, ["--help"], resilient_parsing=True)
     )  # type: ignore[attr-defined]
@@ -44,7 +47,11 @@ def _commands(program: str) -> set[str]:
 
 @pytest.mark.parametrize(
     ("program", "commands"),
-    [("ftc-plant", PLANT_COMMANDS), ("ftc-controller", CONTROLLER_COMMANDS)],
+    [
+        ("ftc-plant", PLANT_COMMANDS),
+        ("ftc-controller", CONTROLLER_COMMANDS),
+        ("ftc-ros2", ROS2_COMMANDS),
+    ],
 )
 def test_each_program_offers_exactly_its_commands(program: str, commands: set[str]) -> None:
     assert _commands(program) == commands

@@ -20,6 +20,10 @@ from controller.files import load_formation, load_table
 from protocol.codec import from_plain, plain
 from protocol.errors import ConfigError, DecodeError
 from protocol.messages import Strategy, Waypoint
+from protocol.tomlfile import read_toml
+
+STALE_PERIODS = 10
+SAMPLE_DT_PERIODS = 5
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,17 +74,59 @@ def make_setup(
     """The core for the given options (None: the documented default). Raises ConfigError."""
     if not 1.0 <= rate_hz <= 10_000.0:
         raise ConfigError(f"--rate must be in [1, 10000] Hz, got {rate_hz:g}")
-    changes: dict[str, Any] = {"period_s": 1.0 / rate_hz}
+    period_s = 1.0 / rate_hz
+    changes: dict[str, Any] = {"period_s": period_s}
+    config = base or CoreConfig()
+    # Below the default 100 Hz (a ROS robot's odometry at 20-50 Hz, docs/ROS2.md), the two
+    # time tolerances keep their meaning in periods: STALE after 10 periods without a fresh
+    # state, residuals across at most 5. At 20 Hz the defaults (0.1 s, 0.05 s) would be 2 and
+    # 1 periods: one late sample would make a robot STALE or skip its residual.
+    changes["stale_timeout_s"] = max(config.stale_timeout_s, STALE_PERIODS * period_s)
+    changes["max_sample_dt_s"] = max(config.max_sample_dt_s, SAMPLE_DT_PERIODS * period_s)
     if strategy is not None:
         changes["strategy"] = strategy
     if target_settling_s is not None:
         changes["target_settling_s"] = target_settling_s
     if initial_goal is not None:
         changes["initial_goal"] = initial_goal
-    config = dataclasses.replace(base or CoreConfig(), **changes)
+    config = dataclasses.replace(config, **changes)
     formation = load_formation(formation_file) if formation_file else default_formation()
     table = load_table(table_file) if table_file else builtin_table()
     return CoreSetup(config, formation, table, session)
+
+
+def load_core_config(path: Path) -> CoreConfig:
+    """`ftc-controller run --core-config FILE`: a TOML file of CoreConfig fields (docs/
+    CONTROLLER.md) over the defaults, with the robot model in a [limits] table, e.g. a real
+    robot's wheels (docs/ROS2.md). `period_s` is `--rate`'s. Raises ConfigError naming the file
+    and the key."""
+    origin = f"--core-config {path}"
+    document = read_toml(path, "--core-config")
+    defaults = plain(CoreConfig())
+    assert isinstance(defaults, dict)
+    allowed = sorted(k for k in defaults if k != "period_s")
+    for key in document:
+        if key == "period_s":
+            raise ConfigError(f"{origin}: period_s is set by --rate")
+        if key not in defaults:
+            raise ConfigError(f"{origin}: unknown key {key!r} (allowed: {', '.join(allowed)})")
+    merged = {**defaults, **document}
+    limits = document.get("limits")
+    if limits is not None:
+        if not isinstance(limits, dict):
+            raise ConfigError(f"{origin}: limits must be a table ([limits])")
+        known = defaults["limits"]
+        assert isinstance(known, dict)
+        extra = sorted(set(limits) - set(known))
+        if extra:
+            raise ConfigError(
+                f"{origin}: [limits]: unknown key {extra[0]!r} (allowed: {', '.join(known)})"
+            )
+        merged["limits"] = {**known, **limits}
+    try:
+        return from_plain(CoreConfig, merged)
+    except (DecodeError, ConfigError) as exc:
+        raise ConfigError(f"{origin}: {exc}") from None
 
 
 def parse_waypoint(text: str) -> Waypoint:
