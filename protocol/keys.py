@@ -74,6 +74,11 @@ class Keys:
         return f"{self.prefix}/controller/goal"
 
     @property
+    def controller_takeover(self) -> str:
+        """Queryable of the controller: `TakeoverRequest` -> `TakeoverReply`."""
+        return f"{self.prefix}/controller/takeover"
+
+    @property
     def alive_plant(self) -> str:
         return f"{self.prefix}/alive/plant"
 

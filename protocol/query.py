@@ -15,9 +15,16 @@ import zenoh
 
 from protocol.codec import decode, encode
 from protocol.errors import DecodeError, FtcError
-from protocol.messages import FaultReply, FaultRequest, GoalReply, GoalRequest
+from protocol.messages import (
+    FaultReply,
+    FaultRequest,
+    GoalReply,
+    GoalRequest,
+    TakeoverReply,
+    TakeoverRequest,
+)
 
-ReplyT = TypeVar("ReplyT", FaultReply, GoalReply)
+ReplyT = TypeVar("ReplyT", FaultReply, GoalReply, TakeoverReply)
 ENCODING = zenoh.Encoding("application/msgpack")
 _POLL_S = 0.01
 
@@ -35,7 +42,7 @@ def _matching(querier: zenoh.Querier) -> bool:
 def ask(
     session: zenoh.Session,
     key: str,
-    request: FaultRequest | GoalRequest,
+    request: FaultRequest | GoalRequest | TakeoverRequest,
     reply_type: type[ReplyT],
     timeout_s: float = 2.0,
 ) -> ReplyT | None:

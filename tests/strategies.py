@@ -28,6 +28,8 @@ from protocol.messages import (
     RobotTruth,
     Status,
     Strategy,
+    TakeoverReply,
+    TakeoverRequest,
     Twist,
     Waypoint,
     WheelSide,
@@ -183,6 +185,8 @@ events = st.builds(
     floats(0, 100),
 )
 plant_statuses = st.builds(PlantStatus, u64, i63, times, st.booleans(), i63, i63, i63, rejected)
+takeover_requests = st.builds(TakeoverRequest, u64)
+takeover_replies = st.builds(TakeoverReply, st.booleans(), text, u64)
 
 messages: st.SearchStrategy[Message] = st.one_of(
     robot_states,
@@ -195,4 +199,6 @@ messages: st.SearchStrategy[Message] = st.one_of(
     statuses,
     events,
     plant_statuses,
+    takeover_requests,
+    takeover_replies,
 )

@@ -21,6 +21,7 @@ from protocol.messages.status import (
     Status,
     Strategy,
 )
+from protocol.messages.takeover import TakeoverReply, TakeoverRequest
 
 Message = (
     RobotState
@@ -33,6 +34,8 @@ Message = (
     | Status
     | Event
     | PlantStatus
+    | TakeoverRequest
+    | TakeoverReply
 )
 
 MESSAGE_TYPES: tuple[type[Message], ...] = (
@@ -46,6 +49,8 @@ MESSAGE_TYPES: tuple[type[Message], ...] = (
     Status,
     Event,
     PlantStatus,
+    TakeoverRequest,
+    TakeoverReply,
 )
 
 __all__ = [
@@ -73,6 +78,8 @@ __all__ = [
     "StateFlag",
     "Status",
     "Strategy",
+    "TakeoverReply",
+    "TakeoverRequest",
     "Twist",
     "Waypoint",
     "WheelSide",

@@ -54,6 +54,8 @@ def test_strategies_cover_every_type() -> None:
         "status",
         "event",
         "plant_status",
+        "takeover_request",
+        "takeover_reply",
     }
 
 
