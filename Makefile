@@ -31,7 +31,7 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check .
 
 typecheck: $(STAMP)
-	$(BIN)/mypy --strict protocol plant controller
+	$(BIN)/mypy --strict protocol ftccli plant controller
 
 unit: $(STAMP)
 	$(BIN)/pytest

@@ -16,6 +16,15 @@ class ConfigError(FtcError):
     """A configuration file or option is unreadable or invalid; the message says which and why."""
 
 
+class PeerRefused(FtcError):
+    """A running peer refused what was asked (another controller already commands the fleet, a
+    request was refused); the message says why."""
+
+
+class NoPeer(FtcError):
+    """Nobody answered: not running, unreachable, or access denied; the message says where."""
+
+
 class RejectReason(enum.StrEnum):
     """Why a message from the wire was dropped. Counted per reason by every receiver."""
 

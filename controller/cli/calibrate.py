@@ -40,7 +40,7 @@ from controller.cli._calibration import (
     progress_bar,
 )
 from controller.core.table import dump_table
-from protocol.cli_options import EXIT_FAILED, EXIT_REFUSED, fail
+from ftccli.exits import EXIT_INTERNAL, fail, guard
 from protocol.errors import ConfigError
 
 app = typer.Typer()
@@ -53,6 +53,7 @@ DEFAULT_GOAL_AHEAD_M = 1.0
 
 
 @app.command("calibrate")
+@guard
 def calibrate_command(
     levels: Levels = DEFAULT_LEVELS,
     gains: Annotated[
@@ -80,19 +81,16 @@ def calibrate_command(
     json_out: JsonOut = False,
 ) -> None:
     """Sweep gains × fault levels × seeds, fit y = a·e^(−b·x) + c per level, write the table."""
-    try:
-        level_values = parse_levels(levels)
-        gain_values = parse_gains(gains)
-        workers = check_counts(seeds, jobs)
-        setup = make_setup(
-            scene=scene,
-            formation=formation,
-            horizon_s=horizon,
-            goal_ahead_m=goal_ahead,
-            settle_floor_m=settle_floor,
-        )
-    except ConfigError as exc:
-        raise fail(str(exc), EXIT_REFUSED) from None
+    level_values = parse_levels(levels)
+    gain_values = parse_gains(gains)
+    workers = check_counts(seeds, jobs)
+    setup = make_setup(
+        scene=scene,
+        formation=formation,
+        horizon_s=horizon,
+        goal_ahead_m=goal_ahead,
+        settle_floor_m=settle_floor,
+    )
     grid = Grid(level_values, gain_values, seeds)
     with progress_bar("calibrating", json_out) as progress:
         cal = calibrate(
@@ -104,7 +102,7 @@ def calibrate_command(
         try:
             out.write_text(toml, encoding="utf-8")
         except OSError as exc:
-            raise fail(f"cannot write {out}: {exc.strerror or exc}", EXIT_FAILED) from None
+            raise ConfigError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
     if json_out:
         echo_json(calibration_plain(cal, setup, toml, str(out) if out and toml else None))
     else:
@@ -113,12 +111,12 @@ def calibrate_command(
         try:
             paths = plot_calibration(cal, plot)
         except PlotError as exc:
-            raise fail(str(exc), EXIT_FAILED) from None
+            raise ConfigError(str(exc)) from None
         if not json_out:
             typer.echo(f"figures: {', '.join(str(p) for p in paths)}")
     if not cal.ok:
         bad = next(lv for lv in cal.levels if lv.fit is None)
-        raise fail(str(FitError(f"level γ = {bad.gamma:g}: {bad.error}")), EXIT_FAILED)
+        raise fail(str(FitError(f"level γ = {bad.gamma:g}: {bad.error}")), EXIT_INTERNAL)
 
 
 def _print(cal: Calibration, floor_m: float, out: Path | None) -> None:

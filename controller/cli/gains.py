@@ -11,15 +11,18 @@ import typer
 from controller.core.config import CoreConfig
 from controller.core.gains import resolve_gain
 from controller.core.table import OutOfRangePolicy, builtin_table, load_table
-from protocol.cli_options import EXIT_FAILED, EXIT_REFUSED, fail
+from ftccli.exits import guard
+from ftccli.numbers import bounded
 from protocol.codec import plain
-from protocol.errors import ConfigError
+from protocol.messages.goal import MAX_TARGET_SETTLING_S
 
 app = typer.Typer()
 _DEFAULTS = CoreConfig()
+MAX_GAIN = 1.0e6  # as CoreConfig allows
 
 
 @app.command()
+@guard
 def gains(
     gamma: Annotated[float, typer.Option("--gamma", help="Estimated loss γ̂ in [0, 1].")],
     target: Annotated[
@@ -36,16 +39,11 @@ def gains(
     json_out: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
     """Interpolate (a, b, c) for γ̂ and solve for the gain that meets the target settling time."""
-    if not 0.0 <= gamma <= 1.0:
-        raise fail(f"--gamma must be in [0, 1], got {gamma:g}", EXIT_REFUSED)
-    if not target > 0.0:
-        raise fail(f"--target must be > 0 s, got {target:g}", EXIT_REFUSED)
-    if not 0.0 < x_nom <= x_max:
-        raise fail(f"need 0 < --x-nom <= --x-max, got {x_nom:g} and {x_max:g}", EXIT_REFUSED)
-    try:
-        coefficients = load_table(table) if table else builtin_table()
-    except ConfigError as exc:
-        raise fail(str(exc), EXIT_FAILED) from None
+    bounded("--gamma", gamma, 0.0, 1.0)
+    bounded("--target", target, 0.0, MAX_TARGET_SETTLING_S, open_lo=True)
+    bounded("--x-nom", x_nom, 0.0, MAX_GAIN, open_lo=True)
+    bounded("--x-max", x_max, x_nom, MAX_GAIN)
+    coefficients = load_table(table) if table else builtin_table()
     result = resolve_gain(
         coefficients,
         gamma,

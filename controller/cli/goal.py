@@ -1,4 +1,6 @@
-"""`ftc-controller goal X Y [THETA]` and `ftc-controller route FILE`: move the leader."""
+"""`ftc-controller goal X Y [THETA]`, `route FILE` and `target S`: move the leader, change the
+target settling time. Exit codes as in `ftccli.exits`: 2 for a bad argument or file and for a
+refusal by the controller (its reason printed), 3 when no controller answers."""
 
 from __future__ import annotations
 
@@ -8,7 +10,9 @@ from typing import Annotated
 import typer
 
 from controller.cli._output import as_json, describe_goal_reply
-from protocol.cli_options import EXIT_FAILED, EXIT_REFUSED, ask_or_exit, fail, zenoh_options
+from ftccli.ask import ask_peer
+from ftccli.exits import EXIT_REFUSED, guard
+from ftccli.zenoh_flags import zenoh_options
 from protocol.errors import ConfigError, InvalidMessage
 from protocol.messages import GoalOp, GoalReply, GoalRequest, Waypoint
 from protocol.session import ZenohSettings
@@ -20,13 +24,14 @@ _NUMBERS = {"ignore_unknown_options": True}
 
 
 def send_goal(link: ZenohSettings, request: GoalRequest, json_out: bool) -> None:
-    reply = ask_or_exit(link, link.keys.controller_goal, request, GoalReply, "controller")
+    reply = ask_peer(link, link.keys.controller_goal, request, GoalReply, "controller")
     typer.echo(as_json(reply) if json_out else describe_goal_reply(reply))
     if not reply.ok:
         raise typer.Exit(EXIT_REFUSED)
 
 
 @app.command(context_settings=_NUMBERS)
+@guard
 @zenoh_options
 def goal(
     x: Annotated[float, typer.Argument(help="Goal x, m (world frame).")],
@@ -40,39 +45,60 @@ def goal(
     try:
         request = GoalRequest(GoalOp.GOAL, waypoints=(Waypoint(x, y, theta),))
     except InvalidMessage as exc:
-        raise fail(f"invalid goal: {exc}", EXIT_REFUSED) from None
+        raise ConfigError(f"invalid goal: {exc}") from None
     send_goal(link, request, json_out)
 
 
+_WAYPOINT_KEYS = ("x", "y", "theta")
+
+
+def _coordinate(where: str, entry: dict[str, object], key: str, default: float | None) -> float:
+    value = entry.get(key, default)
+    if value is None:
+        raise ConfigError(f"{where}: {key} is missing")
+    # TOML has real numbers: a string ("1") or a boolean (true) is a mistake, not 1.0.
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(f"{where}: {key} must be a number, got {value!r}")
+    return float(value)
+
+
 def load_route(path: Path) -> tuple[Waypoint, ...]:
-    """Waypoints from a TOML file of `[[waypoint]]` tables with x, y and optional theta."""
-    try:
-        data = read_toml(path, "route")
-    except ConfigError as exc:
-        raise fail(str(exc), EXIT_FAILED) from None
+    """Waypoints from a TOML file of `[[waypoint]]` tables with x, y and optional theta.
+
+    Raises ConfigError naming the file and the waypoint at fault."""
+    data = read_toml(path, "route")
+    unknown_top = sorted(set(data) - {"waypoint"})
+    if unknown_top:
+        raise ConfigError(f"route {path}: unknown key {unknown_top[0]!r} (expected [[waypoint]])")
     entries = data.get("waypoint")
     if not isinstance(entries, list) or not entries:
-        raise fail(f"{path}: expected one or more [[waypoint]] tables", EXIT_FAILED)
+        raise ConfigError(f"route {path}: expected one or more [[waypoint]] tables")
     waypoints = []
     for i, entry in enumerate(entries):
-        unknown = set(entry) - {"x", "y", "theta"}
+        where = f"route {path}: waypoint {i + 1}"
+        if not isinstance(entry, dict):
+            raise ConfigError(f"{where}: must be a [[waypoint]] table, got {entry!r}")
+        unknown = sorted(set(entry) - set(_WAYPOINT_KEYS))
         if unknown:
-            raise fail(f"{path}: waypoint {i + 1}: unknown keys {sorted(unknown)}", EXIT_FAILED)
+            raise ConfigError(f"{where}: unknown keys {unknown}")
+        x, y, theta = (
+            _coordinate(where, entry, key, 0.0 if key == "theta" else None)
+            for key in _WAYPOINT_KEYS
+        )
         try:
-            waypoints.append(
-                Waypoint(float(entry["x"]), float(entry["y"]), float(entry.get("theta", 0.0)))
-            )
-        except KeyError as exc:
-            raise fail(f"{path}: waypoint {i + 1}: missing {exc}", EXIT_FAILED) from None
-        except (TypeError, ValueError) as exc:
-            raise fail(f"{path}: waypoint {i + 1}: {exc}", EXIT_FAILED) from None
+            waypoints.append(Waypoint(x, y, theta))
+        except InvalidMessage as exc:
+            raise ConfigError(f"{where}: {exc}") from None
     return tuple(waypoints)
 
 
 @app.command()
+@guard
 @zenoh_options
 def route(
-    file: Annotated[Path, typer.Argument(help="TOML file of [[waypoint]] tables (x, y, theta).")],
+    file: Annotated[
+        Path, typer.Argument(help=r"TOML file of \[\[waypoint]] tables (x, y, theta).")
+    ],
     json_out: Annotated[bool, typer.Option("--json", help="Print the reply as JSON.")] = False,
     *,
     link: ZenohSettings,
@@ -82,11 +108,12 @@ def route(
     try:
         request = GoalRequest(GoalOp.ROUTE, waypoints=waypoints)
     except InvalidMessage as exc:
-        raise fail(f"{file}: invalid route: {exc}", EXIT_REFUSED) from None
+        raise ConfigError(f"route {file}: {exc}") from None
     send_goal(link, request, json_out)
 
 
 @app.command()
+@guard
 @zenoh_options
 def target(
     seconds: Annotated[float, typer.Argument(help="Target settling time y_target, s.")],
@@ -98,5 +125,5 @@ def target(
     try:
         request = GoalRequest(GoalOp.TARGET, target_settling_s=seconds)
     except InvalidMessage as exc:
-        raise fail(f"invalid target: {exc}", EXIT_REFUSED) from None
+        raise ConfigError(f"invalid target: {exc}") from None
     send_goal(link, request, json_out)

@@ -8,12 +8,11 @@ from typing import Annotated
 import msgpack
 import typer
 
-from protocol.cli_options import EXIT_FAILED, fail
+from ftccli.exits import EXIT_DIFFERS, guard
 from protocol.codec import from_plain, plain
 from protocol.errors import ConfigError, DecodeError
 
 app = typer.Typer()
-EXIT_DIFFERS = 4
 
 
 def _packed(obj: object) -> bytes:
@@ -21,10 +20,12 @@ def _packed(obj: object) -> bytes:
 
 
 @app.command()
+@guard
 def replay(
     file: Annotated[Path, typer.Argument(help="A recording made with `run --record FILE`.")],
 ) -> None:
-    """Re-run the core on every recorded tick; exit 0 only if every output matches exactly."""
+    """Re-run the core on every recorded tick; exit 0 only if every output matches exactly
+    (4 when one differs, 2 for a file that is not a readable recording)."""
     # Imported here, not at the top: the other commands must start fast (no numpy).
     from controller.core.api import TickInput
     from controller.service.recorder import Recording, RecordingError
@@ -43,11 +44,11 @@ def replay(
                     raise typer.Exit(EXIT_DIFFERS)
                 count += 1
     except OSError as exc:
-        raise fail(f"{file}: {exc.strerror or exc}", EXIT_FAILED) from None
-    except (RecordingError, ConfigError, DecodeError) as exc:
-        raise fail(str(exc), EXIT_FAILED) from None
+        raise ConfigError(f"{file}: {exc.strerror or exc}") from None
+    except (RecordingError, DecodeError) as exc:
+        raise ConfigError(str(exc)) from None
     if count == 0:
-        raise fail(f"{file}: the recording holds no ticks", EXIT_FAILED)
+        raise ConfigError(f"{file}: the recording holds no ticks")
     typer.echo(f"replayed {count} ticks: identical")
 
 

@@ -1,35 +1,38 @@
-"""`ftc-controller run`: the fixed-rate controller process."""
+"""`ftc-controller run`: the fixed-rate controller process.
+
+The shape of every `run` (`ftccli.run`): every option, file and path is checked before the
+session opens (exit 2 with the reason); then the fleet is claimed (one controller per fleet:
+another one running makes this one refuse with exit 2, unless `--takeover`); the loop runs until
+SIGINT, SIGTERM, SIGHUP, `--duration` or a takeover by another controller; then every robot is
+commanded to zero, the recording is flushed and closed, the session closes, and the program
+exits 0.
+"""
 
 from __future__ import annotations
 
 import logging
 import secrets
-import signal
-import sys
 import threading
 from pathlib import Path
-from types import FrameType
 from typing import Annotated
 
 import typer
+import zenoh
 
-from protocol.cli_options import EXIT_FAILED, EXIT_REFUSED, fail, zenoh_options
-from protocol.errors import ConfigError
+from ftccli.exits import guard
+from ftccli.numbers import bounded, optional_bounded
+from ftccli.run import configure_logging, serve
+from ftccli.zenoh_flags import zenoh_options
 from protocol.messages import Strategy
-from protocol.session import (
-    Role,
-    ZenohSettings,
-    build_config,
-    closing,
-    describe,
-    open_session,
-)
+from protocol.session import Role, ZenohSettings, build_config, describe
 
 app = typer.Typer()
 log = logging.getLogger("ftc-controller")
+MAX_DURATION_S = 1.0e9  # plant time's own bound (docs/PROTOCOL.md)
 
 
 @app.command()
+@guard
 @zenoh_options
 def run(
     formation: Annotated[
@@ -58,11 +61,24 @@ def run(
         bool, typer.Option("--lockstep", help="Tick on the plant's states, not the wall clock.")
     ] = False,
     record: Annotated[
-        Path | None, typer.Option("--record", help="Record every tick to this file.")
+        Path | None,
+        typer.Option("--record", help="Record every tick to this file (replaced at start)."),
     ] = None,
+    record_max_mb: Annotated[
+        float,
+        typer.Option(
+            "--record-max-mb", help="Stop recording (not the run) when the file reaches this."
+        ),
+    ] = 1024.0,
     duration: Annotated[
         float | None, typer.Option("--duration", help="Stop after this many seconds.")
     ] = None,
+    takeover: Annotated[
+        bool,
+        typer.Option(
+            "--takeover", help="Make a controller already running on the fleet stand down."
+        ),
+    ] = False,
     cpu: Annotated[int | None, typer.Option("--cpu", help="Pin the process to this CPU.")] = None,
     rt_priority: Annotated[
         int | None, typer.Option("--rt-priority", help="SCHED_FIFO priority (1-99).")
@@ -70,72 +86,80 @@ def run(
     *,
     link: ZenohSettings,
 ) -> None:
-    """Run the formation controller until SIGINT/SIGTERM (or --duration)."""
+    """Run the formation controller until SIGINT/SIGTERM/SIGHUP (or --duration)."""
     # Imported here, not at the top: the other commands must start fast (no numpy).
     from controller.service.node import ControllerNode, ServiceOptions
-    from controller.service.realtime import RealtimeError, pin_cpu, set_fifo_priority
-    from controller.service.recorder import Recorder
-    from controller.service.setup import make_setup, parse_waypoint
+    from controller.service.realtime import (
+        RealtimeError,
+        check_cpu,
+        check_priority,
+        pin_cpu,
+        set_fifo_priority,
+    )
+    from controller.service.recorder import Recorder, check_path
+    from controller.service.setup import RATE_MAX_HZ, RATE_MIN_HZ, make_setup, parse_waypoint
+    from controller.service.takeover import claim_fleet
 
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
-    if not 1.0 <= rate <= 1000.0:
-        raise fail(f"--rate must be in [1, 1000] Hz, got {rate:g}", EXIT_REFUSED)
-    if duration is not None and duration <= 0:
-        raise fail(f"--duration must be > 0 s, got {duration:g}", EXIT_REFUSED)
+    configure_logging()
+    bounded("--rate", rate, RATE_MIN_HZ, RATE_MAX_HZ)
+    optional_bounded("--duration", duration, 0.0, MAX_DURATION_S, open_lo=True)
+    max_bytes = round(bounded("--record-max-mb", record_max_mb, 0.0, 1.0e6, open_lo=True) * 2**20)
+    if cpu is not None:
+        check_cpu(cpu)
+    if rt_priority is not None:
+        check_priority(rt_priority)
+    if record is not None:
+        check_path(record)
     session_id = secrets.randbits(64)
-    try:
-        setup = make_setup(
-            initial_goal=parse_waypoint(goal) if goal is not None else None,
-            session=session_id,
-            rate_hz=rate,
-            formation_file=formation,
-            table_file=table,
-            strategy=strategy,
-            target_settling_s=target_settling,
-        )
-        conf_line = describe(build_config(link, Role.CONNECTOR))
-    except ConfigError as exc:
-        raise fail(str(exc), EXIT_FAILED) from None
-    for setting in ((pin_cpu, cpu), (set_fifo_priority, rt_priority)):
-        apply, value = setting
+    setup = make_setup(
+        initial_goal=parse_waypoint(goal) if goal is not None else None,
+        session=session_id,
+        rate_hz=rate,
+        formation_file=formation,
+        table_file=table,
+        strategy=strategy,
+        target_settling_s=target_settling,
+    )
+    conf_line = describe(build_config(link, Role.CONNECTOR))
+    for apply, value in ((pin_cpu, cpu), (set_fifo_priority, rt_priority)):
         if value is not None:
             try:
                 apply(value)
-            except RealtimeError as exc:
+            except RealtimeError as exc:  # not permitted here: run anyway, and say so
                 log.warning("%s", exc)
-    stop = threading.Event()
-
-    def on_signal(signum: int, _frame: FrameType | None) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
     options = ServiceOptions(rate_hz=rate, lockstep=lockstep, duration_s=duration)
-    recorder = Recorder(record, setup.to_plain()) if record else None
-    try:
-        with closing(open_session(link, Role.CONNECTOR), "ftc-controller") as session:
+
+    def body(session: zenoh.Session, stop: threading.Event) -> None:
+        predecessor = claim_fleet(session, link.keys, session_id, takeover)
+        recorder = Recorder(record, setup.to_plain(), max_bytes) if record else None
+        try:
             node = ControllerNode(
                 session, link.keys, setup.build(), session_id, options, sink=recorder
             )
             log.info(
-                "session %016x, %d robots %s, %g Hz%s; %s",
+                "session %016x, %d robots %s, %g Hz%s%s; %s",
                 session_id,
                 len(setup.formation.robots),
                 ",".join(setup.formation.robots),
                 rate,
                 " lockstep" if lockstep else "",
+                f", took over from {predecessor:016x}" if predecessor is not None else "",
                 conf_line,
             )
             summary = node.run(stop)
             log.info(
-                "stopped after %d ticks, %d overruns, %d messages rejected",
+                "stopped after %d ticks, %d overruns, %d messages rejected; every robot "
+                "commanded to zero",
                 summary.ticks,
                 summary.overruns,
                 summary.rejected,
             )
-    except ConfigError as exc:
-        raise fail(str(exc), EXIT_FAILED) from None
-    finally:
-        if recorder is not None:
-            recorder.close()
-    sys.stdout.flush()
+            if summary.successor is not None:
+                log.info("stood down for controller %016x", summary.successor)
+        finally:
+            if recorder is not None:
+                recorder.close()
+                log.info("recording %s closed (%d bytes)", record, recorder.written)
+
+    reason = serve("ftc-controller", link, Role.CONNECTOR, body)
+    log.info("session closed (stopped by %s)", reason)

@@ -11,7 +11,8 @@ from rich.console import Console
 from rich.live import Live
 
 from controller.cli._output import as_json, print_status, status_view
-from protocol.cli_options import EXIT_FAILED, EXIT_NO_ANSWER, fail, zenoh_options
+from ftccli.exits import NoPeer, guard
+from ftccli.zenoh_flags import zenoh_options
 from protocol.codec import decode
 from protocol.errors import ConfigError, DecodeError
 from protocol.messages import Status
@@ -38,6 +39,7 @@ def _next_status(
 
 
 @app.command()
+@guard
 @zenoh_options
 def status(
     json_out: Annotated[bool, typer.Option("--json", help="Print Status as JSON.")] = False,
@@ -48,26 +50,22 @@ def status(
 ) -> None:
     """Show the controller's per-robot modes, estimates and gains, and its loop statistics."""
     if once and watch:
-        raise fail("--once and --watch exclude each other", 2)
+        raise ConfigError("--once and --watch exclude each other")
     key = link.keys.controller_status
-    try:
-        with open_session(link, Role.CONNECTOR) as session:
-            sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
-            first = _next_status(sub, WAIT_S)
-            if first is None:
-                raise fail(
-                    f"no controller status on {key} within {WAIT_S:g} s "
-                    "(not running, unreachable, or access denied)",
-                    EXIT_NO_ANSWER,
-                )
-            if watch:
-                _watch(sub, first, json_out)
-            elif json_out:
-                typer.echo(as_json(first))
-            else:
-                print_status(first)
-    except ConfigError as exc:
-        raise fail(str(exc), EXIT_FAILED) from None
+    with open_session(link, Role.CONNECTOR) as session:
+        sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+        first = _next_status(sub, WAIT_S)
+        if first is None:
+            raise NoPeer(
+                f"no controller status on {key} within {WAIT_S:g} s "
+                "(not running, unreachable, or access denied)"
+            )
+        if watch:
+            _watch(sub, first, json_out)
+        elif json_out:
+            typer.echo(as_json(first))
+        else:
+            print_status(first)
 
 
 def _watch(
@@ -83,6 +81,6 @@ def _watch(
             with Live(status_view(first), console=Console(), refresh_per_second=10) as live:
                 while (current := _next_status(sub, WAIT_S)) is not None:
                     live.update(status_view(current))
-        raise fail("the controller stopped publishing status", EXIT_NO_ANSWER)
+        raise NoPeer("the controller stopped publishing status")
     except KeyboardInterrupt:
         return

@@ -40,9 +40,11 @@ from controller.cli._calibration import (
 )
 from controller.core.config import CoreConfig
 from controller.core.table import builtin_table, load_table
-from protocol.cli_options import EXIT_FAILED, EXIT_REFUSED, fail
+from ftccli.exits import guard
+from ftccli.numbers import bounded
 from protocol.errors import ConfigError
 from protocol.messages import Strategy
+from protocol.messages.goal import MAX_TARGET_SETTLING_S
 
 app = typer.Typer(
     name="study",
@@ -53,6 +55,7 @@ _DEFAULTS = CoreConfig()
 
 
 @app.command()
+@guard
 def loss(
     levels: Annotated[
         str, typer.Option("--levels", help="Actuation losses, comma-separated.")
@@ -71,20 +74,16 @@ def loss(
     json_out: JsonOut = False,
 ) -> None:
     """Table 5: every robot's settling time against actuation loss, at the nominal gain."""
-    try:
-        values = parse_levels(levels)
-        workers = check_counts(seeds, jobs)
-        setup = make_setup(
-            scene=scene,
-            formation=formation,
-            horizon_s=horizon,
-            goal_ahead_m=goal_ahead,
-            settle_floor_m=settle_floor,
-        )
-        if not 1e-3 <= gain <= 1e3:
-            raise ConfigError(f"--gain must be in [0.001, 1000], got {gain:g}")
-    except ConfigError as exc:
-        raise fail(str(exc), EXIT_REFUSED) from None
+    values = parse_levels(levels)
+    workers = check_counts(seeds, jobs)
+    setup = make_setup(
+        scene=scene,
+        formation=formation,
+        horizon_s=horizon,
+        goal_ahead_m=goal_ahead,
+        settle_floor_m=settle_floor,
+    )
+    bounded("--gain", gain, 1e-3, 1e3)
     with progress_bar("loss study", json_out) as progress:
         rows = loss_study(setup, values, seeds, gain=gain, jobs=workers, progress=progress)
     if json_out:
@@ -105,6 +104,7 @@ def loss(
 
 
 @app.command()
+@guard
 def compensation(
     levels: Annotated[
         str, typer.Option("--levels", help="Fault levels γ, comma-separated.")
@@ -133,30 +133,26 @@ def compensation(
     json_out: JsonOut = False,
 ) -> None:
     """Fault at runtime on a settled formation: settling time with `table` against `off`."""
-    try:
-        values = parse_levels(levels)
-        workers = check_counts(seeds, jobs)
-        base = dataclasses.replace(_DEFAULTS, target_settling_s=target, x_max=x_max)
-        setup = make_setup(
-            scene=scene,
-            formation=formation,
-            horizon_s=horizon,
-            goal_ahead_m=goal_ahead,
-            settle_floor_m=settle_floor,
-            base=base,
-        )
-        faulty = _robots(robots, setup.formation.robots)
-    except ConfigError as exc:
-        raise fail(str(exc), EXIT_REFUSED) from None
-    try:
-        arms = [
-            Arm("off", Strategy.OFF, builtin_table()),
-            Arm("table (built-in)", Strategy.TABLE, builtin_table()),
-        ]
-        if table is not None:
-            arms.append(Arm("table (calibrated)", Strategy.TABLE, load_table(table)))
-    except ConfigError as exc:
-        raise fail(str(exc), EXIT_FAILED) from None
+    values = parse_levels(levels)
+    workers = check_counts(seeds, jobs)
+    bounded("--target", target, 0.0, MAX_TARGET_SETTLING_S, open_lo=True)
+    bounded("--x-max", x_max, _DEFAULTS.x_nom, 1.0e6)
+    base = dataclasses.replace(_DEFAULTS, target_settling_s=target, x_max=x_max)
+    setup = make_setup(
+        scene=scene,
+        formation=formation,
+        horizon_s=horizon,
+        goal_ahead_m=goal_ahead,
+        settle_floor_m=settle_floor,
+        base=base,
+    )
+    faulty = _robots(robots, setup.formation.robots)
+    arms = [
+        Arm("off", Strategy.OFF, builtin_table()),
+        Arm("table (built-in)", Strategy.TABLE, builtin_table()),
+    ]
+    if table is not None:
+        arms.append(Arm("table (calibrated)", Strategy.TABLE, load_table(table)))
     with progress_bar("compensation study", json_out) as progress:
         cells = compensation_study(
             setup, values, arms, seeds, faulty=faulty, jobs=workers, progress=progress
@@ -191,6 +187,6 @@ def _plot(draw: Callable[[Path], list[Path]], plot: Path | None, json_out: bool)
     try:
         paths = draw(plot)
     except PlotError as exc:
-        raise fail(str(exc), EXIT_FAILED) from None
+        raise ConfigError(str(exc)) from None
     if not json_out:
         typer.echo(f"figures: {', '.join(str(p) for p in paths)}")

@@ -23,6 +23,7 @@ from controller.service.inbox import StateInbox
 from controller.service.pacing import Pacer, SystemClock, TickSlot
 from controller.service.realtime import GcPolicy
 from controller.service.stats import LoopStatistics
+from controller.service.takeover import TakeoverDesk
 from protocol.codec import encode
 from protocol.keys import Keys
 from protocol.messages import Command, Event, RobotState, Status, Strategy, Twist
@@ -69,6 +70,7 @@ class RunSummary:
     ticks: int
     overruns: int
     rejected: int
+    successor: int | None = None  # the controller session this one stood down for
 
 
 class ControllerNode:
@@ -90,6 +92,7 @@ class ControllerNode:
         self.counters = RejectCounters()
         self._inbox = StateInbox(session, keys, core.robots, self.counters)
         self._goals = GoalDesk(session, keys, self.counters)
+        self._takeover = TakeoverDesk(session, keys, session_id, self.counters)
         self._cmd_pubs = {
             robot: session.declare_publisher(
                 keys.cmd(robot),
@@ -132,7 +135,8 @@ class ControllerNode:
     # -- the loop ----------------------------------------------------------------------------
 
     def run(self, stop: threading.Event) -> RunSummary:
-        """Tick until `stop` is set or the duration is over, then command every robot to zero."""
+        """Tick until `stop` is set, the duration is over or another controller takes over, then
+        command every robot to zero."""
         self._gc.freeze()
         try:
             if self._options.lockstep:
@@ -142,14 +146,19 @@ class ControllerNode:
         finally:
             self._gc.restore()
             self._stop_robots()
-        return RunSummary(self._stats.ticks, self._stats.overruns, self.counters.total)
+        return RunSummary(
+            self._stats.ticks, self._stats.overruns, self.counters.total, self._takeover.successor
+        )
+
+    def _stopping(self, stop: threading.Event) -> bool:
+        return stop.is_set() or self._takeover.poll()
 
     def _run_realtime(self, stop: threading.Event) -> None:
         clock = SystemClock()
         period_ns = round(1e9 / self._options.rate_hz)
         pacer = Pacer(period_ns, clock)
         end_tick = self._end_tick()
-        while not stop.is_set():
+        while not self._stopping(stop):
             slot = pacer.wait()
             if end_tick is not None and slot.tick >= end_tick:
                 break
@@ -168,7 +177,7 @@ class ControllerNode:
         mourned = False
         first_seen: float | None = None
         started = time.monotonic()
-        while not stop.is_set():
+        while not self._stopping(stop):
             if self._options.duration_s is not None:
                 if time.monotonic() - started >= self._options.duration_s:
                     break

@@ -14,13 +14,30 @@ from __future__ import annotations
 import gc
 import os
 
+from protocol.errors import ConfigError, FtcError
+
 # A gen-0 collection of a few thousand objects takes ~50-200 µs on these machines.
 _GC_SLACK_NS = 2_000_000
 _GC_FULL_EVERY = 1000  # young collections per older-generation collection
 
 
-class RealtimeError(Exception):
+class RealtimeError(FtcError):
     """The requested real-time setting is not permitted here; the message says why."""
+
+
+def check_cpu(cpu: int) -> None:
+    """ConfigError unless `cpu` is one this process may run on (a value that can never work)."""
+    allowed = sorted(os.sched_getaffinity(0))
+    if cpu not in allowed:
+        shown = ", ".join(str(c) for c in allowed)
+        raise ConfigError(f"--cpu {cpu}: not a CPU this process may use (allowed: {shown})")
+
+
+def check_priority(priority: int) -> None:
+    """ConfigError unless `priority` is a SCHED_FIFO priority of this system."""
+    lo, hi = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
+    if not lo <= priority <= hi:
+        raise ConfigError(f"--rt-priority must be in [{lo}, {hi}], got {priority}")
 
 
 def pin_cpu(cpu: int) -> None:

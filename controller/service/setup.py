@@ -20,6 +20,10 @@ from protocol.codec import from_plain, plain
 from protocol.errors import ConfigError, DecodeError
 from protocol.messages import Strategy, Waypoint
 
+# The control rates both `ftc-controller run --rate` and the core accept (one bound, one place).
+RATE_MIN_HZ = 1.0
+RATE_MAX_HZ = 1000.0
+
 
 @dataclass(frozen=True, slots=True)
 class CoreSetup:
@@ -67,8 +71,10 @@ def make_setup(
     base: CoreConfig | None = None,
 ) -> CoreSetup:
     """The core for the given options (None: the documented default). Raises ConfigError."""
-    if not 1.0 <= rate_hz <= 10_000.0:
-        raise ConfigError(f"--rate must be in [1, 10000] Hz, got {rate_hz:g}")
+    if not RATE_MIN_HZ <= rate_hz <= RATE_MAX_HZ:  # also false for NaN
+        raise ConfigError(
+            f"--rate must be a number in [{RATE_MIN_HZ:g}, {RATE_MAX_HZ:g}] Hz, got {rate_hz:g}"
+        )
     changes: dict[str, Any] = {"period_s": 1.0 / rate_hz}
     if strategy is not None:
         changes["strategy"] = strategy

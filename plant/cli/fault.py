@@ -1,8 +1,9 @@
 """`ftc-plant fault set|clear|list`: talk to a running plant's fault queryable.
 
-Exit codes: 0 done; 2 refused (by the plant, with its reason, or by the same checks run here
-before sending: gamma out of [0, 1], an unknown kind, a field the kind does not take); 3 no plant
-answered within the timeout (2 s); 1 anything else (bad Zenoh configuration, garbled reply).
+Exit codes (`ftccli.exits`): 0 done; 2 refused (by the plant, with its reason, or by the same
+checks run here before sending: gamma out of [0, 1], an unknown kind, a field the kind does not
+take, a timeout that is not a number of seconds in [0.1, 3600]) or a bad Zenoh configuration;
+3 no plant answered within the timeout (2 s); 1 anything else (a garbled reply).
 This module does not know how the plant carries a request out.
 """
 
@@ -15,9 +16,12 @@ from typing import Annotated
 
 import typer
 
+from ftccli.ask import ask_peer
+from ftccli.exits import PeerRefused, guard
+from ftccli.numbers import bounded
+from ftccli.zenoh_flags import zenoh_options
 from protocol import to_wire
-from protocol.cli_options import EXIT_REFUSED, ask_or_exit, fail, zenoh_options
-from protocol.errors import InvalidMessage
+from protocol.errors import ConfigError, InvalidMessage
 from protocol.messages import (
     ActiveFault,
     FaultKind,
@@ -32,6 +36,7 @@ from protocol.session import ZenohSettings
 app = typer.Typer(no_args_is_help=True)
 
 DEFAULT_TIMEOUT_S = 2.0
+MAX_TIMEOUT_S = 3600.0
 
 _KINDS = ", ".join(k.value for k in FaultKind)
 _DEFAULTS = FaultSpec(robot="x", kind=FaultKind.STUCK)
@@ -39,7 +44,7 @@ _SHOWN = [f.name for f in fields(FaultSpec) if f.name not in ("robot", "kind")]
 
 Json = Annotated[bool, typer.Option("--json", help="Print the plant's reply as JSON.")]
 Timeout = Annotated[
-    float, typer.Option("--timeout", metavar="S", help="How long to wait for the plant.", min=0.1)
+    float, typer.Option("--timeout", metavar="S", help="How long to wait for the plant (s).")
 ]
 
 
@@ -60,9 +65,10 @@ def describe(fault: ActiveFault) -> str:
 
 
 def _send(link: ZenohSettings, request: FaultRequest, timeout_s: float) -> FaultReply:
-    reply = ask_or_exit(link, link.keys.plant_fault, request, FaultReply, "plant", timeout_s)
+    bounded("--timeout", timeout_s, 0.1, MAX_TIMEOUT_S)
+    reply = ask_peer(link, link.keys.plant_fault, request, FaultReply, "plant", timeout_s)
     if not reply.ok:
-        raise fail(f"refused: {reply.reason}", EXIT_REFUSED)
+        raise PeerRefused(f"refused: {reply.reason}")
     return reply
 
 
@@ -71,6 +77,7 @@ def _print_json(reply: FaultReply) -> None:
 
 
 @app.command("set")
+@guard
 @zenoh_options
 def set_(
     link: ZenohSettings,
@@ -105,15 +112,13 @@ def set_(
     try:
         fault_kind = FaultKind(kind)
     except ValueError:
-        raise fail(
-            f"refused: unknown fault kind {kind!r} (known: {_KINDS})", EXIT_REFUSED
-        ) from None
+        raise ConfigError(f"refused: unknown fault kind {kind!r} (known: {_KINDS})") from None
     wheel = None
     if side is not None:
         try:
             wheel = WheelSide(side)
         except ValueError:
-            raise fail(f"refused: side must be left or right, got {side!r}", EXIT_REFUSED) from None
+            raise ConfigError(f"refused: side must be left or right, got {side!r}") from None
     try:
         spec = FaultSpec(
             robot=robot,
@@ -134,7 +139,7 @@ def set_(
             duration_s=duration,
         )
     except InvalidMessage as exc:
-        raise fail(f"refused: {exc}", EXIT_REFUSED) from None
+        raise ConfigError(f"refused: {exc}") from None
     reply = _send(link, FaultRequest(FaultOp.SET, spec=spec), timeout)
     if json_out:
         _print_json(reply)
@@ -143,6 +148,7 @@ def set_(
 
 
 @app.command("clear")
+@guard
 @zenoh_options
 def clear(
     link: ZenohSettings,
@@ -155,7 +161,7 @@ def clear(
     try:
         request = FaultRequest(FaultOp.CLEAR, robot=robot, fault_id=fault_id)
     except InvalidMessage as exc:
-        raise fail(f"refused: {exc}", EXIT_REFUSED) from None
+        raise ConfigError(f"refused: {exc}") from None
     reply = _send(link, request, timeout)
     if json_out:
         _print_json(reply)
@@ -167,6 +173,7 @@ def clear(
 
 
 @app.command("list")
+@guard
 @zenoh_options
 def list_(
     link: ZenohSettings, json_out: Json = False, timeout: Timeout = DEFAULT_TIMEOUT_S

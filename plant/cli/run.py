@@ -1,36 +1,33 @@
 """`ftc-plant run`: simulate the robots and serve them over Zenoh.
 
-Reads the scene and the fault schedule and checks every option before opening Zenoh (exit 2
-with the reason), prints one start-up line on stderr, runs until SIGINT, SIGTERM or
-`--duration`, then closes the session and exits 0. This module does not know physics or the
-protocol's messages beyond handing them to the node.
+The shape of every `run` (`ftccli.run`): the scene, the fault schedule and every option are
+checked before Zenoh opens (exit 2 with the reason); one start-up line; the loop runs until
+SIGINT, SIGTERM, SIGHUP or `--duration`; then the last status is published, the node's
+declarations go (its liveliness token first), the session closes, and the program exits 0.
+This module does not know physics or the protocol's messages beyond handing them to the node.
 """
 
 from __future__ import annotations
 
-import signal
-import sys
+import logging
+import threading
 from pathlib import Path
-from types import FrameType
 from typing import Annotated
 
 import typer
+import zenoh
 
-from protocol.cli_options import fail, zenoh_options
-from protocol.errors import ConfigError
-from protocol.session import (
-    Role,
-    ZenohSettings,
-    build_config,
-    closing,
-    describe,
-    open_session,
-)
+from ftccli.exits import guard
+from ftccli.run import configure_logging, serve
+from ftccli.zenoh_flags import zenoh_options
+from protocol.session import Role, ZenohSettings, build_config, describe
 
 app = typer.Typer()
+log = logging.getLogger("ftc-plant")
 
 
 @app.command()
+@guard
 @zenoh_options
 def run(
     link: ZenohSettings,
@@ -39,7 +36,7 @@ def run(
         typer.Option(metavar="FILE", help="Scene TOML (default: L, F1-F4 at seeded poses)."),
     ] = None,
     seed: Annotated[int, typer.Option(min=0, help="Seed of every random draw.")] = 0,
-    rate: Annotated[float, typer.Option(metavar="HZ", help="Control rate.")] = 100.0,
+    rate: Annotated[float, typer.Option(metavar="HZ", help="Control rate (1 to 1000).")] = 100.0,
     physics_dt: Annotated[
         float, typer.Option(metavar="S", help="Physics step; must divide the control period.")
     ] = 0.001,
@@ -59,53 +56,60 @@ def run(
         Path | None, typer.Option(metavar="FILE", help="TOML list of timed faults to apply.")
     ] = None,
 ) -> None:
-    """Run the simulated robots until SIGINT/SIGTERM (or --duration)."""
+    """Run the simulated robots until SIGINT/SIGTERM/SIGHUP (or --duration)."""
     # Imported here, not at the top: `ftc-plant fault ...` must start fast (no numpy, pymunk).
-    from plant.launch import prepare, warn_weak_joints
+    from plant.launch import PlantOptions, prepare, warn_weak_joints
     from plant.node import NodeOptions, PlantNode
 
-    try:
-        sim, schedule = prepare(
-            scene, fault_schedule, seed, rate, physics_dt, cmd_timeout, lockstep_timeout, duration
+    configure_logging()
+    sim, schedule = prepare(
+        PlantOptions(
+            scene_file=scene,
+            schedule_file=fault_schedule,
+            seed=seed,
+            rate_hz=rate,
+            physics_dt_s=physics_dt,
+            cmd_timeout_s=cmd_timeout,
+            lockstep_timeout_s=lockstep_timeout,
+            duration_s=duration,
         )
-        conf_line = describe(build_config(link, Role.LISTENER))
-    except ConfigError as exc:
-        raise fail(str(exc), 2) from None
+    )
+    conf_line = describe(build_config(link, Role.LISTENER))
     warn_weak_joints(sim)
-    stopping: list[int] = []
 
-    def on_signal(signum: int, _frame: FrameType | None) -> None:
-        stopping.append(signum)  # only note it: the loop sees it within 50 ms
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
+    def body(session: zenoh.Session, stop: threading.Event) -> None:
+        log.info(
+            "%d robots (%s), seed %d, session %#018x, %g Hz %s, physics dt %g s, cmd timeout "
+            "%g s, %d scheduled faults, fleet %s; %s",
+            len(sim.robots),
+            ", ".join(sim.robots),
+            seed,
+            sim.session,
+            rate,
+            "lockstep" if lockstep else "real time",
+            sim.physics_dt_s,
+            cmd_timeout,
+            len(schedule),
+            link.fleet,
+            conf_line,
+        )
+        options = NodeOptions(
+            lockstep=lockstep, lockstep_timeout_s=lockstep_timeout, duration_s=duration
+        )
+        node = PlantNode(sim, session, link.keys, options)
         try:
-            session = open_session(link, Role.LISTENER)
-        except ConfigError as exc:
-            raise fail(str(exc), 1) from None
-        with closing(session, "ftc-plant"):
-            sys.stderr.write(
-                f"ftc-plant: {len(sim.robots)} robots ({', '.join(sim.robots)}), seed {seed}, "
-                f"session {sim.session:#018x}, {rate:g} Hz "
-                f"{'lockstep' if lockstep else 'real time'}, physics dt {sim.physics_dt_s:g} s, "
-                f"cmd timeout {cmd_timeout:g} s, {len(schedule)} scheduled faults, "
-                f"fleet {link.fleet}; {conf_line}\n"
-            )
-            sys.stderr.flush()
-            options = NodeOptions(
-                lockstep=lockstep, lockstep_timeout_s=lockstep_timeout, duration_s=duration
-            )
-            node = PlantNode(sim, session, link.keys, options)
-            try:
-                node.run(lambda: bool(stopping))
-            finally:
-                node.close()
-            status = node.status()
-            sys.stderr.write(
-                f"ftc-plant: stopped at tick {status.tick} (t={status.t:.3f} s), "
-                f"late steps {status.late_steps}, lockstep timeouts {status.lockstep_timeouts}, "
-                f"rejected {sum(r.count for r in status.rejected)}\n"
-            )
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+            node.run(stop.is_set)
+        finally:
+            node.close()
+        status = node.status()
+        log.info(
+            "stopped at tick %d (t=%.3f s), late steps %d, lockstep timeouts %d, rejected %d",
+            status.tick,
+            status.t,
+            status.late_steps,
+            status.lockstep_timeouts,
+            sum(r.count for r in status.rejected),
+        )
+
+    reason = serve("ftc-plant", link, Role.LISTENER, body)
+    log.info("session closed (stopped by %s)", reason)

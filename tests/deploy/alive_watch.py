@@ -12,7 +12,7 @@ import time
 import typer
 import zenoh
 
-from protocol.cli_options import zenoh_options
+from ftccli.zenoh_flags import zenoh_options
 from protocol.session import Role, ZenohSettings, open_session
 
 app = typer.Typer()

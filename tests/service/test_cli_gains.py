@@ -57,8 +57,8 @@ def test_table_file_is_used(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--gamma", "1.5"], "--gamma must be in [0, 1]"),
-        (["--gamma", "0.2", "--target", "-1"], "--target must be > 0"),
+        (["--gamma", "1.5"], "--gamma must be a number in [0, 1]"),
+        (["--gamma", "0.2", "--target", "-1"], "--target must be a number in (0, 3600]"),
         (["--gamma", "0.2", "--table", "/no/such/table.toml"], "no/such/table.toml"),
     ],
 )

@@ -2,8 +2,8 @@
 
 `@zenoh_options` appends `--mode`, `--connect/-e`, `--listen/-l`, `--zenoh-config`, `--cfg` and
 `--fleet` to a command and hands the command a parsed `ZenohSettings` as its `link` argument, so
-every command of both programs takes exactly the same flags. This module knows nothing of what the
-commands do.
+every command of both programs takes exactly the same flags; a bad flag exits 2 with the reason.
+This module knows nothing of what the commands do.
 """
 
 from __future__ import annotations
@@ -17,11 +17,10 @@ from typing import Annotated, Any, TypeVar
 
 import typer
 
+from ftccli.exits import EXIT_USAGE, fail
 from protocol.errors import ConfigError
 from protocol.ids import DEFAULT_FLEET
-from protocol.messages import FaultRequest, GoalRequest
-from protocol.query import BadReply, ReplyT, ask
-from protocol.session import Role, ZenohSettings, open_session
+from protocol.session import ZenohSettings
 
 R = TypeVar("R")
 ZENOH_PANEL = "Zenoh"
@@ -110,12 +109,6 @@ _FLAGS: list[tuple[str, object, object]] = [
 _FLAG_NAMES = [name for name, _, _ in _FLAGS]
 
 
-def fail(message: str, code: int = 1) -> typer.Exit:
-    """Print `message` on stderr and return the Exit to raise: `raise fail("...")`."""
-    typer.echo(f"error: {message}", err=True)
-    return typer.Exit(code)
-
-
 def zenoh_options(func: Callable[..., R]) -> Callable[..., R]:
     """Give a typer command the shared Zenoh flags; it receives them as `link: ZenohSettings`."""
     signature = inspect.signature(func)
@@ -145,38 +138,8 @@ def zenoh_options(func: Callable[..., R]) -> Callable[..., R]:
                 fleet=flags["fleet"],
             )
         except ConfigError as exc:
-            raise fail(str(exc), 2) from None
+            raise fail(str(exc), EXIT_USAGE) from None
         return func(*args, link=link, **kwargs)
 
     wrapper.__signature__ = signature.replace(parameters=own + added)  # type: ignore[attr-defined]
     return wrapper
-
-
-# Exit codes shared by every command that talks to a running program.
-EXIT_FAILED = 1  # a local failure (bad file, cannot open the session)
-EXIT_REFUSED = 2  # bad arguments, or the peer refused the request (its reason is printed)
-EXIT_NO_ANSWER = 3  # nobody answered: not running, not reachable, or its ACL refused us
-
-
-def ask_or_exit(
-    link: ZenohSettings,
-    key: str,
-    request: FaultRequest | GoalRequest,
-    reply_type: type[ReplyT],
-    what: str,
-    timeout_s: float = 2.0,
-) -> ReplyT:
-    """Send one request to a running program and return its reply; a refusal (`ok = false`) is
-    the caller's business. Exits 3 when nobody answers, 1 for a bad configuration or reply."""
-    try:
-        with open_session(link, Role.CONNECTOR) as session:
-            reply = ask(session, key, request, reply_type, timeout_s)
-    except (ConfigError, BadReply) as exc:
-        raise fail(str(exc), EXIT_FAILED) from None
-    if reply is None:
-        raise fail(
-            f"no {what} answered on {key} within {timeout_s:g} s "
-            "(not running, unreachable, or access denied)",
-            EXIT_NO_ANSWER,
-        )
-    return reply
