@@ -4,6 +4,11 @@ Wire format: a msgpack map per message with `v` (protocol version) and `type`, t
 the message's dataclass under their own names; nested dataclasses are nested maps, tuples are
 arrays, enums their string values, absent optionals nil. `decode` validates everything and raises
 only `DecodeError`. This module knows nothing of Zenoh or of who sends what.
+
+Cost is bounded before anything is built: a payload over its type's size limit is refused from
+its length alone (the robot streams, 100 Hz per robot, are small: `STREAM_MAX_BYTES`), a top
+level that is not a map from its first byte, and the envelope (`v`, `type`, and the type the
+caller expects) is checked before the fields are decoded.
 """
 
 from __future__ import annotations
@@ -23,11 +28,18 @@ from protocol.messages import MESSAGE_TYPES, Message
 
 PROTOCOL_VERSION = 1
 MAX_PAYLOAD_BYTES = 64 * 1024
+# RobotState, Command and RobotTruth are ~100-200 bytes; 2 KiB leaves room for optional fields a
+# later v1 sender may add, and keeps the decoding of a maximal one near 0.1 ms.
+STREAM_MAX_BYTES = 2 * 1024
+# First bytes of a msgpack map: fixmap, map 16, map 32. 0xc1 is never used by msgpack.
+_MAP_MARKERS = frozenset(range(0x80, 0x90)) | {0xDE, 0xDF}
+_NEVER_USED = 0xC1
 
 M = TypeVar("M", bound=Message)
 T = TypeVar("T")
 _Decoder = Callable[[object, str], object]
 _BY_TYPE: dict[str, type[Message]] = {cls.TYPE: cls for cls in MESSAGE_TYPES}
+_STREAM_TYPES = frozenset({"robot_state", "command", "robot_truth"})
 
 
 def _join(path: str, name: str) -> str:
@@ -242,11 +254,19 @@ def encode(msg: Message) -> bytes:
     return cast(bytes, msgpack.packb(to_wire(msg), use_bin_type=True))
 
 
-def _unpack(data: bytes | bytearray | memoryview) -> dict[str, object]:
-    if len(data) > MAX_PAYLOAD_BYTES:
-        raise DecodeError(
-            RejectReason.OVERSIZE, f"{len(data)} bytes is over the {MAX_PAYLOAD_BYTES} limit"
-        )
+def max_bytes(cls: type[Message] | None) -> int:
+    """The largest payload a receiver expecting `cls` accepts (None: any type)."""
+    return STREAM_MAX_BYTES if cls is not None and cls.TYPE in _STREAM_TYPES else MAX_PAYLOAD_BYTES
+
+
+def _unpack(data: bytes | bytearray | memoryview, limit: int) -> dict[str, object]:
+    if len(data) > limit:
+        raise DecodeError(RejectReason.OVERSIZE, f"{len(data)} bytes is over the {limit} limit")
+    if not data or data[0] == _NEVER_USED:
+        raise DecodeError(RejectReason.NOT_MSGPACK, "not a msgpack object")
+    if data[0] not in _MAP_MARKERS and len(data) > STREAM_MAX_BYTES:
+        # Without unpacking a large payload: it is something, but not one message.
+        raise DecodeError(RejectReason.WRONG_TYPE, "top level is not a map")
     try:
         obj = msgpack.unpackb(bytes(data), raw=False, strict_map_key=False, use_list=True)
     except Exception as exc:  # msgpack raises a zoo of types; every one means "not msgpack"
@@ -263,21 +283,22 @@ def _unpack(data: bytes | bytearray | memoryview) -> dict[str, object]:
     return cast(dict[str, object], obj)
 
 
-def decode_any(
-    data: bytes | bytearray | memoryview, *, robots: Collection[str] | None = None
+def _decode(
+    data: bytes | bytearray | memoryview,
+    expect: type[Message] | None,
+    robots: Collection[str] | None,
 ) -> Message:
-    """Decode a message of any type. Raises `DecodeError` and nothing else.
-
-    `robots`, when given, is the set of known robot ids: a message whose `robot` field names
-    another robot is refused with `RejectReason.UNKNOWN_ROBOT`.
-    """
-    obj = _unpack(data)
+    obj = _unpack(data, max_bytes(expect))
     type_name = obj.get("type")
     if not isinstance(type_name, str):
         raise DecodeError(RejectReason.MISSING_FIELD, "message type missing", "type")
     cls = _BY_TYPE.get(type_name)
     if cls is None:
         raise DecodeError(RejectReason.UNKNOWN_TYPE, f"{type_name!r} is not a v1 type", "type")
+    if expect is not None and cls is not expect:  # before decoding a single field
+        raise DecodeError(
+            RejectReason.UNEXPECTED_TYPE, f"expected {expect.TYPE}, got {type_name}", "type"
+        )
     msg = cast(Message, _decoder_for(cls)(obj, ""))
     if robots is not None:
         robot = getattr(msg, "robot", None)
@@ -286,16 +307,25 @@ def decode_any(
     return msg
 
 
+def decode_any(
+    data: bytes | bytearray | memoryview, *, robots: Collection[str] | None = None
+) -> Message:
+    """Decode a message of any type. Raises `DecodeError` and nothing else.
+
+    `robots`, when given, is the set of known robot ids: a message whose `robot` field names
+    another robot is refused with `RejectReason.UNKNOWN_ROBOT`.
+    """
+    return _decode(data, None, robots)
+
+
 def decode(
     data: bytes | bytearray | memoryview,
     expect: type[M],
     *,
     robots: Collection[str] | None = None,
 ) -> M:
-    """Decode a message that must be of type `expect`. Raises `DecodeError` and nothing else."""
-    msg = decode_any(data, robots=robots)
-    if not isinstance(msg, expect):
-        raise DecodeError(
-            RejectReason.UNEXPECTED_TYPE, f"expected {expect.TYPE}, got {msg.TYPE}", "type"
-        )
-    return msg
+    """Decode a message that must be of type `expect`. Raises `DecodeError` and nothing else.
+
+    A payload over `max_bytes(expect)` is refused unread, and one of another type before its
+    fields are decoded."""
+    return cast(M, _decode(data, cast(type[Message], expect), robots))

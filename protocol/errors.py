@@ -40,6 +40,10 @@ class RejectReason(enum.StrEnum):
     UNKNOWN_ROBOT = "unknown_robot"
     # Raised by receivers after decoding, never by the decoder itself:
     OLD_SEQ = "old_seq"
+    SEQ_JUMP = "seq_jump"
+    SESSION_CONFLICT = "session_conflict"
+    # Raised by a receiver's front door (protocol.intake), before decoding:
+    OVERFLOW = "overflow"
 
 
 class InvalidMessage(FtcError, ValueError):

@@ -17,6 +17,7 @@ from protocol.messages import (
     GoalOp,
     GoalReply,
     GoalRequest,
+    LinkQuality,
     LoopStats,
     Message,
     Mode,
@@ -140,6 +141,7 @@ def goal_requests(draw: st.DrawFn) -> GoalRequest:
 goal_replies = st.builds(
     GoalReply, st.booleans(), text, i63, st.lists(waypoints, max_size=4).map(tuple), floats(0, 100)
 )
+links = st.builds(LinkQuality, floats(0, 1e3), i63, st.none() | floats(0, 1e3), st.booleans())
 robot_statuses = st.builds(
     RobotStatus,
     names,
@@ -152,6 +154,7 @@ robot_statuses = st.builds(
     st.booleans(),
     floats(-5, 5),
     floats(-10, 10),
+    st.none() | links,
 )
 loop_stats = st.builds(LoopStats, floats(0, 1e4), i63, i63, *[floats(0, 1e6)] * 6)
 rejected = st.lists(
@@ -170,6 +173,7 @@ statuses = st.builds(
     st.lists(robot_statuses, max_size=5, unique_by=lambda r: r.robot).map(tuple),
     loop_stats,
     rejected,
+    st.none() | u64,
 )
 events = st.builds(
     Event,
@@ -184,7 +188,19 @@ events = st.builds(
     floats(0, 1),
     floats(0, 100),
 )
-plant_statuses = st.builds(PlantStatus, u64, i63, times, st.booleans(), i63, i63, i63, rejected)
+plant_statuses = st.builds(
+    PlantStatus,
+    u64,
+    i63,
+    times,
+    st.booleans(),
+    i63,
+    i63,
+    i63,
+    rejected,
+    st.none() | u64,
+    st.none() | u64,
+)
 takeover_requests = st.builds(TakeoverRequest, u64)
 takeover_replies = st.builds(TakeoverReply, st.booleans(), text, u64)
 

@@ -13,6 +13,7 @@ from protocol.messages.goal import GoalOp, GoalReply, GoalRequest, Waypoint
 from protocol.messages.robot import Command, Pose, RobotState, RobotTruth, StateFlag, Twist
 from protocol.messages.status import (
     Event,
+    LinkQuality,
     LoopStats,
     Mode,
     PlantStatus,
@@ -66,6 +67,7 @@ __all__ = [
     "GoalOp",
     "GoalReply",
     "GoalRequest",
+    "LinkQuality",
     "LoopStats",
     "Message",
     "Mode",

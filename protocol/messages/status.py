@@ -27,6 +27,22 @@ class Strategy(enum.StrEnum):
 
 
 @dataclass(frozen=True, slots=True)
+class LinkQuality:
+    """How one robot's states reach the controller, over the last second of its clock."""
+
+    rate_hz: float  # states received per second
+    lost: int  # states missing in that second (gaps in their seq)
+    age_s: float | None  # time since the newest state arrived, s; None before any
+    cmd_timeout: bool  # the newest state flags cmd_timeout: our commands do not reach the robot
+
+    def __post_init__(self) -> None:
+        check.finite("rate_hz", self.rate_hz, 0.0, 1.0e6)
+        check.integer("lost", self.lost, 0, check.INT64_MAX)
+        if self.age_s is not None:
+            check.finite("age_s", self.age_s, 0.0, check.TIME_LIMIT_S)
+
+
+@dataclass(frozen=True, slots=True)
 class RobotStatus:
     robot: str
     mode: Mode
@@ -38,6 +54,8 @@ class RobotStatus:
     settled: bool  # error below 2 % of its value at the last disturbance, and staying there
     v: float  # last commanded forward speed, m/s
     w: float  # last commanded turn rate, rad/s
+    # Filled by the service (the core does not see the wire); None in the core's own output.
+    link: LinkQuality | None = None
 
     def __post_init__(self) -> None:
         check.name("robot", self.robot)
@@ -104,6 +122,9 @@ class Status:
     robots: tuple[RobotStatus, ...]
     loop: LoopStats
     rejected: tuple[RejectCount, ...]  # messages dropped, by reason (only non-zero counts)
+    # The newest other plant session seen on the fleet (its states refused as session_conflict
+    # while the followed plant is in charge). Added in v1: optional.
+    other_plant_session: int | None = None
 
     def __post_init__(self) -> None:
         check.integer("session", self.session, 0, check.UINT64_MAX)
@@ -111,6 +132,8 @@ class Status:
         check.finite("t", self.t, 0.0, check.TIME_LIMIT_S)
         if self.plant_session is not None:
             check.integer("plant_session", self.plant_session, 0, check.UINT64_MAX)
+        if self.other_plant_session is not None:
+            check.integer("other_plant_session", self.other_plant_session, 0, check.UINT64_MAX)
         check.finite("target_settling_s", self.target_settling_s, 0.0)
         check.unique("robots", [r.robot for r in self.robots])
         check.unique("rejected", [r.reason.value for r in self.rejected])
@@ -168,6 +191,10 @@ class PlantStatus:
     lockstep_timeouts: int  # lockstep ticks advanced without every robot's command
     active_faults: int
     rejected: tuple[RejectCount, ...]
+    # The controller session the robots obey, and the newest other one seen (its commands are
+    # refused as session_conflict while the obeyed one is in charge). Added in v1: optional.
+    controller_session: int | None = None
+    other_controller_session: int | None = None
 
     def __post_init__(self) -> None:
         check.integer("session", self.session, 0, check.UINT64_MAX)
@@ -177,6 +204,10 @@ class PlantStatus:
         check.integer("lockstep_timeouts", self.lockstep_timeouts, 0, check.INT64_MAX)
         check.integer("active_faults", self.active_faults, 0, check.INT64_MAX)
         check.unique("rejected", [r.reason.value for r in self.rejected])
+        for name in ("controller_session", "other_controller_session"):
+            value = getattr(self, name)
+            if value is not None:
+                check.integer(name, value, 0, check.UINT64_MAX)
 
     def rejected_count(self, reason: RejectReason) -> int:
         return next((r.count for r in self.rejected if r.reason is reason), 0)

@@ -10,11 +10,12 @@ import pytest
 from hypothesis import given
 
 from protocol import DecodeError, RejectReason, decode, decode_any, encode, to_wire
-from protocol.codec import MAX_PAYLOAD_BYTES, plain
+from protocol.codec import MAX_PAYLOAD_BYTES, STREAM_MAX_BYTES, max_bytes, plain
 from protocol.messages import (
     MESSAGE_TYPES,
     Command,
     FaultKind,
+    FaultRequest,
     FaultSpec,
     Message,
     Pose,
@@ -146,3 +147,24 @@ def test_cross_field_rule_is_reported_from_the_wire() -> None:
 def test_reserved_flag_bits_are_ignored() -> None:
     msg = decode(pack(state(flags=0b101)), RobotState)
     assert msg.state_flags is StateFlag.CMD_TIMEOUT
+
+
+def test_robot_streams_have_a_small_size_limit_checked_before_unpacking() -> None:
+    padded = pack(state(pad="x" * (STREAM_MAX_BYTES + 100)))  # valid, with an unknown key
+    assert decode_any(padded).TYPE == "robot_state"  # any type: the general limit
+    with pytest.raises(DecodeError) as info:
+        decode(padded, RobotState)
+    assert info.value.reason is RejectReason.OVERSIZE
+    assert max_bytes(RobotState) == max_bytes(Command) == STREAM_MAX_BYTES
+    assert max_bytes(FaultRequest) == MAX_PAYLOAD_BYTES
+
+
+def test_the_envelope_is_checked_before_any_field() -> None:
+    # A query on a command key: refused for its type, although its own fields are bad too.
+    with pytest.raises(DecodeError) as info:
+        decode(pack({"v": 1, "type": "fault_request", "op": "bogus"}), Command)
+    assert info.value.reason is RejectReason.UNEXPECTED_TYPE
+    big_array = pack(list(range(20_000)))  # not a map: refused from its first byte
+    with pytest.raises(DecodeError) as info:
+        decode(big_array, FaultRequest)
+    assert info.value.reason is RejectReason.WRONG_TYPE
