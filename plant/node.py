@@ -1,11 +1,16 @@
 """The Zenoh node around the simulator: the plant side of docs/PROTOCOL.md.
 
 Declared on the session it is given:
-- per robot: a `RobotState` publisher (congestion DROP, priority REAL_TIME), a `RobotTruth`
-  publisher (DROP, DATA_LOW) and a `Command` subscriber on a `RingChannel(1)` (newest only);
-- in lockstep only, one callback subscriber on every command key that only notes that a command
-  arrived, to wake the lockstep wait without polling, and a liveliness subscriber on
-  `alive/controller`;
+- per robot: a `RobotState` publisher (congestion DROP, priority REAL_TIME) and a `RobotTruth`
+  publisher (DROP, DATA_LOW);
+- one `Command` subscriber on `robot/*/cmd` whose callback only hands each sample to an
+  `Intake` (protocol.intake): payloads over the command size limit are counted `oversize` from
+  their length, at most 16 per robot key wait between two steps (older ones are counted
+  `overflow`), and every step decodes what waits. So a flood costs the loop a bounded amount per
+  step and every message is either decoded or counted. In lockstep the same callback wakes the
+  wait for commands;
+- a liveliness subscriber on `alive/controller`: its loss lets another controller session take
+  over at once (`Simulator.controller_lost`), and in lockstep its appearance starts tick 0;
 - the `plant/fault` queryable on a `RingChannel` polled by the loop: every query gets exactly
   one `FaultReply`, handled between steps so that it never races the physics; a burst beyond
   the ring's capacity drops the oldest queries, which Zenoh then finalises with no reply;
@@ -19,22 +24,21 @@ Lockstep: before tick 0 the plant waits for the controller's liveliness token `a
 each tick publishes the states and waits until every robot holds a command with `tick` >= k, or
 `lockstep_timeout_s` (counted), before stepping.
 
-Nothing a peer sends can stop the loop: payloads go through the codec (which raises only
-DecodeError), the simulator's seq filter and the fault service, and every refusal is counted
-by reason. Callbacks never block and never call Zenoh.
+Nothing a peer sends can stop the loop: payloads go through the intake, the codec (which raises
+only DecodeError), the simulator's session and seq rules and the fault service, and every
+refusal is counted by reason. Callbacks never block and never call Zenoh.
 
 This module does not know the command line or signals: `run` takes a `stop()` predicate.
 """
 
 from __future__ import annotations
 
-import sys
+import logging
 import threading
 import time
-from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol, TextIO
+from typing import Any, Protocol
 
 import zenoh
 
@@ -42,7 +46,11 @@ from plant.fault_service import answer
 from plant.pacing import SLICE_S, Deadlines
 from plant.sim import Simulator
 from protocol import DecodeError, Keys, RejectReason, decode, encode
+from protocol.intake import Intake
 from protocol.messages import Command, PlantStatus, RejectCount
+from protocol.receive import RejectCounters
+
+log = logging.getLogger("ftc-plant")
 
 MSGPACK = zenoh.Encoding("application/msgpack")
 QUERY_RING = 32  # fault queries buffered between two steps
@@ -89,19 +97,19 @@ class PlantNode:
         session: zenoh.Session,
         keys: Keys,
         options: NodeOptions,
-        log: TextIO = sys.stderr,
     ) -> None:
         self.sim = sim
         self.keys = keys
         self.options = options
-        self._log = log
         self._known = frozenset(sim.robots)
-        self._rejected: Counter[RejectReason] = Counter()
+        self._rejected = RejectCounters()  # what the node refuses; the simulator counts its own
         self._late_steps = 0
         self._lockstep_timeouts = 0
         self._answered = dict.fromkeys(sim.robots, -1)  # newest accepted Command.tick per robot
+        self._obeyed: int | None = None  # the controller session `_answered` belongs to
         self._wake = threading.Event()
         self._controller_up = threading.Event()
+        self._controller_gone = threading.Event()
         self._next_status = 0.0
         drop = zenoh.CongestionControl.DROP
         self._state_pubs = {
@@ -125,64 +133,68 @@ class PlantNode:
         self._status_pub = session.declare_publisher(
             keys.plant_status, encoding=MSGPACK, congestion_control=drop
         )
-        # One ring for every command key, drained each step: newest wins (the simulator keeps
-        # the newest per robot), a stalled step drops old commands instead of blocking Zenoh,
-        # and nothing sent on a command key goes unseen, so every bad message is counted.
-        self._cmd_sub = session.declare_subscriber(
-            keys.all_cmds, zenoh.handlers.RingChannel(max(64, 8 * len(sim.robots)))
+        # Every command key through one bounded front door, drained each step: newest wins (the
+        # simulator keeps the newest per robot), a stalled step or a flood drops old commands
+        # (counted) instead of blocking Zenoh, and every message is seen or counted.
+        self._intake = Intake(
+            keys,
+            sim.robots,
+            Command,
+            on_arrival=self._wake.set if options.lockstep else None,
         )
-        self._any_cmd = (
-            session.declare_subscriber(keys.all_cmds, zenoh.handlers.Callback(self._on_command))
-            if options.lockstep
-            else None
+        self._cmd_sub = session.declare_subscriber(
+            keys.all_cmds, zenoh.handlers.Callback(self._on_command)
         )
         self._queries = session.declare_queryable(
             keys.plant_fault, zenoh.handlers.RingChannel(QUERY_RING)
         )
-        self._controller_token = (
-            session.liveliness().declare_subscriber(
-                keys.alive_controller, zenoh.handlers.Callback(self._on_controller), history=True
-            )
-            if options.lockstep
-            else None
+        self._controller_token = session.liveliness().declare_subscriber(
+            keys.alive_controller, zenoh.handlers.Callback(self._on_controller), history=True
         )
         self._token = session.liveliness().declare_token(keys.alive_plant)
 
     # ---- callbacks: Zenoh threads; only note, never block, never call Zenoh ----------------
 
     def _on_command(self, sample: zenoh.Sample) -> None:
-        if self.keys.robot_of(str(sample.key_expr)) in self._known:
-            self._wake.set()
+        self._intake.offer(str(sample.key_expr), sample.payload)
 
     def _on_controller(self, sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.PUT:
             self._controller_up.set()
+        else:
+            self._controller_gone.set()
 
     # ---- inputs ----------------------------------------------------------------------------
 
     def _reject(self, reason: RejectReason) -> None:
-        self._rejected[reason] += 1
+        self._rejected.count(reason)
 
     def _take_commands(self) -> bool:
-        """Offer every command that arrived to the simulator; True if any was new."""
-        fresh = False
-        while (sample := self._cmd_sub.try_recv()) is not None:
-            fresh = True
-            robot = self.keys.robot_of(str(sample.key_expr))
+        """Offer every command that arrived to the simulator; True if any arrived."""
+        if self._controller_gone.is_set():
+            self._controller_gone.clear()
+            self.sim.controller_lost()
+        items, refused = self._intake.drain()
+        for reason, n in refused.items():
+            self._rejected.count(reason, n)
+        for key, payload in items:
             try:
-                cmd = decode(sample.payload.to_bytes(), Command, robots=self._known)
+                cmd = decode(payload, Command, robots=self._known)
             except DecodeError as exc:
                 self._reject(exc.reason)
                 continue
-            if cmd.robot != robot:  # a command naming another robot than its key does
+            if cmd.robot != self.keys.robot_of(key):  # naming another robot than its key does
                 self._reject(RejectReason.UNKNOWN_ROBOT)
                 continue
-            refused = self.sim.command(cmd)
-            if refused is not None:
-                self._reject(refused)
-            elif cmd.tick > self._answered[cmd.robot]:
+            if self.sim.command(cmd) is not None:
+                continue  # refused (and counted by the simulator) or held
+            if self.sim.controller_session != self._obeyed:
+                self._obeyed = self.sim.controller_session
+                self._answered = dict.fromkeys(self.sim.robots, -1)  # a new controller's ticks
+                log.info("obeying controller session %016x", self._obeyed)
+            if cmd.tick > self._answered[cmd.robot]:
                 self._answered[cmd.robot] = cmd.tick
-        return fresh
+        return bool(items)
 
     def _serve_queries(self) -> None:
         for _ in range(QUERIES_PER_STEP):
@@ -202,11 +214,13 @@ class PlantNode:
     # ---- outputs ---------------------------------------------------------------------------
 
     def counters(self) -> Counters:
-        rejected = self._rejected
+        counts = {r.reason: r.count for r in self._rejected.snapshot()}
+        for r in self.sim.rejected.snapshot():
+            counts[r.reason] = counts.get(r.reason, 0) + r.count
         return Counters(
             self._late_steps,
             self._lockstep_timeouts,
-            tuple(RejectCount(r, rejected[r]) for r in RejectReason if rejected[r]),
+            tuple(RejectCount(r, counts[r]) for r in RejectReason if counts.get(r)),
         )
 
     def status(self) -> PlantStatus:
@@ -220,6 +234,8 @@ class PlantNode:
             lockstep_timeouts=counters.lockstep_timeouts,
             active_faults=len(self.sim.faults),
             rejected=counters.rejected,
+            controller_session=self.sim.controller_session,
+            other_controller_session=self.sim.other_controller_session,
         )
 
     def _publish_tick(self) -> None:
@@ -270,8 +286,7 @@ class PlantNode:
                 self._late_steps += 1
 
     def _run_lockstep(self, stop: Callable[[], bool]) -> None:
-        self._log.write(f"ftc-plant: lockstep: waiting for {self.keys.alive_controller}\n")
-        self._log.flush()
+        log.info("lockstep: waiting for %s", self.keys.alive_controller)
         while not stop() and not self._controller_up.wait(SLICE_S):
             self._serve_queries()
             self._publish_status()
@@ -309,9 +324,8 @@ class PlantNode:
         """Undeclare everything (the liveliness token first, so peers see the plant go)."""
         entities: tuple[_Declared, ...] = (
             self._token,
-            *((self._controller_token,) if self._controller_token is not None else ()),
+            self._controller_token,
             self._queries,
-            *((self._any_cmd,) if self._any_cmd is not None else ()),
             self._cmd_sub,
             self._status_pub,
             *self._truth_pubs.values(),

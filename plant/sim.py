@@ -15,8 +15,10 @@ The plant `session` id is not drawn from it: two incarnations with the same seed
 the caller draws it (the node uses `secrets.randbits(64)`).
 
 Command filtering lives here, so that in-process users get the same rules as the wire: a
-command for an unknown robot or whose `seq` is not above the last accepted one of its robot and
-controller `session` is refused and the reason returned. A robot brakes to a stop (with its
+command for an unknown robot is refused, and every other one goes through the session and
+sequence rules of `protocol.receive.StreamGate` on plant time (one controller session obeyed at
+a time; another is refused while it is in charge; implausible seq jumps wait for confirmation).
+Refusals are counted in `rejected` and their reason returned. A robot brakes to a stop (with its
 brake limit) on every step that starts more than `cmd_timeout_s` after its newest command
 arrived, or before any command; its states then carry `cmd_timeout` and `cmd_seq = -1`.
 
@@ -26,7 +28,6 @@ This module does not know Zenoh, encoding, the wall clock or the command line.
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
 
 import numpy as np
 
@@ -46,10 +47,8 @@ from protocol.messages import (
     StateFlag,
     Twist,
 )
+from protocol.receive import Held, RejectCounters, StreamGate
 
-# Controller sessions remembered per robot for seq filtering (a restarted controller is a new
-# session; old ones are forgotten, oldest first, so that no peer can grow this without bound).
-SESSIONS_REMEMBERED = 8
 _TIMEOUT_EPS_S = 1e-9
 
 
@@ -103,7 +102,8 @@ class Simulator:
         self._cmd: list[Command | None] = [None] * n
         self._target: list[Motion] = [STOP] * n  # the newest command's twist, as a Motion
         self._cmd_tick = [0] * n
-        self._sessions: list[OrderedDict[int, int]] = [OrderedDict() for _ in range(n)]
+        self.rejected = RejectCounters()  # commands refused by `command`, by reason
+        self._gate = StreamGate(self.rejected)
         self._in_effect = [-1] * n  # cmd_seq of the step that just ended
         self._flags = [int(StateFlag.CMD_TIMEOUT)] * n  # no command yet
         self._seq = [-1] * n
@@ -122,27 +122,40 @@ class Simulator:
 
     # ---- inputs ---------------------------------------------------------------------------
 
-    def command(self, cmd: Command) -> RejectReason | None:
+    def command(self, cmd: Command) -> RejectReason | Held | None:
         """Offer a command; it drives its robot from the start of the next step.
 
-        Returns None when accepted, else why it was refused (`UNKNOWN_ROBOT`, or `OLD_SEQ` when
-        its seq is not above the last accepted of its robot and controller session).
+        Returns None when accepted, HELD when it waits for the next command to confirm it (a
+        new controller session, a large seq jump), else why it was refused (counted in
+        `rejected`): `UNKNOWN_ROBOT`, `OLD_SEQ`, `SEQ_JUMP`, `SESSION_CONFLICT` (another
+        controller session is in charge).
         """
         i = self._index.get(cmd.robot)
         if i is None:
+            self.rejected.count(RejectReason.UNKNOWN_ROBOT)
             return RejectReason.UNKNOWN_ROBOT
-        seen = self._sessions[i]
-        last = seen.get(cmd.session)
-        if last is not None and cmd.seq <= last:
-            return RejectReason.OLD_SEQ
-        seen[cmd.session] = cmd.seq
-        seen.move_to_end(cmd.session)
-        if len(seen) > SESSIONS_REMEMBERED:
-            seen.popitem(last=False)
+        verdict = self._gate.admit(cmd.robot, cmd.session, cmd.seq, self.t)
+        if verdict is not None:
+            return verdict
         self._cmd[i] = cmd
         self._target[i] = Motion(cmd.twist.v, cmd.twist.w)
         self._cmd_tick[i] = self.tick
         return None
+
+    def controller_lost(self) -> None:
+        """The controller's liveliness token went: another controller session may take over
+        at once (otherwise only after `protocol.receive.RESYNC_S` of silence)."""
+        self._gate.sender_lost()
+
+    @property
+    def controller_session(self) -> int | None:
+        """The controller session whose commands the robots obey (None before any)."""
+        return self._gate.followed
+
+    @property
+    def other_controller_session(self) -> int | None:
+        """The newest other controller session seen, refused or held (None if none)."""
+        return self._gate.other
 
     def set_fault(self, spec: FaultSpec) -> ActiveFault:
         """`faults.set(spec, now)`: raises plant.faults.FaultRefused when refused."""

@@ -140,16 +140,23 @@ def test_garbage_on_command_keys_is_counted_exactly_and_stops_nothing(tmp_path: 
             (pub, encode(good), None),  # accepted
             (pub, encode(good), RejectReason.OLD_SEQ),  # replayed
             (pub, encode(Command("F1", 1234, 4, 0, Twist(0.1, 0.0))), RejectReason.OLD_SEQ),
-            (pub, encode(Command("F1", 999, 0, 0, Twist(0.1, 0.0))), None),  # new session
+            # another controller session while 1234 is in charge (it sent less than 1 s ago)
+            (pub, encode(Command("F1", 1234, 6, 0, Twist(0.1, 0.0))), None),
+            (pub, encode(Command("F1", 999, 0, 0, Twist(0.1, 0.0))), RejectReason.SESSION_CONFLICT),
+            # a forged jump is held, then refuted by the stream going on where it was
+            (pub, encode(Command("F1", 1234, 10**6, 0, Twist(0.9, 0.0))), None),
+            (pub, encode(Command("F1", 1234, 7, 0, Twist(0.1, 0.0))), RejectReason.SEQ_JUMP),
         ]  # fmt: skip
         expected: Counter[RejectReason] = Counter()
         for publisher, payload, reason in cases:
             before = watch.poll()
             assert before is not None
             publisher.put(payload)
+            if reason is None and decode(payload, Command).seq == 10**6:
+                continue  # held: nothing to see until the next command
             if reason is None:
                 # Accepted: wait until a state reports it in effect, so that the next case
-                # cannot overwrite it in the plant's newest-only ring before it is read.
+                # cannot overwrite it before it is read.
                 seq = decode(payload, Command).seq
                 wait_for(
                     lambda seq=seq: (
@@ -221,7 +228,7 @@ def test_fault_schedule_is_applied_at_start(tmp_path: Path) -> None:
     [
         (["--scene", "{tmp}/missing.toml"], {}, "no such file"),
         (["--physics-dt", "0.003"], {}, "whole number"),
-        (["--rate", "0"], {}, "--rate must be a number > 0"),
+        (["--rate", "0"], {}, "--rate must be a number in [1, 1000] Hz"),
         (["--fault-schedule", "{tmp}/f.toml"], {"f.toml": '[[fault]]\nrobot="F9"\nkind="stuck"'},
          "fault #1: unknown robot 'F9' (known: L, F1, F2, F3, F4)"),
         (["--fault-schedule", "{tmp}/f.toml"],
