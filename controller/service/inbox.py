@@ -1,26 +1,35 @@
-"""The controller's one door for robot states from the wire: decode, validate, de-duplicate.
+"""The controller's one door for robot states from the wire: admit, decode, validate, follow one
+plant, de-duplicate, and measure each robot's link.
 
-All states arrive on one subscriber to `robot/*/state` with a ring buffer, drained once per tick
-without blocking: newest wins, a stalled loop loses old states rather than blocking Zenoh, and a
-message on the key of a robot the formation does not have is still seen, so it can be counted.
-Every drop is counted by reason. This module knows nothing of the control law.
+All states arrive on one subscriber to `robot/*/state` whose callback only hands each sample to
+an `Intake` (protocol.intake: oversize payloads counted from their length, at most 16 waiting per
+robot key, the oldest beyond counted `overflow`), drained once per tick without blocking. Then
+each payload is decoded and goes through `StreamGate` (protocol.receive): one plant session is
+followed for every robot at once; another plant's states are refused (`session_conflict`),
+counted, logged and shown in Status, and followed only once the followed plant's liveliness has
+gone or it has been silent for `RESYNC_S`; implausible seq jumps wait for confirmation. Newest
+wins per robot. Every drop is counted by reason. This module knows nothing of the control law.
 """
 
 from __future__ import annotations
 
 import logging
 import time
+from collections import deque
+from collections.abc import Callable
 
 import zenoh
 
 from protocol.codec import decode
 from protocol.errors import DecodeError, RejectReason
+from protocol.intake import Intake
 from protocol.keys import Keys
-from protocol.messages import RobotState
-from protocol.receive import RejectCounters, SeqTracker
+from protocol.messages import LinkQuality, RobotState, StateFlag
+from protocol.receive import RejectCounters, StreamGate
 
 log = logging.getLogger(__name__)
 _LOG_EVERY_S = 5.0
+LINK_WINDOW_S = 1.0  # the window of the link-quality figures
 
 
 class RateLimitedLog:
@@ -42,6 +51,39 @@ class RateLimitedLog:
         self._next = now + self._interval_s
 
 
+class _Link:
+    """Arrivals of one robot's accepted states over the last LINK_WINDOW_S."""
+
+    __slots__ = ("arrivals", "last_seq", "newest_at", "cmd_timeout")
+
+    def __init__(self) -> None:
+        self.arrivals: deque[tuple[float, int]] = deque()  # (arrival time, states lost before)
+        self.last_seq: int | None = None
+        self.newest_at: float | None = None
+        self.cmd_timeout = False
+
+    def note(self, state: RobotState, now: float) -> None:
+        lost = 0 if self.last_seq is None else max(0, state.seq - self.last_seq - 1)
+        self.last_seq = state.seq
+        self.newest_at = now
+        self.cmd_timeout = bool(state.state_flags & StateFlag.CMD_TIMEOUT)
+        self.arrivals.append((now, lost))
+        self._trim(now)
+
+    def _trim(self, now: float) -> None:
+        while self.arrivals and self.arrivals[0][0] <= now - LINK_WINDOW_S:
+            self.arrivals.popleft()
+
+    def quality(self, now: float) -> LinkQuality:
+        self._trim(now)
+        return LinkQuality(
+            rate_hz=len(self.arrivals) / LINK_WINDOW_S,
+            lost=sum(lost for _, lost in self.arrivals),
+            age_s=None if self.newest_at is None else max(0.0, now - self.newest_at),
+            cmd_timeout=self.cmd_timeout,
+        )
+
+
 class StateInbox:
     def __init__(
         self,
@@ -49,28 +91,54 @@ class StateInbox:
         keys: Keys,
         robots: tuple[str, ...],
         counters: RejectCounters,
-        capacity: int | None = None,
+        on_arrival: Callable[[], None] | None = None,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
+        """`on_arrival` is called on a Zenoh thread for each state queued (lockstep's wake-up):
+        it must only note."""
         self._keys = keys
         self._robots = frozenset(robots)
         self._counters = counters
-        self._seq = SeqTracker()
+        self._clock = clock
+        self._gate = StreamGate(counters)
         self._newest: dict[str, RobotState] = {}
+        self._links = {robot: _Link() for robot in robots}
         self._log = RateLimitedLog()
-        ring: zenoh.handlers.RingChannel[zenoh.Sample] = zenoh.handlers.RingChannel(
-            capacity or max(64, 8 * len(robots))
-        )
-        self._sub = session.declare_subscriber(keys.all_states, ring)
-        self.plant_session: int | None = None
+        self._conflict_log = RateLimitedLog()
+        self._intake = Intake(keys, robots, RobotState, on_arrival=on_arrival)
+        self._sub = session.declare_subscriber(keys.all_states, self._on_sample)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:  # a Zenoh thread: only hand it on
+        self._intake.offer(str(sample.key_expr), sample.payload)
+
+    @property
+    def plant_session(self) -> int | None:
+        """The plant session followed (None before any state)."""
+        return self._gate.followed
+
+    @property
+    def other_plant_session(self) -> int | None:
+        """The newest other plant session seen on the fleet (None if none)."""
+        return self._gate.other
+
+    def plant_lost(self) -> None:
+        """The plant's liveliness token went: another plant session may be followed at once."""
+        self._gate.sender_lost()
 
     def drain(self) -> tuple[RobotState, ...]:
-        """Take every sample waiting, keep the newest valid state per robot, return them all."""
-        while (sample := self._sub.try_recv()) is not None:
-            self.accept(str(sample.key_expr), sample.payload.to_bytes())
+        """Take everything waiting, keep the newest valid state per robot, return them all."""
+        items, refused = self._intake.drain()
+        for reason, n in refused.items():
+            self._counters.count(reason, n)
+            self._log.warn(f"{n} state message(s) dropped unread: {reason.value}")
+        now = self._clock()
+        for key, payload in items:
+            self.accept(key, payload, now)
         return tuple(self._newest.values())
 
-    def accept(self, key: str, payload: bytes) -> RobotState | None:
+    def accept(self, key: str, payload: bytes, now: float | None = None) -> RobotState | None:
         """Validate one payload received on `key`; count and drop it when it is bad."""
+        now = self._clock() if now is None else now
         try:
             state = decode(payload, RobotState, robots=self._robots)
         except DecodeError as exc:
@@ -79,15 +147,33 @@ class StateInbox:
         if self._keys.robot_of(key) != state.robot:
             self._reject(RejectReason.OUT_OF_RANGE, f"state for {state.robot!r} arrived on {key}")
             return None
-        if not self._seq.accept(state.robot, state.session, state.seq):
-            self._reject(RejectReason.OLD_SEQ, f"state of {state.robot} seq {state.seq} is not new")
+        followed = self._gate.followed
+        verdict = self._gate.admit(state.robot, state.session, state.seq, now)
+        if verdict is RejectReason.SESSION_CONFLICT:
+            self._conflict_log.warn(
+                f"states of plant session {state.session:016x} refused: following plant "
+                f"{followed:016x}, which is alive (two plants on fleet {self._keys.fleet!r}?)"
+                if followed is not None
+                else f"states of plant session {state.session:016x} refused"
+            )
             return None
+        if verdict is not None:
+            if isinstance(verdict, RejectReason):
+                self._log.warn(f"state of {state.robot} seq {state.seq} dropped: {verdict.value}")
+            return None
+        if followed is not None and self._gate.followed != followed:
+            log.warning(
+                "following plant session %016x now (plant %016x is gone or silent)",
+                state.session,
+                followed,
+            )
+            self._newest.clear()  # never hand the core a mix of two plants' states
         self._newest[state.robot] = state
-        self.plant_session = state.session
+        self._links[state.robot].note(state, now)
         return state
 
-    def newest(self) -> tuple[RobotState, ...]:
-        return tuple(self._newest.values())
+    def link(self, robot: str) -> LinkQuality:
+        return self._links[robot].quality(self._clock())
 
     def _reject(self, reason: RejectReason, message: str) -> None:
         self._counters.count(reason)

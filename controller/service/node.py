@@ -9,6 +9,7 @@ This module owns time and the wire; every decision about robots belongs to the c
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import threading
 import time
@@ -19,14 +20,14 @@ import zenoh
 
 from controller.core.api import TickInput, TickOutput
 from controller.service.goals import GoalDesk
-from controller.service.inbox import StateInbox
+from controller.service.inbox import RateLimitedLog, StateInbox
 from controller.service.pacing import Pacer, SystemClock, TickSlot
 from controller.service.realtime import GcPolicy
 from controller.service.stats import LoopStatistics
 from controller.service.takeover import TakeoverDesk
 from protocol.codec import encode
 from protocol.keys import Keys
-from protocol.messages import Command, Event, RobotState, Status, Strategy, Twist
+from protocol.messages import Command, Event, RobotState, StateFlag, Status, Strategy, Twist
 from protocol.query import ENCODING
 from protocol.receive import RejectCounters
 
@@ -63,6 +64,9 @@ class ServiceOptions:
     lockstep_wait_s: float = 0.05
     duration_s: float | None = None
     status_hz: float = 10.0
+    # A formation robot with no state this long after the plant's first is probably not in
+    # the plant's scene: warn (it stays STALE, commanded to stop).
+    missing_warn_s: float = 2.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,7 +94,15 @@ class ControllerNode:
         self._options = options
         self._sink = sink
         self.counters = RejectCounters()
-        self._inbox = StateInbox(session, keys, core.robots, self.counters)
+        # Lockstep wakes on arrival instead of polling; the callback only sets a flag.
+        self._arrived = threading.Event()
+        self._inbox = StateInbox(
+            session,
+            keys,
+            core.robots,
+            self.counters,
+            on_arrival=self._arrived.set if options.lockstep else None,
+        )
         self._goals = GoalDesk(session, keys, self.counters)
         self._takeover = TakeoverDesk(session, keys, session_id, self.counters)
         self._cmd_pubs = {
@@ -117,13 +129,6 @@ class ControllerNode:
         self._liveliness = session.liveliness().declare_subscriber(
             keys.alive_plant, zenoh.handlers.RingChannel(16), history=True
         )
-        # Lockstep wakes on arrival instead of polling; the callback only sets a flag.
-        self._arrived = threading.Event()
-        self._wakeup = (
-            session.declare_subscriber(keys.all_states, lambda _s: self._arrived.set())
-            if options.lockstep
-            else None
-        )
         self._token = session.liveliness().declare_token(keys.alive_controller)
         self._stats = LoopStatistics(options.rate_hz)
         self._gc = GcPolicy()
@@ -131,6 +136,9 @@ class ControllerNode:
         self._last_output: TickOutput | None = None
         self._last_t = 0.0
         self._next_status_ns = 0
+        self._plant_seen_at: float | None = None  # monotonic time of the first state
+        self._missing_warned: set[str] = set()
+        self._timeout_log = RateLimitedLog()
 
     # -- the loop ----------------------------------------------------------------------------
 
@@ -228,6 +236,7 @@ class ControllerNode:
         for event in out.events:
             self._publish_event(event)
         self._goals.answer(out.replies)
+        self._watch_robots(states)
         if self._sink is not None:
             self._sink.write_tick(inputs, out)
         self._last_output, self._last_t = out, t
@@ -260,9 +269,40 @@ class ControllerNode:
         # token still runs, on the staleness timeout alone.
         while (sample := self._liveliness.try_recv()) is not None:
             self._plant_alive = sample.kind == zenoh.SampleKind.PUT
+            if not self._plant_alive:
+                self._inbox.plant_lost()
+
+    def _watch_robots(self, states: tuple[RobotState, ...]) -> None:
+        """Say what the Status shows: a robot that never reports, a robot not obeying."""
+        now = time.monotonic()
+        if states and self._plant_seen_at is None:
+            self._plant_seen_at = now
+        seen = {s.robot for s in states}
+        if self._plant_seen_at is not None and now - self._plant_seen_at >= (
+            self._options.missing_warn_s
+        ):
+            for robot in self._core.robots:
+                if robot not in seen and robot not in self._missing_warned:
+                    self._missing_warned.add(robot)
+                    log.warning(
+                        "robot %s of the formation: no state %.1f s after the plant's first "
+                        "(plant session %s sends %s): is it in the plant's scene? It stays "
+                        "stale, commanded to stop",
+                        robot,
+                        self._options.missing_warn_s,
+                        f"{self._inbox.plant_session:016x}" if self._inbox.plant_session else "?",
+                        ", ".join(sorted(seen)) or "nothing",
+                    )
+        for state in states:
+            if state.state_flags & StateFlag.CMD_TIMEOUT and self._stats.ticks > 50:
+                self._timeout_log.warn(
+                    f"{state.robot} reports a command timeout: our commands do not reach it "
+                    "(lost on the way, or refused by the plant: another controller in charge?)"
+                )
 
     def status(self) -> Status:
         out = self._last_output
+        robots = out.robots if out else ()
         return Status(
             session=self._session_id,
             tick=out.tick if out else 0,
@@ -270,9 +310,10 @@ class ControllerNode:
             plant_session=self._inbox.plant_session,
             strategy=self._core.strategy,
             target_settling_s=self._core.target_settling_s,
-            robots=out.robots if out else (),
+            robots=tuple(dataclasses.replace(r, link=self._inbox.link(r.robot)) for r in robots),
             loop=self._stats.snapshot(),
             rejected=self.counters.snapshot(),
+            other_plant_session=self._inbox.other_plant_session,
         )
 
     def _stop_robots(self) -> None:

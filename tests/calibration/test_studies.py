@@ -115,7 +115,7 @@ def test_study_bad_arguments() -> None:
     result = runner.invoke(app, ["study", "compensation", "--robots", "F9"])
     assert result.exit_code == 2 and "unknown robot(s) F9" in result.stderr
     result = runner.invoke(app, ["study", "compensation", "--table", "/nonexistent.toml"])
-    assert result.exit_code == 1 and "nonexistent" in result.stderr
+    assert result.exit_code == 2 and "nonexistent" in result.stderr  # a bad file, like a bad scene
 
 
 def test_median_counts_never_settled_as_infinite() -> None:
