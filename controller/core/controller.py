@@ -27,7 +27,7 @@ from controller.core.modes import ModeMachine, Trigger
 from controller.core.route import Route
 from controller.core.settling import SettleTracker
 from controller.core.table import CoefficientTable
-from controller.core.tracking import Arrival, RobotTrack
+from controller.core.tracking import RESUME_HOLD_TIMEOUTS, STEADY_GAP_FRACTION, Arrival, RobotTrack
 from protocol.errors import ConfigError
 from protocol.messages import (
     Command,
@@ -107,6 +107,7 @@ class Controller:
                     config.resume_skip_ticks,
                     config.command_history,
                     config.actuation_delay_s,
+                    steady_gap_s=config.stale_timeout_s * STEADY_GAP_FRACTION,
                 ),
                 make_estimator(config),
                 gain=config.x_nom,
@@ -205,13 +206,12 @@ class Controller:
             for rid in self._order:
                 robot = self._robots[rid]
                 if robot.mode in (Mode.COMPENSATED, Mode.SATURATED):
-                    self._resolve(robot, self._clock_t(), "y_target changed")
+                    self._resolve(robot, self._plant_t(None, self._t), "y_target changed")
         return GoalReply(ok, reason, self._tick, self._route.waypoints, self._target_s)
 
     # --- states, residuals and modes ------------------------------------------------------
     def _ingest(self, robot: _Robot, state: RobotState, now: float) -> None:
         was = robot.mode
-        last = robot.track.last_fresh_t
         step = robot.track.ingest(state, now)
         if step is None:
             return
@@ -226,9 +226,16 @@ class Controller:
                 self._fire(robot, Trigger.RESET, f"new plant session {state.session:#x}", t)
             return
         if was is Mode.STALE:
-            quiet = now - (self._t0 if last is None else last)
+            # Hysteresis: resume only once fresh states have kept coming for a while.
+            steady = robot.track.steady_for(now)
+            if steady < RESUME_HOLD_TIMEOUTS * self.config.stale_timeout_s:
+                robot.est.gap()
+                return
             self._fire(
-                robot, Trigger.RESUME, f"fresh state (seq {state.seq}) after {quiet:.3f} s", t
+                robot,
+                Trigger.RESUME,
+                f"fresh states for {steady:.3f} s (seq {state.seq})",
+                t,
             )
             robot.track.expect_resume()
             robot.est.gap()
@@ -388,7 +395,8 @@ class Controller:
                 )
             else:
                 continue
-            self._fire(robot, Trigger.LOSE, reason, self._clock_t())
+            robot.track.unsteady()
+            self._fire(robot, Trigger.LOSE, reason, self._plant_t(robot, now))
 
     # --- formation, goal and commands -------------------------------------------------------
     def _update_references(self) -> None:
@@ -519,8 +527,21 @@ class Controller:
         for rid in robots:
             self._robots[rid].settle.reset()
 
-    def _clock_t(self) -> float:
-        return _clamp_t(self._t)
+    def _plant_t(self, robot: _Robot | None, now: float) -> float:
+        """Plant time now, for events no state caused (a timeout, a request): the newest
+        state's plant time plus the controller time since it arrived — `robot`'s own when it has
+        one, else the newest of any robot; 0 before any state. Every Event.t is then plant time
+        (docs/PROTOCOL.md), and a timeout's event comes after the last state it saw."""
+        tracks = (
+            [robot.track]
+            if robot is not None and robot.track.state is not None
+            else [r.track for r in self._robots.values() if r.track.state is not None]
+        )
+        best = 0.0
+        for track in tracks:
+            assert track.state is not None and track.last_fresh_t is not None
+            best = max(best, float(track.state.t) + max(0.0, now - track.last_fresh_t))
+        return _clamp_t(best)
 
 
 STOP_MARGIN = 0.8  # of the wheels' deceleration, for a stop made of discrete 10 ms steps

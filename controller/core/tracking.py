@@ -3,14 +3,16 @@ commands it sent, and the residual samples those give.
 
 `RobotTrack.ingest` classifies each state (new session, old or repeated, fresh) and, for a fresh
 state that follows the previous one exactly (seq + 1, same session, known command, no command
-timeout, plausible Δt), returns the residual of that step. This module knows nothing of modes,
-gains or formations.
+timeout, plausible Δt), returns the residual of that step. It also measures how steadily fresh
+states arrive (`steady_for`), the evidence a STALE robot needs to resume. This module knows
+nothing of modes, gains or formations.
 """
 
 from __future__ import annotations
 
 import enum
-from collections import deque
+import math
+from collections import OrderedDict
 from dataclasses import dataclass
 
 from controller.core.estimator import Residual, residual
@@ -18,6 +20,12 @@ from controller.core.kinematics import Pose2, RobotLimits
 from protocol.messages import RobotState, StateFlag
 
 OLD_SESSIONS_KEPT = 8
+# Hysteresis of staleness: a STALE robot resumes only after its fresh states have kept arriving
+# for RESUME_HOLD_TIMEOUTS stale timeouts, none more than STEADY_GAP_FRACTION of a stale timeout
+# after the previous one. One state now and then (a lossy link) keeps it STALE, reported, rather
+# than flapping between STALE and its mode.
+RESUME_HOLD_TIMEOUTS = 2.0
+STEADY_GAP_FRACTION = 0.5
 _CMD_TIMEOUT = int(StateFlag.CMD_TIMEOUT)
 MIN_SAMPLE_DT_S = 1.0e-4  # a step shorter than this is a duplicate or a clock fault, not motion
 
@@ -62,6 +70,8 @@ class RobotTrack:
         "cmd_v",
         "cmd_w",
         "drive",
+        "steady_gap_s",
+        "steady_since",
     )
 
     def __init__(
@@ -72,6 +82,7 @@ class RobotTrack:
         resume_skip: int,
         history: int,
         delay_s: float = 0.0,
+        steady_gap_s: float = math.inf,
     ) -> None:
         self.limits = limits
         self.delay_s = delay_s
@@ -80,7 +91,8 @@ class RobotTrack:
         self.resume_skip = resume_skip
         self.history_len = history
         self.session: int | None = None
-        self.old_sessions: deque[int] = deque(maxlen=OLD_SESSIONS_KEPT)
+        # Superseded plant sessions and the last seq seen of each (the newest OLD_SESSIONS_KEPT).
+        self.old_sessions: OrderedDict[int, int] = OrderedDict()
         self.state: RobotState | None = None  # newest state held
         self.pose: Pose2 | None = None
         self.last_fresh_t: float | None = None  # controller time of the last fresh state
@@ -92,17 +104,27 @@ class RobotTrack:
         # The motion the plant's drive delivered in the last step, as modelled from the
         # commands it reported applying (None: not known, e.g. after a gap).
         self.drive: tuple[float, float] | None = None
+        self.steady_gap_s = steady_gap_s  # the longest gap between fresh states still "steady"
+        self.steady_since: float | None = None  # controller time the steady run began
 
     def ingest(self, state: RobotState, now: float) -> Step | None:
         """Take a state; None when it is old or repeated (nothing changes)."""
-        if state.session in self.old_sessions:
-            return None
+        superseded = self.old_sessions.get(state.session)
+        if superseded is not None and state.seq <= superseded:
+            return None  # a late state of a superseded plant session
         prev = self.state
         if self.session is None:
             arrival = Arrival.FIRST
         elif state.session != self.session:
+            # A restarted plant, or (the service's gate decided) a plant followed again after
+            # another one: the states it sends now are newer than any seen of it.
             arrival = Arrival.NEW_SESSION
-            self.old_sessions.append(self.session)
+            if prev is not None:
+                self.old_sessions[self.session] = prev.seq
+                self.old_sessions.move_to_end(self.session)
+                while len(self.old_sessions) > OLD_SESSIONS_KEPT:
+                    self.old_sessions.popitem(last=False)
+            self.old_sessions.pop(state.session, None)
         elif prev is not None and state.seq <= prev.seq:
             return None
         else:
@@ -110,6 +132,12 @@ class RobotTrack:
         self.session = state.session
         self.state = state
         self.pose = prev_pose(state)
+        if (
+            self.steady_since is None
+            or self.last_fresh_t is None
+            or now - self.last_fresh_t > self.steady_gap_s
+        ):
+            self.steady_since = now
         self.last_fresh_t = now
         if arrival is not Arrival.FRESH:
             self.rebase()
@@ -152,6 +180,18 @@ class RobotTrack:
         self.drive = (v, w)
         r = residual(prev_pose(prev), self.pose, v, w, dt, before=before, delay_s=self.delay_s)
         return Step(arrival, r, "", v_cmd)
+
+    def steady_for(self, now: float) -> float:
+        """How long fresh states have kept arriving steadily, s (0 when they have not)."""
+        if self.steady_since is None or self.last_fresh_t is None:
+            return 0.0
+        if now - self.last_fresh_t > self.steady_gap_s:
+            return 0.0
+        return now - self.steady_since
+
+    def unsteady(self) -> None:
+        """The robot went STALE: its next steady run starts with its next fresh state."""
+        self.steady_since = None
 
     def expect_resume(self) -> None:
         """The robot comes back from STALE: skip the first samples while it catches up."""

@@ -154,9 +154,25 @@ def test_missing_states_make_robots_stale_and_stop_them() -> None:
     assert [e.robot for e in stale] == ["F1", "F2", "F3", "F4"]
     assert all(e.to_mode is Mode.STALE and e.reason.startswith("lose: ") for e in stale)
     assert out.robots[0].mode is Mode.NOMINAL
-    # fresh data resumes
-    out = ctl.step(TickInput(3, 0.12, (_state("F1", 3),)))
-    assert [(e.robot, e.to_mode) for e in out.events] == [("F1", Mode.NOMINAL)]
+    # Fresh data resumes once it has kept coming for twice the stale timeout (hysteresis).
+    events = []
+    for k in range(3, 30):
+        t = 0.12 + 0.01 * (k - 3)
+        out = ctl.step(TickInput(k, t, (_state("L", k, t=t), _state("F1", k, t=t))))
+        events += [(k, e.robot, e.to_mode) for e in out.events]
+    assert events == [(23, "F1", Mode.NOMINAL)]  # 0.12 s + 0.2 s
+
+
+def test_a_lossy_link_keeps_a_robot_stale_instead_of_flapping() -> None:
+    ctl = _ctl()
+    seen: list[tuple[str, Mode]] = []
+    for k in range(400):
+        # F1's states arrive only every 60 ms: more than half the stale timeout apart.
+        states = tuple(s for s in _nominal_states(k) if s.robot != "F1" or k % 6 == 0)
+        out = ctl.step(TickInput(k, 0.01 * k, states))
+        seen += [(e.robot, e.to_mode) for e in out.events]
+    assert seen == [] or set(seen) <= {("F1", Mode.STALE)}
+    assert len(seen) <= 1
 
 
 def test_plant_gone_makes_every_robot_stale_at_once() -> None:
@@ -166,7 +182,13 @@ def test_plant_gone_makes_every_robot_stale_at_once() -> None:
     assert [e.to_mode for e in out.events] == [Mode.STALE] * 5
     assert all("liveliness" in e.reason for e in out.events)
     out = ctl.step(TickInput(2, 0.02, _nominal_states(1), plant_alive=True))
-    assert [e.to_mode for e in out.events] == [Mode.NOMINAL] * 5  # seq 1 was never taken
+    assert out.events == ()  # seq 1 taken now, but one state is no steady link yet
+    for k in range(3, 30):
+        out = ctl.step(TickInput(k, 0.01 * k, _nominal_states(k - 1)))
+        if out.events:
+            break
+    assert [e.to_mode for e in out.events] == [Mode.NOMINAL] * 5
+    assert k == 22 and all(e.reason.startswith("resume: fresh states for 0.2") for e in out.events)
 
 
 def test_stale_robot_brakes_at_the_acceleration_limit() -> None:
@@ -207,7 +229,7 @@ def test_new_plant_session_resets_the_estimator() -> None:
     assert out.events[0].reason.startswith("reset: new plant session")
     assert out.robots[0].gamma_est == 0.0 and out.robots[0].gain == 1.0
     # a late state of the old session is ignored, not a second restart
-    late = dataclasses.replace(plant.states()[0], seq=10**6)
+    late = dataclasses.replace(plant.states()[0], seq=0)
     out = ctl.step(TickInput(301, 3.01, (late,)))
     assert out.events == () and ctl.plant_session == 1234
 
@@ -389,3 +411,19 @@ def test_a_compensated_leader_may_command_more_to_deliver_its_cap() -> None:
     top = max(abs(o.commands[0].twist.v) for o in trace.outputs[-50:])
     assert top == pytest.approx(0.5 / (1.0 - gamma), rel=1e-6)
     assert max(abs(o.commands[0].twist.v) for o in trace.outputs[50:100]) == pytest.approx(0.5)
+
+
+def test_every_event_carries_plant_time_also_a_timeout() -> None:
+    ctl = _ctl()
+    offset = 50.0  # the plant started long before the controller: its clock is far ahead
+    for k in range(5):
+        ctl.step(TickInput(k, 0.01 * k, _nominal_states(k, t=offset + 0.01 * k)))
+    out = ctl.step(TickInput(20, 0.2, ()))  # 0.16 s without a state: every robot STALE
+    assert [e.to_mode for e in out.events] == [Mode.STALE] * 5
+    assert all(e.t == pytest.approx(offset + 0.04 + 0.16) for e in out.events)
+    events = list(out.events)
+    for k in range(21, 60):
+        t = 0.01 * k
+        events += ctl.step(TickInput(k, t, _nominal_states(k, t=offset + t))).events
+    times = [e.t for e in events]
+    assert times == sorted(times) and times[-1] > offset  # one clock: in order
