@@ -1,14 +1,17 @@
 """A flood of large messages on every command key (and optionally every state key) while the
 plant and the controller run: do their loops keep time, and is every bad message counted?
 
-    .venv/bin/python -m bench.flood [--seconds 3] [--rate 1000] [--size 65536] [--keys cmd|all]
+    .venv/bin/python -m bench.flood [--seconds 3] [--rate 1000] [--size 65536]
+                                    [--keys cmd|all|sink]
 
 Starts `ftc-plant run` and `ftc-controller run` as separate processes on a free loopback port,
 waits until every robot is NOMINAL, then measures two phases of `--seconds` each: idle, and with
 a flooder process putting `--rate` msgpack maps of `--size` bytes per second on each robot's
-command key (`--keys all`: on its state key too). For each phase: the plant's late steps, the
-controller's overruns, both programs' rejected counts and resident memory, and what was sent.
-Prints JSON. Goal (docs/PLANT.md): late steps and overruns under the flood at their idle level.
+command key (`--keys all`: on its state key too; `--keys sink`: the same flood, on keys only a
+third process reads, the control experiment: what the flooder's own CPU costs the machine). For
+each phase: the plant's late steps, the controller's overruns, both programs' rejected counts and
+resident memory, and what was sent. Prints JSON. Goal (docs/PLANT.md): late steps and overruns
+under the flood at their level under the control flood.
 """
 
 from __future__ import annotations
@@ -60,6 +63,8 @@ def flooder(endpoint: str, keys_kind: str, rate: float, size: int, seconds: floa
     targets = [keys.cmd(r) for r in ROBOTS]
     if keys_kind == "all":
         targets += [keys.state(r) for r in ROBOTS]
+    if keys_kind == "sink":
+        targets = [f"{keys.prefix}/sink/{r}" for r in ROBOTS]
     data = payload(size)
     sent = 0
     with open_session(ZenohSettings(connect=(endpoint,), fleet=FLEET), Role.CONNECTOR) as z:
@@ -76,6 +81,16 @@ def flooder(endpoint: str, keys_kind: str, rate: float, size: int, seconds: floa
                 sent += 1
             n += 1
     print(json.dumps({"sent": sent, "per_key_hz": n / seconds, "payload_bytes": len(data)}))
+
+
+def sink(endpoint: str) -> None:
+    """Run as a subprocess: read the control flood, as cheaply as a receiver can."""
+    with open_session(ZenohSettings(connect=(endpoint,), fleet=FLEET), Role.CONNECTOR) as z:
+        sub = z.declare_subscriber(f"{Keys(FLEET).prefix}/sink/*", zenoh.handlers.RingChannel(64))
+        while True:
+            while sub.try_recv() is not None:
+                pass
+            time.sleep(0.01)
 
 
 def rss_mb(pid: int) -> float:
@@ -169,6 +184,10 @@ def measure(args: argparse.Namespace, workdir: Path) -> dict[str, Any]:
             start = snapshot(watch, plant, controller)
             time.sleep(args.seconds)
             idle = snapshot(watch, plant, controller)
+            if args.keys == "sink":
+                sink_argv = [sys.executable, "-m", "bench.flood", "--sink", endpoint]
+                programs.append(launch("sink", sink_argv, workdir / "s.log"))
+                time.sleep(1.0)
             flood_argv = [sys.executable, "-m", "bench.flood", "--flooder", endpoint]
             flood_argv += ["--keys", args.keys, "--rate", str(args.rate), "--size", str(args.size)]
             flood_argv += ["--seconds", str(args.seconds)]
@@ -195,9 +214,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=3.0)
     parser.add_argument("--rate", type=float, default=1000.0, help="messages/s on each key")
     parser.add_argument("--size", type=int, default=64 * 1024, help="bytes per message")
-    parser.add_argument("--keys", choices=("cmd", "all"), default="cmd")
+    parser.add_argument("--keys", choices=("cmd", "all", "sink"), default="cmd")
     parser.add_argument("--flooder", metavar="ENDPOINT", help=argparse.SUPPRESS)
+    parser.add_argument("--sink", metavar="ENDPOINT", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.sink:
+        sink(args.sink)
+        return 0
     if args.flooder:
         flooder(args.flooder, args.keys, args.rate, args.size, args.seconds)
         return 0

@@ -5,17 +5,19 @@ Declared on the session it is given:
   publisher (DROP, DATA_LOW);
 - one `Command` subscriber on `robot/*/cmd` whose callback only hands each sample to an
   `Intake` (protocol.intake): payloads over the command size limit are counted `oversize` from
-  their length, at most 16 per robot key wait between two steps (older ones are counted
+  their length, at most 32 per robot key wait between two steps (older ones are counted
   `overflow`), and every step decodes what waits. So a flood costs the loop a bounded amount per
   step and every message is either decoded or counted. In lockstep the same callback wakes the
   wait for commands;
-- a liveliness subscriber on `alive/controller`: its loss lets another controller session take
-  over at once (`Simulator.controller_lost`), and in lockstep its appearance starts tick 0;
+- liveliness subscribers on `alive/controller` (in lockstep its appearance starts tick 0) and
+  `alive/controller/*`: when the obeyed controller's token goes, another controller session may
+  take over at once (`Simulator.controller_lost`); the loss is marked in the intake, in the
+  order of the commands, so the departed controller's last commands are taken first;
 - the `plant/fault` queryable on a `RingChannel` polled by the loop: every query gets exactly
   one `FaultReply`, handled between steps so that it never races the physics; a burst beyond
   the ring's capacity drops the oldest queries, which Zenoh then finalises with no reply;
-- `PlantStatus` on `plant/status` every 0.5 s of wall time, and the liveliness token
-  `alive/plant`.
+- `PlantStatus` on `plant/status` every 0.5 s of wall time, and the liveliness tokens
+  `alive/plant` and `alive/plant/{session}`.
 
 Real time: tick k's commands are taken and its states published at start + k * T, then the
 step to k+1 is computed and the loop sleeps until k+1 is due; late ticks are counted.
@@ -51,6 +53,7 @@ from protocol.messages import Command, PlantStatus, RejectCount
 from protocol.receive import RejectCounters
 
 log = logging.getLogger("ftc-plant")
+_GONE = "gone"  # an intake mark: a controller's liveliness token went
 
 MSGPACK = zenoh.Encoding("application/msgpack")
 QUERY_RING = 32  # fault queries buffered between two steps
@@ -109,7 +112,6 @@ class PlantNode:
         self._obeyed: int | None = None  # the controller session `_answered` belongs to
         self._wake = threading.Event()
         self._controller_up = threading.Event()
-        self._controller_gone = threading.Event()
         self._next_status = 0.0
         drop = zenoh.CongestionControl.DROP
         self._state_pubs = {
@@ -151,7 +153,13 @@ class PlantNode:
         self._controller_token = session.liveliness().declare_subscriber(
             keys.alive_controller, zenoh.handlers.Callback(self._on_controller), history=True
         )
+        self._controller_sessions = session.liveliness().declare_subscriber(
+            keys.all_alive_controller_sessions, zenoh.handlers.Callback(self._on_controller)
+        )
         self._token = session.liveliness().declare_token(keys.alive_plant)
+        self._session_token = session.liveliness().declare_token(
+            keys.alive_plant_session(sim.session)
+        )
 
     # ---- callbacks: Zenoh threads; only note, never block, never call Zenoh ----------------
 
@@ -159,10 +167,13 @@ class PlantNode:
         self._intake.offer(str(sample.key_expr), sample.payload)
 
     def _on_controller(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
         if sample.kind == zenoh.SampleKind.PUT:
-            self._controller_up.set()
-        else:
-            self._controller_gone.set()
+            if key == self.keys.alive_controller:
+                self._controller_up.set()
+        else:  # in the order of the commands: those before it were the departed one's
+            session = self.keys.session_of(key)
+            self._intake.mark(_GONE if session is None else f"{_GONE} {session}")
 
     # ---- inputs ----------------------------------------------------------------------------
 
@@ -171,13 +182,14 @@ class PlantNode:
 
     def _take_commands(self) -> bool:
         """Offer every command that arrived to the simulator; True if any arrived."""
-        if self._controller_gone.is_set():
-            self._controller_gone.clear()
-            self.sim.controller_lost()
         items, refused = self._intake.drain()
         for reason, n in refused.items():
             self._rejected.count(reason, n)
         for key, payload in items:
+            if payload is None:  # a mark: a controller's token went
+                _, _, session = key.partition(" ")
+                self.sim.controller_lost(int(session) if session else None)
+                continue
             try:
                 cmd = decode(payload, Command, robots=self._known)
             except DecodeError as exc:
@@ -194,7 +206,7 @@ class PlantNode:
                 log.info("obeying controller session %016x", self._obeyed)
             if cmd.tick > self._answered[cmd.robot]:
                 self._answered[cmd.robot] = cmd.tick
-        return bool(items)
+        return any(payload is not None for _, payload in items)
 
     def _serve_queries(self) -> None:
         for _ in range(QUERIES_PER_STEP):
@@ -323,8 +335,10 @@ class PlantNode:
     def close(self) -> None:
         """Undeclare everything (the liveliness token first, so peers see the plant go)."""
         entities: tuple[_Declared, ...] = (
+            self._session_token,
             self._token,
             self._controller_token,
+            self._controller_sessions,
             self._queries,
             self._cmd_sub,
             self._status_pub,

@@ -142,10 +142,11 @@ class Simulator:
         self._cmd_tick[i] = self.tick
         return None
 
-    def controller_lost(self) -> None:
-        """The controller's liveliness token went: another controller session may take over
-        at once (otherwise only after `protocol.receive.RESYNC_S` of silence)."""
-        self._gate.sender_lost()
+    def controller_lost(self, session: int | None = None) -> None:
+        """A controller's liveliness token went (its own, of `session`; or the shared one, None):
+        when it is the obeyed one's, another controller session may take over at once
+        (otherwise only after `protocol.receive.RESYNC_S` of silence)."""
+        self._gate.sender_lost(session)
 
     @property
     def controller_session(self) -> int | None:

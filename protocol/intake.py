@@ -8,6 +8,8 @@ unread (`overflow`). Keys of robots the receiver does not know share one queue o
 bound, so a flood on made-up keys costs the same as a flood on one. The loop then takes the
 queued payloads with `drain` (decoding them is its business) together with the counts of what
 the door refused since the last drain: every message that arrives is either decoded or counted.
+`mark` puts an event of another subscriber (a liveliness token going) into the same order, so
+that the loop sees it between the messages that arrived before it and those after it.
 
 Per tick, a loop therefore decodes at most `per_key` × (robots + 1) payloads of at most the
 type's size limit, whatever arrives. This module knows nothing of Zenoh (a payload is anything
@@ -26,7 +28,7 @@ from protocol.errors import RejectReason
 from protocol.keys import Keys
 from protocol.messages import Message
 
-PER_KEY = 16  # messages waiting per key: 160 ms of a 100 Hz stream
+PER_KEY = 32  # messages waiting per key: 320 ms of a 100 Hz stream
 
 
 class Payload(Protocol):
@@ -55,12 +57,15 @@ class Intake:
         self._per_key = per_key
         self._on_arrival = on_arrival
         self._lock = threading.Lock()
-        self._queues: dict[str | None, deque[tuple[str, bytes]]] = {
+        # (arrival number, key, payload); the numbers order the queues and the marks together.
+        self._queues: dict[str | None, deque[tuple[int, str, bytes]]] = {
             robot: deque() for robot in self._known
         }
         self._queues[None] = deque()
+        self._marks: list[tuple[int, str]] = []
         self._refused: Counter[RejectReason] = Counter()
         self.arrived = 0  # every message offered since start
+        self._n = 0
 
     def offer(self, key: str, payload: Payload) -> None:
         """Queue one sample's payload, or count why not. Never blocks for long, never raises."""
@@ -76,15 +81,28 @@ class Intake:
             if len(queue) >= self._per_key:
                 queue.popleft()
                 self._refused[RejectReason.OVERFLOW] += 1
-            queue.append((key, payload.to_bytes()))
+            self._n += 1
+            queue.append((self._n, key, payload.to_bytes()))
         if known and self._on_arrival is not None:
             self._on_arrival()
 
-    def drain(self) -> tuple[list[tuple[str, bytes]], Counter[RejectReason]]:
-        """Everything queued (per key in arrival order), and the refusals since the last drain."""
+    def mark(self, event: str) -> None:
+        """Note an event (from another callback) in the order of the messages."""
         with self._lock:
-            items = [item for queue in self._queues.values() for item in queue]
+            self._n += 1
+            self._marks.append((self._n, event))
+
+    def drain(self) -> tuple[list[tuple[str, bytes | None]], Counter[RejectReason]]:
+        """Everything queued and every mark, in arrival order, as (key, payload) and (event,
+        None); and the refusals since the last drain."""
+        with self._lock:
+            entries: list[tuple[int, str, bytes | None]] = [
+                item for queue in self._queues.values() for item in queue
+            ]
+            entries += [(n, event, None) for n, event in self._marks]
             for queue in self._queues.values():
                 queue.clear()
+            self._marks.clear()
             refused, self._refused = self._refused, Counter()
-        return items, refused
+        entries.sort(key=lambda entry: entry[0])
+        return [(key, payload) for _, key, payload in entries], refused

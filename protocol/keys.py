@@ -86,6 +86,33 @@ class Keys:
     def alive_controller(self) -> str:
         return f"{self.prefix}/alive/controller"
 
+    def alive_plant_session(self, session: int) -> str:
+        """The liveliness token of one plant incarnation (Zenoh merges the tokens of one key:
+        `alive/plant` stays up while any plant runs; this one goes with its own session)."""
+        return f"{self.prefix}/alive/plant/{session:016x}"
+
+    def alive_controller_session(self, session: int) -> str:
+        """The liveliness token of one controller incarnation."""
+        return f"{self.prefix}/alive/controller/{session:016x}"
+
+    @property
+    def all_alive_plant_sessions(self) -> str:
+        return f"{self.prefix}/alive/plant/*"
+
+    @property
+    def all_alive_controller_sessions(self) -> str:
+        return f"{self.prefix}/alive/controller/*"
+
+    def session_of(self, key: str) -> int | None:
+        """The session of an `alive/{plant,controller}/{session}` key, or None."""
+        parts = str(key).split("/")
+        if len(parts) == 5 and parts[:3] == [ROOT, self.fleet, "alive"]:
+            try:
+                return int(parts[4], 16)
+            except ValueError:
+                return None
+        return None
+
     def robot_of(self, key: str) -> str | None:
         """The robot id in a `robot/{id}/...` key of this fleet, or None for any other key."""
         parts = str(key).split("/")

@@ -95,9 +95,11 @@ class StreamGate:
         self._superseded: OrderedDict[int, int] = OrderedDict()  # session -> its last seq
         self._max_seq = -1  # the largest seq accepted in the followed session
 
-    def sender_lost(self) -> None:
-        """The sender's liveliness token went: another session may take over at once."""
-        self._gone = True
+    def sender_lost(self, session: int | None = None) -> None:
+        """A sender's liveliness token went: when it is the followed session's own (or the
+        shared one, `session` None), another session may take over at once."""
+        if session is None or session == self.followed:
+            self._gone = True
 
     def in_charge(self, now_s: float) -> bool:
         """Whether the followed sender still rules out another session."""

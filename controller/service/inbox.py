@@ -2,7 +2,7 @@
 plant, de-duplicate, and measure each robot's link.
 
 All states arrive on one subscriber to `robot/*/state` whose callback only hands each sample to
-an `Intake` (protocol.intake: oversize payloads counted from their length, at most 16 waiting per
+an `Intake` (protocol.intake: oversize payloads counted from their length, at most 32 waiting per
 robot key, the oldest beyond counted `overflow`), drained once per tick without blocking. Then
 each payload is decoded and goes through `StreamGate` (protocol.receive): one plant session is
 followed for every robot at once; another plant's states are refused (`session_conflict`),
@@ -107,9 +107,19 @@ class StateInbox:
         self._conflict_log = RateLimitedLog()
         self._intake = Intake(keys, robots, RobotState, on_arrival=on_arrival)
         self._sub = session.declare_subscriber(keys.all_states, self._on_sample)
+        # Each plant's own token: its loss is marked in the order of the states, so that the
+        # departed plant's last states are taken first and another plant is followed at once.
+        self._plants = session.liveliness().declare_subscriber(
+            keys.all_alive_plant_sessions, self._on_plant_token
+        )
 
     def _on_sample(self, sample: zenoh.Sample) -> None:  # a Zenoh thread: only hand it on
         self._intake.offer(str(sample.key_expr), sample.payload)
+
+    def _on_plant_token(self, sample: zenoh.Sample) -> None:  # a Zenoh thread: only note
+        session = self._keys.session_of(str(sample.key_expr))
+        if sample.kind == zenoh.SampleKind.DELETE and session is not None:
+            self._intake.mark(f"gone {session}")
 
     @property
     def plant_session(self) -> int | None:
@@ -133,7 +143,10 @@ class StateInbox:
             self._log.warn(f"{n} state message(s) dropped unread: {reason.value}")
         now = self._clock()
         for key, payload in items:
-            self.accept(key, payload, now)
+            if payload is None:  # a mark: a plant's own token went
+                self._gate.sender_lost(int(key.partition(" ")[2]))
+            else:
+                self.accept(key, payload, now)
         return tuple(self._newest.values())
 
     def accept(self, key: str, payload: bytes, now: float | None = None) -> RobotState | None:

@@ -130,6 +130,9 @@ class ControllerNode:
             keys.alive_plant, zenoh.handlers.RingChannel(16), history=True
         )
         self._token = session.liveliness().declare_token(keys.alive_controller)
+        self._session_token = session.liveliness().declare_token(
+            keys.alive_controller_session(session_id)
+        )
         self._stats = LoopStatistics(options.rate_hz)
         self._gc = GcPolicy()
         self._last_cmd: dict[str, Command] = {}

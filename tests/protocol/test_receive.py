@@ -129,6 +129,8 @@ def test_the_intake_refuses_oversize_from_the_length_and_bounds_each_key() -> No
         intake.offer(f"ftc/f/robot/X{i}/cmd", _Bytes(b"u"))
     items, refused = intake.drain()
     assert refused == {RejectReason.OVERSIZE: 1, RejectReason.OVERFLOW: 5 + 3}
+    intake.mark("x")
+    assert intake.drain() == ([("x", None)], {})
     on_l = [payload for key, payload in items if key == keys.cmd("L")]
     assert on_l == [bytes([i]) for i in range(5, PER_KEY + 5)]  # the newest, in order
     assert len(items) == PER_KEY + 1 + PER_KEY
