@@ -119,6 +119,7 @@ class Controller:
         self._route = Route(config.waypoint_tol_m, config.initial_goal)
         self._failed: frozenset[str] = frozenset()
         self._refs: dict[str, Reference] = formation.references(self._failed)
+        self._ref_order = _reference_order(self._refs)
         self._plant_session: int | None = None
         self._event_seq = 0
         self._tick = 0
@@ -181,6 +182,8 @@ class Controller:
         self._update_references()
         self._advance_route()
         self._desired_memo.clear()
+        for rid in self._ref_order:  # references first: no recursion down a deep chain
+            self._desired(self._robots[rid])
         answers = self._command_tick()
         commands = tuple(self._command(self._robots[rid], answers) for rid in self._order)
         return TickOutput(
@@ -406,6 +409,7 @@ class Controller:
         old = self._refs
         self._failed = failed
         self._refs = self.formation.references(failed)
+        self._ref_order = _reference_order(self._refs)
         self._disturb([rid for rid, ref in self._refs.items() if old.get(rid) != ref])
 
     def _holder(self) -> str | None:
@@ -545,6 +549,21 @@ class Controller:
 
 
 STOP_MARGIN = 0.8  # of the wheels' deceleration, for a stop made of discrete 10 ms steps
+
+
+def _reference_order(refs: dict[str, Reference]) -> tuple[str, ...]:
+    """The robots with a reference, each after the robot it references (linear)."""
+    order: list[str] = []
+    placed: set[str] = set()
+    for rid in refs:
+        path: list[str] = []
+        cur: str | None = rid
+        while cur is not None and cur not in placed and cur in refs:
+            path.append(cur)
+            placed.add(cur)
+            cur = refs[cur].ref
+        order.extend(reversed(path))
+    return tuple(order)
 
 
 def _clamp_t(t: float) -> float:

@@ -78,6 +78,8 @@ class Formation:
                     raise ConfigError(
                         f"formation: robot {n.id}: {name} must be finite and within ±1e6"
                     )
+        if len(nodes) > MAX_ROBOTS:
+            raise ConfigError(f"formation: at most {MAX_ROBOTS} robots, got {len(nodes)}")
         seen: set[str] = set()
         for i in ids:
             if i in seen:
@@ -95,15 +97,8 @@ class Formation:
                 raise ConfigError(f"formation: robot {n.id!r} has unknown parent {n.parent!r}")
             if n.parent == n.id:
                 raise ConfigError(f"formation: robot {n.id!r} is its own parent")
-        for n in nodes:
-            path = [n.id]
-            cur = n
-            while cur.parent is not None:
-                cur = by_id[cur.parent]
-                if cur.id in path:
-                    cycle = " -> ".join([*path[path.index(cur.id) :], cur.id])
-                    raise ConfigError(f"formation: cycle {cycle}")
-                path.append(cur.id)
+        _check_acyclic(nodes, by_id)
+        _check_distinct_places(self)
 
     @property
     def robots(self) -> tuple[str, ...]:
@@ -121,30 +116,25 @@ class Formation:
                 return n
         raise KeyError(robot)
 
+    def _by_id(self) -> dict[str, FormationNode]:
+        return {n.id: n for n in self.nodes}
+
     def children(self, robot: str) -> tuple[str, ...]:
         """Direct children of `robot`, in formation order."""
         return tuple(n.id for n in self.nodes if n.parent == robot)
 
     def ancestors(self, robot: str) -> tuple[str, ...]:
         """Parent, grandparent, ... up to the root."""
-        out: list[str] = []
-        cur = self.node(robot)
-        while cur.parent is not None:
-            out.append(cur.parent)
-            cur = self.node(cur.parent)
-        return tuple(out)
+        return _ancestors(self._by_id(), robot)
 
     def descendants(self, robot: str) -> tuple[str, ...]:
         """Every robot below `robot`, in formation order."""
-        return tuple(n.id for n in self.nodes if robot in self.ancestors(n.id))
+        by_id = self._by_id()
+        return tuple(n.id for n in self.nodes if robot in _ancestors(by_id, n.id))
 
     def placement(self, robot: str) -> Pose2:
         """The robot's nominal pose in the root's frame (offsets composed down the tree)."""
-        chain = [robot, *self.ancestors(robot)][:-1]  # without the root
-        pose = Pose2(0.0, 0.0, 0.0)
-        for rid in reversed(chain):
-            pose = compose(pose, self.node(rid).offset)
-        return pose
+        return _placements(self.nodes)[robot]
 
     def references(self, failed: Collection[str]) -> dict[str, Reference]:
         """Each working robot's reference when the robots in `failed` are out.
@@ -155,25 +145,107 @@ class Formation:
         to its first child). Failed robots are not in the result; an empty result means no robot
         can move.
         """
+        by_id = self._by_id()
+        places = _placements(self.nodes)
         working = [n.id for n in self.nodes if n.id not in failed]
         out: dict[str, Reference] = {}
         orphans: list[str] = []
+        anchors: dict[str, str | None] = {}  # memo: nearest working ancestor (linear overall)
+
+        def anchor_of(rid: str) -> str | None:
+            path: list[str] = []
+            cur: str | None = by_id[rid].parent
+            while cur is not None and cur in failed and cur not in anchors:
+                path.append(cur)
+                cur = by_id[cur].parent
+            found = anchors[cur] if cur is not None and cur in anchors else cur
+            for p in path:
+                anchors[p] = found
+            return found
+
         for rid in working:
-            anchor = next((a for a in self.ancestors(rid) if a not in failed), None)
+            anchor = anchor_of(rid)
             if anchor is None:
                 orphans.append(rid)
             else:
-                out[rid] = Reference(anchor, self.relative(anchor, rid))
+                out[rid] = Reference(anchor, compose(inverse(places[anchor]), places[rid]))
         if orphans:
             holder = orphans[0]
             out[holder] = Reference(None, Pose2(0.0, 0.0, 0.0))
             for rid in orphans[1:]:
-                out[rid] = Reference(holder, self.relative(holder, rid))
+                out[rid] = Reference(holder, compose(inverse(places[holder]), places[rid]))
         return {rid: out[rid] for rid in working}
 
     def relative(self, anchor: str, robot: str) -> Pose2:
         """Nominal pose of `robot` in the frame of `anchor`."""
-        return compose(inverse(self.placement(anchor)), self.placement(robot))
+        places = _placements(self.nodes)
+        return compose(inverse(places[anchor]), places[robot])
+
+
+MAX_ROBOTS = 1000  # as the plant's scenes (plant.scene.MAX_ROBOTS)
+# Two robots whose nominal places are closer than this would be told to stand on each other.
+MIN_SPACING_M = 0.05
+
+
+def _ancestors(by_id: Mapping[str, FormationNode], robot: str) -> tuple[str, ...]:
+    out: list[str] = []
+    cur = by_id[robot]
+    while cur.parent is not None:
+        out.append(cur.parent)
+        cur = by_id[cur.parent]
+    return tuple(out)
+
+
+def _check_acyclic(nodes: tuple[FormationNode, ...], by_id: Mapping[str, FormationNode]) -> None:
+    """ConfigError naming a cycle; each robot is walked once (linear in the number of robots)."""
+    done: set[str] = set()
+    for n in nodes:
+        path: list[str] = []
+        on_path: set[str] = set()
+        cur: FormationNode | None = n
+        while cur is not None and cur.id not in done:
+            if cur.id in on_path:
+                cycle = " -> ".join([*path[path.index(cur.id) :], cur.id])
+                raise ConfigError(f"formation: cycle {cycle}")
+            path.append(cur.id)
+            on_path.add(cur.id)
+            cur = None if cur.parent is None else by_id[cur.parent]
+        done.update(path)
+
+
+def _placements(nodes: tuple[FormationNode, ...]) -> dict[str, Pose2]:
+    """Every robot's nominal pose in the root's frame, each computed once (parents first)."""
+    by_id = {n.id: n for n in nodes}
+    out: dict[str, Pose2] = {}
+    for n in nodes:
+        path: list[FormationNode] = []
+        cur: FormationNode | None = n
+        while cur is not None and cur.id not in out:
+            path.append(cur)
+            cur = None if cur.parent is None else by_id[cur.parent]
+        base = Pose2(0.0, 0.0, 0.0) if cur is None else out[cur.id]
+        for node in reversed(path):
+            base = base if node.parent is None else compose(base, node.offset)
+            out[node.id] = base
+    return out
+
+
+def _check_distinct_places(formation: Formation) -> None:
+    """ConfigError when two robots would be placed on (nearly) the same spot."""
+    places = _placements(formation.nodes)
+    cell: dict[tuple[int, int], list[str]] = {}
+    for rid, p in places.items():  # a grid of MIN_SPACING_M: neighbours only, linear overall
+        key = (math.floor(p.x / MIN_SPACING_M), math.floor(p.y / MIN_SPACING_M))
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                for other in cell.get((key[0] + dx, key[1] + dy), ()):
+                    q = places[other]
+                    if math.hypot(p.x - q.x, p.y - q.y) < MIN_SPACING_M:
+                        raise ConfigError(
+                            f"formation: robots {other!r} and {rid!r} have the same place "
+                            f"({q.x:g}, {q.y:g}) m from the root: they would collide"
+                        )
+        cell.setdefault(key, []).append(rid)
 
 
 def default_formation() -> Formation:

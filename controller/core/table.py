@@ -44,6 +44,11 @@ class OutOfRangePolicy(enum.StrEnum):
     EXTRAPOLATE = "extrapolate"
 
 
+A_MIN_S, A_MAX_S = 1.0e-6, 1.0e4  # s
+B_MIN, B_MAX = 1.0e-6, 1.0e3  # 1/gain
+C_MAX_S = 3600.0  # s: as y_target's own bound
+
+
 @dataclass(frozen=True, slots=True)
 class Level:
     """One fault level of the table: y(x) = a·e^(−b·x) + c, y in s, x the scalar gain."""
@@ -59,9 +64,11 @@ class Level:
     def __post_init__(self) -> None:
         where = f"level gamma={self.gamma!r}"
         _number(self.gamma, f"{where}: gamma", 0.0, 1.0)
-        _number(self.a, f"{where}: a", 0.0, math.inf, open_lo=True)
-        _number(self.b, f"{where}: b", 0.0, math.inf, open_lo=True)
-        _number(self.c, f"{where}: c", 0.0, math.inf)
+        # Bounds no fit of a real plant comes near; beyond them the model's arithmetic
+        # overflows or underflows (a = 1e308, b = 5e-324) and gains become inf or NaN.
+        _number(self.a, f"{where}: a", A_MIN_S, A_MAX_S)
+        _number(self.b, f"{where}: b", B_MIN, B_MAX)
+        _number(self.c, f"{where}: c", 0.0, C_MAX_S)
         if self.sse is not None:
             _number(self.sse, f"{where}: sse", 0.0, math.inf)
         if self.rmse is not None:
@@ -247,5 +254,5 @@ def _number(value: float, where: str, lo: float, hi: float, *, open_lo: bool = F
         raise ConfigError(f"{where} must be a finite number, got {value!r}")
     if value < lo or value > hi or (open_lo and value == lo):
         bound = f"> {lo:g}" if open_lo else f">= {lo:g}"
-        rng = bound if math.isinf(hi) else f"in [{lo:g}, {hi:g}]"
+        rng = bound if math.isinf(hi) else f"in {'(' if open_lo else '['}{lo:g}, {hi:g}]"
         raise ConfigError(f"{where} must be {rng}, got {value!r}")

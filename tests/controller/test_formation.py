@@ -6,7 +6,11 @@ from pathlib import Path
 
 import pytest
 
+from controller.core.api import TickInput
+from controller.core.config import CoreConfig
+from controller.core.controller import Controller
 from controller.core.formation import (
+    MAX_ROBOTS,
     Formation,
     FormationNode,
     default_formation,
@@ -14,7 +18,9 @@ from controller.core.formation import (
     load_formation,
 )
 from controller.core.kinematics import Pose2, compose
+from controller.core.table import builtin_table
 from protocol.errors import ConfigError
+from protocol.messages import Pose, RobotState, Twist
 
 F = default_formation()
 
@@ -132,3 +138,34 @@ def test_load_errors(tmp_path: Path, text: str, message: str) -> None:
 def test_load_missing_file(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="none.toml: no such file"):
         load_formation(tmp_path / "none.toml")
+
+
+@pytest.mark.timeout(20)  # quadratic loading took 52 s for this chain, cubic stepping forever
+def test_a_1000_deep_chain_loads_and_steps_in_linear_time_in_either_order() -> None:
+    nodes = [FormationNode("R0")] + [
+        FormationNode(f"R{i}", f"R{i - 1}", -1.0, 0.0) for i in range(1, MAX_ROBOTS)
+    ]
+    for order in (nodes, nodes[::-1]):  # children before parents: no recursion down the chain
+        formation = Formation(tuple(order))
+        assert formation.placement("R999") == Pose2(-999.0, 0.0, 0.0)
+        ctl = Controller(CoreConfig(), formation, builtin_table(), 1)
+        states = tuple(
+            RobotState(f"R{i}", 1, 0, 0, 0.0, Pose(-float(i), 0.0, 0.0), Twist(0.0, 0.0), -1)
+            for i in range(MAX_ROBOTS)
+        )
+        assert len(ctl.step(TickInput(0, 0.0, states)).commands) == MAX_ROBOTS
+        assert ctl.formation.references({"R500"})["R501"].ref == "R499"
+
+
+def test_formations_are_bounded_like_the_plant_and_refuse_robots_on_one_spot() -> None:
+    many = [FormationNode("R0")] + [
+        FormationNode(f"R{i}", "R0", -1.0, 0.5 * i) for i in range(1, MAX_ROBOTS + 1)
+    ]
+    with pytest.raises(ConfigError, match="at most 1000 robots"):
+        Formation(tuple(many))
+    twins = (FormationNode("L"), FormationNode("A", "L", -1, 1), FormationNode("B", "L", -1, 1))
+    with pytest.raises(ConfigError, match="'A' and 'B' have the same place"):
+        Formation(twins)
+    on_parent = (FormationNode("L"), FormationNode("A", "L", 0.0, 0.0))
+    with pytest.raises(ConfigError, match="same place"):
+        Formation(on_parent)
