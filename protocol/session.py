@@ -131,6 +131,8 @@ def _get(conf: zenoh.Config, key: str) -> object:
 
 
 def _load_file(path: Path) -> zenoh.Config:
+    if path.is_dir():
+        raise ConfigError(f"--zenoh-config {path}: is a directory, not a Zenoh JSON5 file")
     if not path.is_file():
         raise ConfigError(f"--zenoh-config {path}: no such file")
     if not os.access(path, os.R_OK):

@@ -10,13 +10,22 @@ from typing import Any
 
 from protocol.errors import ConfigError
 
+MAX_BYTES = 16 * 1024 * 1024  # no file of this project is anywhere near: a mistake, not data
+
 
 def read_toml(path: Path | str, what: str) -> dict[str, Any]:
-    """The parsed document. Raises ConfigError "WHAT PATH: no such file | invalid TOML | ..."."""
+    """The parsed document. Raises ConfigError "WHAT PATH: no such file | is a directory |
+    invalid TOML | nested too deeply | ..."."""
     p = Path(path)
     origin = f"{what} {p}"
     try:
+        if p.is_dir():
+            raise ConfigError(f"{origin}: is a directory")
+        if p.is_file() and p.stat().st_size > MAX_BYTES:
+            raise ConfigError(f"{origin}: larger than {MAX_BYTES // 2**20} MiB")
         return tomllib.loads(p.read_text(encoding="utf-8"))
+    except RecursionError:  # tomllib parses nested arrays and tables recursively
+        raise ConfigError(f"{origin}: invalid TOML: nested too deeply") from None
     except FileNotFoundError:
         raise ConfigError(f"{origin}: no such file") from None
     except (OSError, UnicodeDecodeError) as exc:

@@ -29,7 +29,7 @@ import msgpack
 
 from controller.core.api import TickInput, TickOutput
 from protocol.codec import plain
-from protocol.errors import FtcError
+from protocol.errors import ConfigError
 
 FORMAT = "ftc-recording"
 FORMAT_VERSION = 1
@@ -39,7 +39,7 @@ DEFAULT_MAX_BYTES = 1024 * 1024 * 1024  # 1 GiB: about 95 minutes at 100 Hz with
 log = logging.getLogger(__name__)
 
 
-class RecordingError(FtcError):
+class RecordingError(ConfigError):
     """The file is not an ftc recording, is damaged before its first tick, or cannot be
     written."""
 
@@ -83,7 +83,10 @@ class Recorder:
             self._write(self._packer.pack(header))
             self._file.flush()
         except OSError as exc:
-            self._file.close()
+            try:
+                self._file.close()
+            except OSError:
+                pass  # the same failure again, flushing what could not be written
             raise RecordingError(f"--record {path}: {exc.strerror or exc}") from None
 
     def _write(self, data: bytes) -> None:

@@ -121,11 +121,11 @@ def test_programs_refuse_bad_configs_with_a_message_not_a_traceback(
     )
     port = free_port()
     cases = [
-        # (argv, exit code, what the message must say)
+        # (argv, exit code, what the message must say): a bad file or config is 2 everywhere
         (["ftc-plant", "run", "--zenoh-config", str(bare / "plant-mtls.json5")], 2, "no such file"),
         (
             ["ftc-controller", "run", "--zenoh-config", str(tmp_path / "nope.json5")],
-            1,
+            2,
             "no such file",
         ),
         (
@@ -137,12 +137,12 @@ def test_programs_refuse_bad_configs_with_a_message_not_a_traceback(
                 "-l",
                 f"tcp/127.0.0.1:{port}",
             ],
-            1,
+            2,
             "Unsupported protocol: tcp",
         ),
         (
             ["ftc-plant", "run", "--zenoh-config", str(mismatched), "-l", f"tls/127.0.0.1:{port}"],
-            1,
+            2,
             "KeyMismatch",
         ),
         (
@@ -155,7 +155,7 @@ def test_programs_refuse_bad_configs_with_a_message_not_a_traceback(
                 "--cfg",
                 'access_control:{enabled: true, policies: [{rules: ["x"], subjects: []}]}',
             ],
-            1,
+            2,
             "names rule 'x'",
         ),
     ]
