@@ -80,3 +80,27 @@ def guard(func: Callable[..., R]) -> Callable[..., R]:
             raise fail(describe(exc), exit_code(exc)) from None
 
     return wrapper
+
+
+def main(app: typer.Typer) -> None:
+    """Run a program's typer app so that usage errors, too, are one line (typer draws a box):
+    `error: <what is wrong> (<program> <command> --help)`, exit 2. Never returns."""
+    try:
+        code = app(standalone_mode=False)
+    except TyperException as exc:  # a usage error: unknown option, value out of range, ...
+        formatter = getattr(exc, "format_message", None)
+        message = formatter() if callable(formatter) else str(exc)
+        ctx = getattr(exc, "ctx", None)
+        hint = f" (see {ctx.command_path} --help)" if ctx is not None else ""
+        if message:  # empty: no arguments at all, and the help was shown instead
+            typer.echo(f"error: {message}{hint}", err=True)
+        raise SystemExit(getattr(exc, "exit_code", EXIT_USAGE)) from None
+    except typer.Abort:
+        typer.echo("error: aborted", err=True)
+        raise SystemExit(EXIT_INTERNAL) from None
+    except Exception as exc:  # escaped every guard: still one line
+        if os.environ.get(TRACEBACK_ENV):
+            raise
+        typer.echo(f"error: {describe(exc)}", err=True)
+        raise SystemExit(exit_code(exc)) from None
+    raise SystemExit(code if isinstance(code, int) else EXIT_OK)

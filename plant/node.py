@@ -53,7 +53,7 @@ from protocol.messages import Command, PlantStatus, RejectCount
 from protocol.receive import RejectCounters
 
 log = logging.getLogger("ftc-plant")
-_GONE = "gone"  # an intake mark: a controller's liveliness token went
+_GONE, _BACK = "gone", "back"  # intake marks: a controller's liveliness token went, came
 
 MSGPACK = zenoh.Encoding("application/msgpack")
 QUERY_RING = 32  # fault queries buffered between two steps
@@ -154,7 +154,9 @@ class PlantNode:
             keys.alive_controller, zenoh.handlers.Callback(self._on_controller), history=True
         )
         self._controller_sessions = session.liveliness().declare_subscriber(
-            keys.all_alive_controller_sessions, zenoh.handlers.Callback(self._on_controller)
+            keys.all_alive_controller_sessions,
+            zenoh.handlers.Callback(self._on_controller),
+            history=True,
         )
         self._token = session.liveliness().declare_token(keys.alive_plant)
         self._session_token = session.liveliness().declare_token(
@@ -168,11 +170,13 @@ class PlantNode:
 
     def _on_controller(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
+        session = self.keys.session_of(key)
         if sample.kind == zenoh.SampleKind.PUT:
             if key == self.keys.alive_controller:
                 self._controller_up.set()
+            elif session is not None:
+                self._intake.mark(f"{_BACK} {session}")
         else:  # in the order of the commands: those before it were the departed one's
-            session = self.keys.session_of(key)
             self._intake.mark(_GONE if session is None else f"{_GONE} {session}")
 
     # ---- inputs ----------------------------------------------------------------------------
@@ -186,9 +190,12 @@ class PlantNode:
         for reason, n in refused.items():
             self._rejected.count(reason, n)
         for key, payload in items:
-            if payload is None:  # a mark: a controller's token went
-                _, _, session = key.partition(" ")
-                self.sim.controller_lost(int(session) if session else None)
+            if payload is None:  # a mark: a controller's token went or came
+                what, _, session = key.partition(" ")
+                if what == _BACK:
+                    self.sim.controller_back(int(session))
+                else:
+                    self.sim.controller_lost(int(session) if session else None)
                 continue
             try:
                 cmd = decode(payload, Command, robots=self._known)

@@ -148,6 +148,10 @@ class Simulator:
         (otherwise only after `protocol.receive.RESYNC_S` of silence)."""
         self._gate.sender_lost(session)
 
+    def controller_back(self, session: int) -> None:
+        """A controller's own liveliness token appeared (again)."""
+        self._gate.sender_back(session)
+
     @property
     def controller_session(self) -> int | None:
         """The controller session whose commands the robots obey (None before any)."""

@@ -89,22 +89,36 @@ class StreamGate:
         self.followed: int | None = None  # the sender session followed now
         self.other: int | None = None  # the newest other session seen (refused or held)
         self._last_t = 0.0  # receiver time of the last message accepted from `followed`
-        self._gone = False  # the followed sender's liveliness went since its last message
+        self._gone = False  # the shared token went since the followed sender's last message
+        self._departed = False  # the followed session's own token went (until it comes back)
+        self._departed = False  # the followed session's own token went (until it comes back)
         self._robots: dict[str, _Robot] = {}
         self._candidate: int | None = None  # a session waiting for a second message
         self._superseded: OrderedDict[int, int] = OrderedDict()  # session -> its last seq
         self._max_seq = -1  # the largest seq accepted in the followed session
 
     def sender_lost(self, session: int | None = None) -> None:
-        """A sender's liveliness token went: when it is the followed session's own (or the
-        shared one, `session` None), another session may take over at once."""
-        if session is None or session == self.followed:
+        """A liveliness token went: the shared one (`session` None: until the followed sender's
+        next message), or the followed session's own (until it comes back: a sender may flush
+        its last messages after its token, on another priority lane). Meanwhile another session
+        may take over at once."""
+        if session is None:
             self._gone = True
+        elif session == self.followed:
+            self._departed = True
+
+    def sender_back(self, session: int) -> None:
+        """A session's own liveliness token appeared (again)."""
+        if session == self.followed:
+            self._departed = False
 
     def in_charge(self, now_s: float) -> bool:
         """Whether the followed sender still rules out another session."""
         return (
-            self.followed is not None and not self._gone and now_s - self._last_t < self._resync_s
+            self.followed is not None
+            and not self._gone
+            and not self._departed
+            and now_s - self._last_t < self._resync_s
         )
 
     def admit(self, robot: str, session: int, seq: int, now_s: float) -> Verdict:
@@ -153,6 +167,8 @@ class StreamGate:
         self._max_seq = -1
         self._last_t = now_s
         self._gone = False
+        self._departed = False
+        self._departed = False
         if self.other == session:
             self.other = None
 

@@ -102,6 +102,7 @@ CASES: list[tuple[str, list[str], dict[str, str], int, str]] = [
      {}, 3, "no plant answered"),
     ("ftc-controller", ["target", "2", "-e", DEAD, "-l", "tcp/127.0.0.1:0"], {}, 3,
      "no controller answered"),
+    ("ftc-plant", ["run", "--seed", "-1"], {}, 2, "Invalid value for '--seed'"),  # usage too
     ("ftc-controller", ["route", "--help"], {}, 0, ""),
 ]  # fmt: skip
 

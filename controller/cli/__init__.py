@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from controller.cli import calibrate, gains, goal, replay, run, status, study
+from ftccli.exits import main as run_app
 
 app = typer.Typer(
     name="ftc-controller",
@@ -17,4 +18,4 @@ for module in (run, goal, status, gains, replay, calibrate, study):
 
 
 def main() -> None:
-    app()
+    run_app(app)

@@ -110,7 +110,7 @@ class StateInbox:
         # Each plant's own token: its loss is marked in the order of the states, so that the
         # departed plant's last states are taken first and another plant is followed at once.
         self._plants = session.liveliness().declare_subscriber(
-            keys.all_alive_plant_sessions, self._on_plant_token
+            keys.all_alive_plant_sessions, self._on_plant_token, history=True
         )
 
     def _on_sample(self, sample: zenoh.Sample) -> None:  # a Zenoh thread: only hand it on
@@ -118,8 +118,9 @@ class StateInbox:
 
     def _on_plant_token(self, sample: zenoh.Sample) -> None:  # a Zenoh thread: only note
         session = self._keys.session_of(str(sample.key_expr))
-        if sample.kind == zenoh.SampleKind.DELETE and session is not None:
-            self._intake.mark(f"gone {session}")
+        if session is not None:
+            gone = sample.kind == zenoh.SampleKind.DELETE
+            self._intake.mark(f"{'gone' if gone else 'back'} {session}")
 
     @property
     def plant_session(self) -> int | None:
@@ -143,8 +144,12 @@ class StateInbox:
             self._log.warn(f"{n} state message(s) dropped unread: {reason.value}")
         now = self._clock()
         for key, payload in items:
-            if payload is None:  # a mark: a plant's own token went
-                self._gate.sender_lost(int(key.partition(" ")[2]))
+            if payload is None:  # a mark: a plant's own token went or came
+                what, _, session = key.partition(" ")
+                if what == "gone":
+                    self._gate.sender_lost(int(session))
+                else:
+                    self._gate.sender_back(int(session))
             else:
                 self.accept(key, payload, now)
         return tuple(self._newest.values())

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import typer
 
+from ftccli.exits import main as run_app
 from plant.cli import fault, run
 
 app = typer.Typer(
@@ -17,4 +18,4 @@ app.add_typer(fault.app, name="fault", help="Inject, list and clear faults in a 
 
 
 def main() -> None:
-    app()
+    run_app(app)

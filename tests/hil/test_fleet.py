@@ -66,10 +66,22 @@ def test_a_second_controller_is_refused_and_leaves_an_existing_recording_alone(r
     assert len(_controllers(rig)) == 1
 
 
+# The default formation and F9, a robot the plant does not have.
+WITH_F9 = "".join(
+    f'[[robot]]\nid = "{rid}"\n' + (f'parent = "{p}"\ndx = {dx}\ndy = {dy}\n' if p else "")
+    for rid, p, dx, dy in (
+        ("L", None, 0, 0), ("F1", "L", -1.0, 1.0), ("F2", "L", -1.0, -1.0),
+        ("F3", "F1", -1.0, 1.0), ("F4", "F2", -1.0, -1.0), ("F9", "F4", -1.0, -1.0),
+    )
+)  # fmt: skip
+
+
 def test_takeover_makes_the_old_controller_stand_down_and_exit_0(rig: Rig) -> None:
     (old,) = _controllers(rig)
     before = rig.observer.fresh_status()
-    new = rig.start_controller("--takeover")
+    formation = rig.workdir / "with-f9.toml"
+    formation.write_text(WITH_F9)
+    new = rig.start_controller("--takeover", "--formation", str(formation))
     assert old.proc.wait(timeout=20) == 0
     old.stopped = True
     assert "standing down: controller" in old.tail() and "stood down for" in old.tail()
@@ -85,6 +97,13 @@ def test_takeover_makes_the_old_controller_stand_down_and_exit_0(rig: Rig) -> No
     # The old one stopped before the new one started: the plant never saw the two at once.
     assert _rejected(plant, RejectReason.SESSION_CONFLICT) == 0
     assert "took over from" in new.tail(200)
+    # A formation robot the plant does not have is stale, and the controller says why.
+    wait_for(
+        lambda: "robot F9 of the formation: no state" in new.tail(200) or None,
+        10.0,
+        "the warning about F9",
+    )
+    assert rig.observer.fresh_status().robot("F9").mode is Mode.STALE
     # The recording of the old one is complete and replays bit for bit.
     replay = rig.cli_local("ftc-controller", "replay", str(rig.workdir / "run.rec"))
     assert replay.returncode == 0, replay.stderr
@@ -306,7 +325,7 @@ def test_sighup_stops_both_programs_in_order(rig: Rig) -> None:
         rig.keys.all_cmds,
         lambda s: last.__setitem__((c := decode(s.payload.to_bytes(), Command)).robot, c),
     )
-    wait_for(lambda: len(last) == len(ROBOTS) or None, 5.0, "commands to every robot")
+    wait_for(lambda: len(last) >= len(ROBOTS) or None, 5.0, "commands to every robot")
     start = time.monotonic()
     controller.proc.send_signal(signal.SIGHUP)
     assert controller.proc.wait(timeout=STOP_BOUND_S + 3) == 0

@@ -51,12 +51,27 @@ def test_a_lost_sender_is_replaced_at_once() -> None:
     assert g.followed == 2
 
 
-def test_a_message_of_the_followed_sender_after_its_loss_puts_it_back_in_charge() -> None:
+def test_after_the_shared_token_went_a_message_of_the_followed_sender_puts_it_back() -> None:
     g, _ = gate()
     assert g.admit("L", 1, 0, 0.0) is None
-    g.sender_lost()
-    assert g.admit("L", 1, 1, 0.01) is None  # it was only a blip
+    g.sender_lost()  # the shared token: it may have been a blip
+    assert g.admit("L", 1, 1, 0.01) is None
     assert g.admit("L", 2, 0, 0.02) is RejectReason.SESSION_CONFLICT
+
+
+def test_after_its_own_token_went_only_its_token_puts_the_sender_back() -> None:
+    g, _ = gate()
+    assert g.admit("L", 1, 0, 0.0) is None
+    g.sender_lost(2)  # another session's token: nothing changes
+    assert g.in_charge(0.01)
+    g.sender_lost(1)
+    assert g.admit("L", 1, 1, 0.01) is None  # its last messages, flushed after its token
+    assert not g.in_charge(0.02)
+    g.sender_back(1)
+    assert g.in_charge(0.02)
+    g.sender_lost(1)
+    assert g.admit("L", 2, 0, 0.03) is HELD
+    assert g.admit("L", 2, 1, 0.04) is None and g.followed == 2
 
 
 def test_old_and_repeated_seqs_are_refused() -> None:
