@@ -68,6 +68,10 @@ class TwoHosts:
         """Pull the cable: the controller's side of the link goes down (no FIN, no RST)."""
         _ip("-n", self.controller_ns, "link", "set", self._controller_if, "down")
 
+    def restore(self) -> None:
+        """Plug the cable back in."""
+        _ip("-n", self.controller_ns, "link", "set", self._controller_if, "up")
+
     def remove(self) -> None:
         """Kill what still runs inside, delete the namespaces (their veth ends go with them)."""
         for ns in reversed(self._made):
