@@ -4,9 +4,10 @@
                                    [--record FILE --record-max-mb 64]
 
 Starts `ftc-plant run` and `ftc-controller run` as separate processes on a free loopback port
-and keeps them busy the way an operator would, through the command lines: a new route every
-20 s, and in turn a loss-of-effectiveness fault set (for 6 s, so the controller detects,
-compensates and clears it), a `drop` fault (a lossy link), and a `fault clear`. Every
+and keeps them busy the way an operator would, through the command lines: in turn a route (half a
+lap of a 6 m square, onwards) with a loss-of-effectiveness fault (for 6 s, so the controller
+detects, compensates and clears it), a `drop` fault (a lossy link), and a `fault clear` with a
+new target settling time, one action every 20/3 s. Every
 `--sample-s` it samples both processes' resident memory (VmRSS), thread and descriptor counts,
 the controller's loop statistics (overruns, compute p99) and the plant's late steps. At the end
 both are stopped with SIGINT (exit 0 expected). Prints JSON: the samples, and after the warm-up
@@ -35,10 +36,12 @@ from tools.fleet import BIN, Program, free_port, launch, reap
 
 FLEET = "soak"
 ROBOTS = ("L", "F1", "F2", "F3", "F4")
+# Counter-clockwise around a square, always onwards: a route that turned the leader back into
+# its followers would make them collide (pymunk contacts), and collisions read as faults.
+SIDE_M = 6.0
 ROUTES = (
-    ((3.0, 0.0), (3.0, 3.0)),
-    ((0.0, 3.0), (0.0, 0.0)),
-    ((-2.0, 1.0), (1.0, -2.0), (0.0, 0.0)),
+    ((SIDE_M, 0.0), (SIDE_M, SIDE_M)),
+    ((0.0, SIDE_M), (0.0, 0.0)),
 )
 GOAL_MB = 5.0
 

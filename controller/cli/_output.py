@@ -41,9 +41,15 @@ def status_view(status: Status) -> Group:
         "settled",
         "v",
         "ω",
+        "rx Hz",
+        "lost",
+        "age ms",
+        "obeys",
     ):
         robots.add_column(column, justify="left" if column in ("robot", "mode", "ref") else "right")
     for r in status.robots:
+        link = r.link
+        age = "-" if link is None or link.age_s is None else f"{link.age_s * 1e3:.0f}"
         robots.add_row(
             r.robot,
             r.mode.value,
@@ -55,6 +61,10 @@ def status_view(status: Status) -> Group:
             "yes" if r.settled else "no",
             f"{r.v:+.3f}",
             f"{r.w:+.3f}",
+            "-" if link is None else f"{link.rate_hz:.0f}",
+            "-" if link is None else str(link.lost),
+            age,
+            "-" if link is None else ("NO: cmd timeout" if link.cmd_timeout else "yes"),
         )
     loop = status.loop
     timing = Table(title="loop", show_header=True)
@@ -78,6 +88,11 @@ def status_view(status: Status) -> Group:
         f"strategy {status.strategy.value}, target settling {status.target_settling_s:g} s; "
         f"rejected: {rejected}"
     )
+    if status.other_plant_session is not None:
+        summary += (
+            f"\nanother plant on this fleet: session {status.other_plant_session:016x} "
+            "(its states are refused)"
+        )
     return Group(robots, timing, summary)
 
 

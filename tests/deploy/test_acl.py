@@ -2,7 +2,8 @@
 common name, everything not allowed denied): an identity the CA signed but the ACL does not name
 is refused everything — its commands never reach a robot, its fault and goal requests go
 unanswered and the CLI says so and exits 3 — and even the operator may not command a robot;
-the operator's own requests work, and the controller detects the fault it injects."""
+the operator's own requests work, and the controller detects the fault it injects. A second
+controller is refused, and `--takeover` hands the fleet over, under the same rules."""
 
 from __future__ import annotations
 
@@ -157,4 +158,23 @@ def test_acl_refuses_an_unnamed_identity_and_serves_the_operator(
             formation_reaches(observer, x0 + 1.5, y0, timeout_s=40.0)
             rows = {r.robot: r for r in observer.fresh_status().robots}
             assert rows["F1"].gamma_est > 0.3 and rows["F1"].mode is not Mode.NOMINAL
-        assert programs.stop_all() == {"controller": 0, "plant": 0}
+
+            # One controller per fleet, under the ACL too: a second one is refused, and
+            # --takeover makes the first stand down.
+            as_ctl = ["--zenoh-config", str(deploy / "controller-acl.json5"), "-e", ep, *fleet]
+            second = programs.run(["ftc-controller", "run", *as_ctl], timeout_s=30)
+            assert second.returncode == 2, second.stderr
+            assert "another controller is running" in second.stderr
+            before = observer.fresh_status().session
+            successor = programs.start(
+                "successor", ["ftc-controller", "run", "--takeover", *as_ctl]
+            )
+            assert controller.proc.wait(timeout=20) == 0
+            controller.stopped = True
+            wait_log(successor, "took over from")
+            wait_for(
+                lambda: observer.fresh_status().session != before or None,
+                20.0,
+                "the successor's status",
+            )
+        assert programs.stop_all() == {"successor": 0, "plant": 0}
