@@ -18,13 +18,18 @@ STARTUP_S = 30.0
 def start_pair(
     rig: Rig, plant_args: tuple[str, ...] = (), ctl_args: tuple[str, ...] = ()
 ) -> Status:
-    """Plant and controller up, every robot seen and NOMINAL. The observer subscribes before
-    the controller starts, so it sees every event the controller ever publishes."""
+    """Plant and controller up, every robot seen (the plant followed) and NOMINAL. The observer
+    subscribes before the controller starts, so it sees every event the controller publishes."""
     rig.start_plant("--seed", "2", *plant_args)
     rig.wait_alive("plant", STARTUP_S)
     rig.start_controller(*ctl_args)
     rig.wait_alive("controller", STARTUP_S)
-    return wait_status(rig, lambda s: len(s.robots) == 5 and all_in(s, Mode.NOMINAL), STARTUP_S)
+    return wait_status(
+        rig,
+        lambda s: len(s.robots) == 5 and s.plant_session is not None and all_in(s, Mode.NOMINAL),
+        STARTUP_S,
+        "every robot seen and nominal",
+    )
 
 
 def all_in(status: Status, mode: Mode, robots: tuple[str, ...] = ROBOTS) -> bool:
