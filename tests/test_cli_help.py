@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -25,8 +26,14 @@ def test_help_lists_commands(program: str, commands: list[str]) -> None:
     out = subprocess.run(
         [str(BIN / program), "--help"], capture_output=True, text=True, timeout=60, check=True
     ).stdout
-    for command in commands:
-        assert command in out
+    # The entries of the help's command table, exactly: first word of each row, in order.
+    listed = [m.group(1) for m in re.finditer(r"^│ (\w+)\s{2,}\S", out, re.MULTILINE)]
+    assert listed == commands
+    for command in commands:  # every one answers --help itself
+        sub = subprocess.run(
+            [str(BIN / program), command, "--help"], capture_output=True, text=True, timeout=60
+        )
+        assert sub.returncode == 0 and "Usage:" in sub.stdout, (command, sub.stderr)
 
 
 def test_shared_zenoh_flags_on_every_command() -> None:

@@ -24,8 +24,7 @@ def _packed(obj: object) -> bytes:
 def replay(
     file: Annotated[Path, typer.Argument(help="A recording made with `run --record FILE`.")],
 ) -> None:
-    """Re-run the core on every recorded tick; exit 0 only if every output matches exactly
-    (4 when one differs, 2 for a file that is not a readable recording)."""
+    """Re-run the core on every recorded tick: exit 0 only if every output matches exactly."""
     # Imported here, not at the top: the other commands must start fast (no numpy).
     from controller.core.api import TickInput
     from controller.service.recorder import Recording, RecordingError
