@@ -32,7 +32,7 @@ lint: $(STAMP)
 	$(BIN)/lint-imports --no-cache
 
 typecheck: $(STAMP)
-	$(BIN)/mypy --strict protocol plant controller lab ros2
+	$(BIN)/mypy --strict protocol ftccli plant controller lab ros2
 
 unit: $(STAMP)
 	$(BIN)/pytest

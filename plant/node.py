@@ -1,16 +1,23 @@
 """The Zenoh node around the simulator: the plant side of docs/PROTOCOL.md.
 
 Declared on the session it is given:
-- per robot: a `RobotState` publisher (congestion DROP, priority REAL_TIME), a `RobotTruth`
-  publisher (DROP, DATA_LOW) and a `Command` subscriber on a `RingChannel(1)` (newest only);
-- in lockstep only, one callback subscriber on every command key that only notes that a command
-  arrived, to wake the lockstep wait without polling, and a liveliness subscriber on
-  `alive/controller`;
+- per robot: a `RobotState` publisher (congestion DROP, priority REAL_TIME) and a `RobotTruth`
+  publisher (DROP, DATA_LOW);
+- one `Command` subscriber on `robot/*/cmd` whose callback only hands each sample to an
+  `Intake` (protocol.intake): payloads over the command size limit are counted `oversize` from
+  their length, at most 32 per robot key wait between two steps (older ones are counted
+  `overflow`), and every step decodes what waits. So a flood costs the loop a bounded amount per
+  step and every message is either decoded or counted. In lockstep the same callback wakes the
+  wait for commands;
+- liveliness subscribers on `alive/controller` (in lockstep its appearance starts tick 0) and
+  `alive/controller/*`: when the obeyed controller's token goes, another controller session may
+  take over at once (`Simulator.controller_lost`); the loss is marked in the intake, in the
+  order of the commands, so the departed controller's last commands are taken first;
 - the `plant/fault` queryable on a `RingChannel` polled by the loop: every query gets exactly
   one `FaultReply`, handled between steps so that it never races the physics; a burst beyond
   the ring's capacity drops the oldest queries, which Zenoh then finalises with no reply;
-- `PlantStatus` on `plant/status` every 0.5 s of wall time, and the liveliness token
-  `alive/plant`.
+- `PlantStatus` on `plant/status` every 0.5 s of wall time, and the liveliness tokens
+  `alive/plant` and `alive/plant/{session}`.
 
 Real time: tick k's commands are taken and its states published at start + k * T, then the
 step to k+1 is computed and the loop sleeps until k+1 is due; late ticks are counted.
@@ -19,22 +26,21 @@ Lockstep: before tick 0 the plant waits for the controller's liveliness token `a
 each tick publishes the states and a `TickDone` listing them, and waits until every robot holds
 a command with `tick` >= k, or `lockstep_timeout_s` (counted), before stepping.
 
-Nothing a peer sends can stop the loop: payloads go through the codec (which raises only
-DecodeError), the simulator's seq filter and the fault service, and every refusal is counted
-by reason. Callbacks never block and never call Zenoh.
+Nothing a peer sends can stop the loop: payloads go through the intake, the codec (which raises
+only DecodeError), the simulator's session and seq rules and the fault service, and every
+refusal is counted by reason. Callbacks never block and never call Zenoh.
 
 This module does not know the command line or signals: `run` takes a `stop()` predicate.
 """
 
 from __future__ import annotations
 
-import sys
+import logging
 import threading
 import time
-from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol, TextIO
+from typing import Any, Protocol
 
 import zenoh
 
@@ -42,7 +48,12 @@ from plant.fault_service import answer
 from plant.pacing import SLICE_S, Deadlines
 from plant.sim import Simulator
 from protocol import DecodeError, Keys, RejectReason, decode, encode
+from protocol.intake import Intake
 from protocol.messages import Command, PlantStatus, RejectCount, TickDone
+from protocol.receive import RejectCounters
+
+log = logging.getLogger("ftc-plant")
+_GONE, _BACK = "gone", "back"  # intake marks: a controller's liveliness token went, came
 
 MSGPACK = zenoh.Encoding("application/msgpack")
 QUERY_RING = 32  # fault queries buffered between two steps
@@ -89,17 +100,16 @@ class PlantNode:
         session: zenoh.Session,
         keys: Keys,
         options: NodeOptions,
-        log: TextIO = sys.stderr,
     ) -> None:
         self.sim = sim
         self.keys = keys
         self.options = options
-        self._log = log
         self._known = frozenset(sim.robots)
-        self._rejected: Counter[RejectReason] = Counter()
+        self._rejected = RejectCounters()  # what the node refuses; the simulator counts its own
         self._late_steps = 0
         self._lockstep_timeouts = 0
         self._answered = dict.fromkeys(sim.robots, -1)  # newest accepted Command.tick per robot
+        self._obeyed: int | None = None  # the controller session `_answered` belongs to
         self._wake = threading.Event()
         self._controller_up = threading.Event()
         self._next_status = 0.0
@@ -137,64 +147,85 @@ class PlantNode:
             if options.lockstep
             else None
         )
-        # One ring for every command key, drained each step: newest wins (the simulator keeps
-        # the newest per robot), a stalled step drops old commands instead of blocking Zenoh,
-        # and nothing sent on a command key goes unseen, so every bad message is counted.
-        self._cmd_sub = session.declare_subscriber(
-            keys.all_cmds, zenoh.handlers.RingChannel(max(64, 8 * len(sim.robots)))
+        # Every command key through one bounded front door, drained each step: newest wins (the
+        # simulator keeps the newest per robot), a stalled step or a flood drops old commands
+        # (counted) instead of blocking Zenoh, and every message is seen or counted.
+        self._intake = Intake(
+            keys,
+            sim.robots,
+            Command,
+            on_arrival=self._wake.set if options.lockstep else None,
         )
-        self._any_cmd = (
-            session.declare_subscriber(keys.all_cmds, zenoh.handlers.Callback(self._on_command))
-            if options.lockstep
-            else None
+        self._cmd_sub = session.declare_subscriber(
+            keys.all_cmds, zenoh.handlers.Callback(self._on_command)
         )
         self._queries = session.declare_queryable(
             keys.plant_fault, zenoh.handlers.RingChannel(QUERY_RING)
         )
-        self._controller_token = (
-            session.liveliness().declare_subscriber(
-                keys.alive_controller, zenoh.handlers.Callback(self._on_controller), history=True
-            )
-            if options.lockstep
-            else None
+        self._controller_token = session.liveliness().declare_subscriber(
+            keys.alive_controller, zenoh.handlers.Callback(self._on_controller), history=True
+        )
+        self._controller_sessions = session.liveliness().declare_subscriber(
+            keys.all_alive_controller_sessions,
+            zenoh.handlers.Callback(self._on_controller),
+            history=True,
         )
         self._token = session.liveliness().declare_token(keys.alive_plant)
+        self._session_token = session.liveliness().declare_token(
+            keys.alive_plant_session(sim.session)
+        )
 
     # ---- callbacks: Zenoh threads; only note, never block, never call Zenoh ----------------
 
     def _on_command(self, sample: zenoh.Sample) -> None:
-        if self.keys.robot_of(str(sample.key_expr)) in self._known:
-            self._wake.set()
+        self._intake.offer(str(sample.key_expr), sample.payload)
 
     def _on_controller(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        session = self.keys.session_of(key)
         if sample.kind == zenoh.SampleKind.PUT:
-            self._controller_up.set()
+            if key == self.keys.alive_controller:
+                self._controller_up.set()
+            elif session is not None:
+                self._intake.mark(f"{_BACK} {session}")
+        else:  # in the order of the commands: those before it were the departed one's
+            self._intake.mark(_GONE if session is None else f"{_GONE} {session}")
 
     # ---- inputs ----------------------------------------------------------------------------
 
     def _reject(self, reason: RejectReason) -> None:
-        self._rejected[reason] += 1
+        self._rejected.count(reason)
 
     def _take_commands(self) -> bool:
-        """Offer every command that arrived to the simulator; True if any was new."""
-        fresh = False
-        while (sample := self._cmd_sub.try_recv()) is not None:
-            fresh = True
-            robot = self.keys.robot_of(str(sample.key_expr))
+        """Offer every command that arrived to the simulator; True if any arrived."""
+        items, refused = self._intake.drain()
+        for reason, n in refused.items():
+            self._rejected.count(reason, n)
+        for key, payload in items:
+            if payload is None:  # a mark: a controller's token went or came
+                what, _, session = key.partition(" ")
+                if what == _BACK:
+                    self.sim.controller_back(int(session))
+                else:
+                    self.sim.controller_lost(int(session) if session else None)
+                continue
             try:
-                cmd = decode(sample.payload.to_bytes(), Command, robots=self._known)
+                cmd = decode(payload, Command, robots=self._known)
             except DecodeError as exc:
                 self._reject(exc.reason)
                 continue
-            if cmd.robot != robot:  # a command naming another robot than its key does
+            if cmd.robot != self.keys.robot_of(key):  # naming another robot than its key does
                 self._reject(RejectReason.UNKNOWN_ROBOT)
                 continue
-            refused = self.sim.command(cmd)
-            if refused is not None:
-                self._reject(refused)
-            elif cmd.tick > self._answered[cmd.robot]:
+            if self.sim.command(cmd) is not None:
+                continue  # refused (and counted by the simulator) or held
+            if self.sim.controller_session != self._obeyed:
+                self._obeyed = self.sim.controller_session
+                self._answered = dict.fromkeys(self.sim.robots, -1)  # a new controller's ticks
+                log.info("obeying controller session %016x", self._obeyed)
+            if cmd.tick > self._answered[cmd.robot]:
                 self._answered[cmd.robot] = cmd.tick
-        return fresh
+        return any(payload is not None for _, payload in items)
 
     def _serve_queries(self) -> None:
         for _ in range(QUERIES_PER_STEP):
@@ -214,11 +245,13 @@ class PlantNode:
     # ---- outputs ---------------------------------------------------------------------------
 
     def counters(self) -> Counters:
-        rejected = self._rejected
+        counts = {r.reason: r.count for r in self._rejected.snapshot()}
+        for r in self.sim.rejected.snapshot():
+            counts[r.reason] = counts.get(r.reason, 0) + r.count
         return Counters(
             self._late_steps,
             self._lockstep_timeouts,
-            tuple(RejectCount(r, rejected[r]) for r in RejectReason if rejected[r]),
+            tuple(RejectCount(r, counts[r]) for r in RejectReason if counts.get(r)),
         )
 
     def status(self) -> PlantStatus:
@@ -232,6 +265,8 @@ class PlantNode:
             lockstep_timeouts=counters.lockstep_timeouts,
             active_faults=len(self.sim.faults),
             rejected=counters.rejected,
+            controller_session=self.sim.controller_session,
+            other_controller_session=self.sim.other_controller_session,
         )
 
     def _publish_tick(self) -> None:
@@ -287,8 +322,7 @@ class PlantNode:
                 self._late_steps += 1
 
     def _run_lockstep(self, stop: Callable[[], bool]) -> None:
-        self._log.write(f"ftc-plant: lockstep: waiting for {self.keys.alive_controller}\n")
-        self._log.flush()
+        log.info("lockstep: waiting for %s", self.keys.alive_controller)
         while not stop() and not self._controller_up.wait(SLICE_S):
             self._serve_queries()
             self._publish_status()
@@ -297,6 +331,9 @@ class PlantNode:
             self._publish_tick()
             self._publish_status()
             if self._done():
+                # The last round completes like every other before the token goes: the
+                # controller has ticked on the last states, so every lockstep run ends alike.
+                self._wait_for_commands(stop)
                 return
             answered = self._wait_for_commands(stop)
             if stop():
@@ -325,10 +362,11 @@ class PlantNode:
     def close(self) -> None:
         """Undeclare everything (the liveliness token first, so peers see the plant go)."""
         entities: tuple[_Declared, ...] = (
+            self._session_token,
             self._token,
-            *((self._controller_token,) if self._controller_token is not None else ()),
+            self._controller_token,
+            self._controller_sessions,
             self._queries,
-            *((self._any_cmd,) if self._any_cmd is not None else ()),
             self._cmd_sub,
             self._status_pub,
             *((self._tick_pub,) if self._tick_pub is not None else ()),

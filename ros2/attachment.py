@@ -58,10 +58,3 @@ class Attachment:
 def gid_of(token: str) -> bytes:
     """A stable 16-byte GID for the entity whose liveliness token is `token`."""
     return hashlib.blake2b(token.encode(), digest_size=GID_LEN).digest()
-
-
-def session_of(gid: bytes, robot: str) -> int:
-    """The `RobotState.session` of a robot whose odometry comes from publisher `gid`: a new
-    publisher (the robot's ROS stack restarted) is a new session."""
-    digest = hashlib.blake2b(gid + robot.encode(), digest_size=8).digest()
-    return int.from_bytes(digest, "little")

@@ -19,10 +19,14 @@ sim time works too), chosen so that this sample lands on a tick of the grid t = 
 tick already published (odometry faster than `--rate`) is skipped: it neither publishes nor
 sends a command, so decimation keeps one command per state interval.
 
-Sessions. rmw_zenoh: the session is a hash of the odometry publisher's GID, so a restarted robot
-(new Zenoh session, new GID) is a new session; a second publisher on the same topic while the
-first is still heard is refused (`other_publisher`). zenoh-bridge-ros2dds carries no GID: a
-robot heard again after being silent for `silence_s` starts a new session.
+Sessions. The adapter is one plant session for the whole fleet (docs/PROTOCOL.md: a receiver
+follows one sender session for every robot), so every state carries the adapter's session and a
+`seq` the adapter counts per robot, across restarts of the robot. A restarted robot is a new
+odometry stream: rmw_zenoh tells it by a new publisher GID (a second publisher on the same topic
+while the first is still heard is refused, `other_publisher`); zenoh-bridge-ros2dds carries no
+GID, so a robot heard again after being silent for `silence_s` is taken for one. A new stream
+gets a new clock offset and an unknown command in effect (its first state is flagged
+`CMD_TIMEOUT`, so it is no evidence), and its ticks continue the robot's.
 
 Shaping (ros2.drive): each command is limited like the simulated plant's drive limits it, with
 the controller's robot model, before it is sent: when two controller commands fell between two
@@ -38,7 +42,6 @@ This module does not know Zenoh, CDR, the clock or the command line.
 from __future__ import annotations
 
 import enum
-import hashlib
 import math
 from dataclasses import dataclass
 
@@ -49,7 +52,7 @@ from plant.fault_models import FaultedDrive, measure
 from plant.faults import FaultBook
 from protocol.errors import RejectReason
 from protocol.messages import Command, Pose, RobotState, StateFlag, Twist
-from ros2.attachment import Attachment, session_of
+from ros2.attachment import Attachment
 from ros2.cdr import OdometrySample
 from ros2.drive import default_limits
 from ros2.robots import Frame, RobotEntry
@@ -157,7 +160,6 @@ class RobotBridge:
         self.entry = entry
         self.robot = entry.id
         self.timing = timing
-        self._adapter_session = adapter_session
         self._faults = faults
         self._rng = rng
         limits = limits or default_limits()
@@ -174,30 +176,28 @@ class RobotBridge:
             )
         self._drive_limits = limits
         self._drive = FaultedDrive(self._drive_limits, timing.period_s)
-        self._incarnation = 0
         # the newest accepted command and when it arrived (ns, adapter clock)
         self._held: Command | None = None
         self._held_ns = 0
         self._cmd_session: int | None = None
         self._cmd_seq = -1
         self.heard_ns: int | None = None  # arrival of the newest accepted odometry sample
-        self._start_session(None)
+        self.session = adapter_session  # every state's: the adapter is the fleet's plant
+        self.seq = -1  # the last RobotState.seq published, counted across robot restarts
+        self.last_tick = -1  # the last tick published, also across restarts
+        self.restarts = 0  # new odometry streams after the first (the robot restarted)
+        self._start_stream(None)
 
-    # ---- sessions ----------------------------------------------------------------------
+    # ---- odometry streams --------------------------------------------------------------
 
-    def _start_session(self, gid: bytes | None) -> None:
+    def _start_stream(self, gid: bytes | None) -> None:
+        """A (re)started robot: its publisher `gid` (None in the ros2dds form)."""
         self.gid = gid
-        if gid is not None:
-            self.session = session_of(gid, self.robot)
-        else:
-            seed = f"{self._adapter_session}/{self.robot}/{self._incarnation}".encode()
-            self.session = int.from_bytes(hashlib.blake2b(seed, digest_size=8).digest(), "little")
-        self._incarnation += 1
-        self.seq = -1  # the last RobotState.seq of this session
+        if self.heard_ns is not None:
+            self.restarts += 1
         self._offset_ns: int | None = None  # adapter time − stamp, fixed at the first sample
         self._last_stamp_ns = -1
         self._last_src_seq = 0
-        self.last_tick = -1
         self._theta: float | None = None  # unwrapped world heading of the last sample
         self._in_effect = -1  # cmd_seq sent at the previous published sample
         self._in_effect_flags = _TIMEOUT  # what that command was: nothing known yet
@@ -248,11 +248,11 @@ class RobotBridge:
             if self.gid != source.gid:
                 if self.gid is not None and self.heard(now_ns):
                     return Drop.OTHER_PUBLISHER
-                self._start_session(source.gid)
+                self._start_stream(source.gid)
             elif source.seq <= self._last_src_seq:
                 return Drop.OLD_SEQ
         elif self.heard_ns is not None and not self.heard(now_ns):
-            self._start_session(None)
+            self._start_stream(None)
         if odo.stamp_ns <= self._last_stamp_ns:
             return Drop.STAMP_BACKWARDS
         period = self.timing.period_s

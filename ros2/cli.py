@@ -21,8 +21,9 @@ from typing import Annotated
 
 import typer
 
+from ftccli.exits import fail
+from ftccli.zenoh_flags import zenoh_options
 from plant.cli import fault
-from protocol.cli_options import fail, zenoh_options
 from protocol.errors import ConfigError
 from protocol.session import Role, ZenohSettings, build_config, closing, describe, open_session
 from ros2.names import DOMAIN_MAX, Distro, KeyForm, MsgType, Node, Qos

@@ -10,7 +10,8 @@ Declared on the one session it is given, for the fleet `keys` and every robot of
   `robot/*/cmd`, the `plant/fault` queryable, `PlantStatus` at 2 Hz, a `TickDone` on
   `plant/tick` for every odometry round (BLOCK, REAL_TIME, after the round's states: what a
   lockstep controller ticks on), a subscriber to the controller's status (to warn when its rate
-  is not `--rate`), and `alive/plant`, held while at least one robot is heard from.
+  is not `--rate`), and `alive/plant` with `alive/plant/{session}`, held while at least one
+  robot is heard from.
 
 The loop wakes on every odometry sample (a callback only queues it and sets an event) and at
 least every `period`: it takes the commands that arrived, handles each sample through the
@@ -200,7 +201,7 @@ class Ros2Node:
         self._rounds: dict[int, tuple[list[str], int, float]] = {}
         self._announced = -1
         self._session = session
-        self._alive: zenoh.LivelinessToken | None = None
+        self._alive: list[zenoh.LivelinessToken] = []  # held while a robot is heard
         self._next_status = 0.0
         self._plant_t: float | None = None
 
@@ -372,12 +373,17 @@ class Ros2Node:
 
     def _update_token(self, now_ns: int) -> None:
         heard = any(r.bridge.heard(now_ns) for r in self._robots.values())
-        if heard and self._alive is None:
-            self._alive = self._session.liveliness().declare_token(self.keys.alive_plant)
+        if heard and not self._alive:
+            liveliness = self._session.liveliness()
+            self._alive = [
+                liveliness.declare_token(self.keys.alive_plant_session(self.session_id)),
+                liveliness.declare_token(self.keys.alive_plant),
+            ]
             log.info("robots heard from: %s declared", self.keys.alive_plant)
-        elif not heard and self._alive is not None:
-            self._alive.undeclare()  # type: ignore[no-untyped-call]
-            self._alive = None
+        elif not heard and self._alive:
+            for token in reversed(self._alive):
+                token.undeclare()  # type: ignore[no-untyped-call]
+            self._alive = []
             log.warning(
                 "no robot heard for %.3g s: %s undeclared",
                 self.timing.silence_s,
@@ -485,7 +491,7 @@ class Ros2Node:
     def close(self) -> None:
         """Undeclare everything (the liveliness tokens first, so peers see the plant go)."""
         entities: list[_Declared] = [
-            *([self._alive] if self._alive is not None else []),
+            *reversed(self._alive),
             *self._tokens,
             self._queries,
             self._cmd_sub,
@@ -497,7 +503,7 @@ class Ros2Node:
             *(r.cmd_pub for r in self._robots.values()),
             *(r.state_pub for r in self._robots.values()),
         ]
-        self._alive = None
+        self._alive = []
         for entity in entities:
             try:
                 entity.undeclare()

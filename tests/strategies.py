@@ -17,6 +17,7 @@ from protocol.messages import (
     GoalOp,
     GoalReply,
     GoalRequest,
+    LinkQuality,
     LoopStats,
     Message,
     Mode,
@@ -28,6 +29,8 @@ from protocol.messages import (
     RobotTruth,
     Status,
     Strategy,
+    TakeoverReply,
+    TakeoverRequest,
     TickDone,
     Trigger,
     Twist,
@@ -142,6 +145,7 @@ def goal_requests(draw: st.DrawFn) -> GoalRequest:
 goal_replies = st.builds(
     GoalReply, st.booleans(), text, i63, st.lists(waypoints, max_size=4).map(tuple), floats(0, 100)
 )
+links = st.builds(LinkQuality, floats(0, 1e3), i63, st.none() | floats(0, 1e3), st.booleans())
 robot_statuses = st.builds(
     RobotStatus,
     names,
@@ -155,6 +159,7 @@ robot_statuses = st.builds(
     floats(-5, 5),
     floats(-10, 10),
     st.none() | floats(0, 100),
+    st.none() | links,
 )
 loop_stats = st.builds(LoopStats, floats(0, 1e4), i63, i63, *[floats(0, 1e6)] * 6)
 rejected = st.lists(
@@ -175,6 +180,7 @@ statuses = st.builds(
     rejected,
     st.none() | floats(0, 100),
     st.none() | floats(0, 5),
+    st.none() | u64,
 )
 events = st.builds(
     Event,
@@ -195,6 +201,21 @@ plant_statuses = st.builds(PlantStatus, u64, i63, times, st.booleans(), i63, i63
 tick_dones = st.builds(
     TickDone, u64, i63, times, st.lists(names, max_size=5, unique=True).map(tuple)
 )
+plant_statuses = st.builds(
+    PlantStatus,
+    u64,
+    i63,
+    times,
+    st.booleans(),
+    i63,
+    i63,
+    i63,
+    rejected,
+    st.none() | u64,
+    st.none() | u64,
+)
+takeover_requests = st.builds(TakeoverRequest, u64)
+takeover_replies = st.builds(TakeoverReply, st.booleans(), text, u64)
 
 messages: st.SearchStrategy[Message] = st.one_of(
     robot_states,
@@ -208,4 +229,6 @@ messages: st.SearchStrategy[Message] = st.one_of(
     events,
     plant_statuses,
     tick_dones,
+    takeover_requests,
+    takeover_replies,
 )

@@ -18,7 +18,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 LINT = Path(sys.executable).parent / "lint-imports"
-PACKAGES = ("protocol", "plant", "controller", "lab", "tools", "bench")
+PACKAGES = ("protocol", "ftccli", "plant", "controller", "lab", "ros2", "tools", "bench")
 
 pytestmark = pytest.mark.timeout(120)
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from controller.cli import export, gains, goal, lab, replay, reset, run, status, view
+from ftccli.exits import main as run_app
 
 app = typer.Typer(
     name="ftc-controller",
@@ -17,4 +18,4 @@ for module in (run, goal, reset, status, gains, replay, export, view, lab):
 
 
 def main() -> None:
-    app()
+    run_app(app)

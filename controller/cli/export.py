@@ -10,7 +10,7 @@ from typing import Annotated
 
 import typer
 
-from protocol.cli_options import EXIT_FAILED, fail
+from ftccli.exits import EXIT_USAGE, fail
 from protocol.errors import ConfigError
 
 app = typer.Typer()
@@ -47,7 +47,7 @@ def export(
     try:
         require("export", "mcap_ros2" if profile is Profile.ROS2 else "foxglove")
     except ExtraMissing as exc:
-        raise fail(str(exc), EXIT_FAILED) from None
+        raise fail(str(exc), EXIT_USAGE) from None
     from controller.service.recorder import RecordingError
     from controller.viz.ticks import DamagedRecording, ExportError, load_faults
 
@@ -64,9 +64,9 @@ def export(
             summary = export_foxglove(file, target, listing)
     except OSError as exc:
         where = exc.filename or file
-        raise fail(f"{where}: {exc.strerror or exc}", EXIT_FAILED) from None
+        raise fail(f"{where}: {exc.strerror or exc}", EXIT_USAGE) from None
     except (RecordingError, DamagedRecording, ExportError, ConfigError) as exc:
-        raise fail(str(exc), EXIT_FAILED) from None
+        raise fail(str(exc), EXIT_USAGE) from None
     took = time.perf_counter() - started
     if summary.torn_bytes:
         typer.echo(

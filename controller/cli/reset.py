@@ -12,7 +12,8 @@ from typing import Annotated
 import typer
 
 from controller.cli.goal import send_goal
-from protocol.cli_options import EXIT_REFUSED, fail, zenoh_options
+from ftccli.exits import EXIT_REFUSED, fail
+from ftccli.zenoh_flags import zenoh_options
 from protocol.errors import InvalidMessage
 from protocol.messages import GoalOp, GoalRequest
 from protocol.session import ZenohSettings

@@ -11,7 +11,8 @@ from typing import Annotated
 
 import typer
 
-from protocol.cli_options import EXIT_FAILED, EXIT_REFUSED, fail, zenoh_options
+from ftccli.exits import EXIT_REFUSED, EXIT_USAGE, fail
+from ftccli.zenoh_flags import zenoh_options
 from protocol.errors import ConfigError
 from protocol.session import Role, ZenohSettings, build_config, closing, describe, open_session
 
@@ -52,7 +53,7 @@ def view(
     try:
         require("view")
     except ExtraMissing as exc:
-        raise fail(str(exc), EXIT_FAILED) from None
+        raise fail(str(exc), EXIT_USAGE) from None
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
 
     import foxglove
@@ -70,7 +71,7 @@ def view(
         coefficients = load_table(table) if table else builtin_table()
         conf_line = describe(build_config(link, Role.CONNECTOR))
     except ConfigError as exc:
-        raise fail(str(exc), EXIT_FAILED) from None
+        raise fail(str(exc), EXIT_USAGE) from None
     context = foxglove.Context()
     channels = FleetChannels(context, shape.robots, truths=True)
     try:
@@ -82,7 +83,7 @@ def view(
         raise fail(
             f"cannot serve Foxglove on {host}:{port}: {reason} "
             "(another `ftc-controller view`? choose another --port)",
-            EXIT_FAILED,
+            EXIT_USAGE,
         ) from None
     stop = threading.Event()
 
@@ -127,7 +128,7 @@ def view(
             observer.run(stop, report)
             report(observer.stats())
     except ConfigError as exc:
-        raise fail(str(exc), EXIT_FAILED) from None
+        raise fail(str(exc), EXIT_USAGE) from None
     finally:
         server.stop()
         channels.close()

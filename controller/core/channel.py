@@ -17,7 +17,12 @@ from controller.core.config import CoreConfig
 from controller.core.estimator import LossEstimator
 from controller.core.screen import Exclusion, SampleScreen
 from controller.core.stuck import StuckTest
-from controller.core.tracking import Arrival, RobotTrack
+from controller.core.tracking import (
+    RESUME_HOLD_TIMEOUTS,
+    STEADY_GAP_FRACTION,
+    Arrival,
+    RobotTrack,
+)
 from protocol.messages import RobotState, StateFlag
 
 
@@ -33,7 +38,7 @@ class Watch(enum.Enum):
 @dataclass(frozen=True, slots=True)
 class Observation:
     arrival: Arrival | None  # None: an old or repeated state, nothing changed
-    quiet_s: float = 0.0  # controller time since the previous fresh state (or since start)
+    quiet_s: float = 0.0  # controller time since the previous fresh state (resumed: steady for)
     contact: tuple[str, float] | None = None  # a contact began: with whom, at what distance
     resumed: bool = False  # the robot was STALE and a fresh state arrived
     stuck_drive: tuple[float, float] | None = None  # the stuck test held: the drive's (v, w)
@@ -78,6 +83,7 @@ class RobotChannel:
             resume_skip=config.resume_skip_ticks,
             history=config.command_history,
             delay_s=config.actuation_delay_s,
+            steady_gap_s=config.stale_timeout_s * STEADY_GAP_FRACTION,
         )
         self.est = make_estimator(config)
         self.screen = SampleScreen(
@@ -94,6 +100,7 @@ class RobotChannel:
             config.stuck_tolerance_radps,
             config.stuck_min_change_mps,
             config.stuck_min_change_radps,
+            config.stuck_confirm_ticks,
         )
         self.sample_ticks: list[int] = []  # plant tick at each window sample's start
         self.residual = 0.0  # normalised residual of the last excited sample
@@ -149,11 +156,16 @@ class RobotChannel:
         if state.flags & StateFlag.CMD_TIMEOUT:
             screen.transient(state.tick)
         if watch is Watch.RESUMING:
-            self.track.expect_resume()
             self.est.gap()
             self.stuck.gap()
+            # Hysteresis: a STALE robot resumes only once fresh states have kept coming for a
+            # while (a lossy link degrades visibly instead of flapping).
+            steady = self.track.steady_for(now)
+            if steady < RESUME_HOLD_TIMEOUTS * self.config.stale_timeout_s:
+                return Observation(step.arrival, quiet, contact)
+            self.track.expect_resume()
             screen.transient(state.tick)
-            return Observation(step.arrival, quiet, contact, resumed=True)
+            return Observation(step.arrival, steady, contact, resumed=True)
         res = step.residual
         if res is None or watch is Watch.IDLE:
             self.est.gap()

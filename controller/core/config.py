@@ -262,6 +262,12 @@ class CoreConfig:
     stuck_min_change_radps: float = _f(
         0.1, "rad/s", "see stuck_min_change_mps: the same for the turn rate"
     )
+    stuck_confirm_ticks: int = _f(
+        3,
+        "ticks",
+        "the motion the drive should deliver must stand apart from the measured one on this "
+        "many consecutive samples: one lost or late command is not a frozen actuator",
+    )
     # --- keeping robots apart, and the pace of the weakest ----------------------------------
     safety: bool = _f(
         True,
@@ -448,6 +454,7 @@ class CoreConfig:
             "command_history",
             "fail_ticks",
             "stuck_window_ticks",
+            "stuck_confirm_ticks",
         )
         for name in counts:
             value = getattr(self, name)

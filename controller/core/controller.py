@@ -248,7 +248,7 @@ class Controller:
             quiet = now - (self._t0 if last is None else last)
             if plant_alive and quiet <= self.config.stale_timeout_s:
                 continue
-            self._policy.lose(robot, plant_alive, quiet, last is not None)
+            self._policy.lose(robot, plant_alive, quiet, last is not None, self._clock_t(robot))
 
     # --- commands --------------------------------------------------------------------------
     def _pace(self) -> float | None:
@@ -479,9 +479,15 @@ class Controller:
         for rid in robots:
             self._robots[rid].disturb(now)
 
-    def _clock_t(self) -> float:
-        """Now on the plant's clock: the newest plant time seen, advanced by the controller
-        time since (the controller's own time before any state)."""
+    def _clock_t(self, robot: Robot | None = None) -> float:
+        """Now on the plant's clock, for events no state caused (a timeout, a request): the
+        newest state's plant time plus the controller time since it arrived — `robot`'s own
+        when it has one (a timeout's event then comes after the last state it saw), else the
+        newest of any robot; the controller's own time before any state."""
+        track = robot.ch.track if robot is not None else None
+        if track is not None and track.state is not None and track.last_fresh_t is not None:
+            elapsed = max(0.0, self._t - track.last_fresh_t)
+            return _clamp_t(float(track.state.t) + elapsed)
         if self._plant_t_at is None:
             return _clamp_t(self._t - (self._t0 or 0.0))
         return _clamp_t(self._plant_t + max(0.0, self._t - self._plant_t_at))

@@ -25,7 +25,16 @@ PoseOf = Callable[[str], Pose2 | None]
 class Placement:
     """The formation's references and route, and the desired poses derived from them."""
 
-    __slots__ = ("formation", "_route", "_failed", "_refs", "_memo", "_pose_of", "reach_m")
+    __slots__ = (
+        "formation",
+        "_route",
+        "_failed",
+        "_refs",
+        "_order",
+        "_memo",
+        "_pose_of",
+        "reach_m",
+    )
 
     def __init__(
         self, *, formation: Formation, waypoint_tol_m: float, initial_goal: Waypoint | None
@@ -34,6 +43,7 @@ class Placement:
         self._route = Route(waypoint_tol_m, initial_goal)
         self._failed: frozenset[str] = frozenset()
         self._refs: dict[str, Reference] = formation.references(self._failed)
+        self._order = _reference_order(self._refs)
         self._memo: dict[str, Pose2 | None] = {}
         self._pose_of: PoseOf = lambda _rid: None
         # The farthest any place is from the root's: how fast a turn of the root moves it.
@@ -77,6 +87,7 @@ class Placement:
         old = self._refs
         self._failed = frozen
         self._refs = self.formation.references(frozen)
+        self._order = _reference_order(self._refs)
         return [rid for rid, ref in self._refs.items() if old.get(rid) != ref]
 
     def advance_route(self, pose_of: PoseOf, pass_by: bool = False) -> bool:
@@ -86,9 +97,12 @@ class Placement:
         return holder is not None and self._route.advance(pose_of(holder), pass_by)
 
     def begin_tick(self, pose_of: PoseOf) -> None:
-        """Desired poses are computed afresh each tick from these measured poses."""
+        """Desired poses are computed afresh each tick from these measured poses, each robot's
+        after its reference's (so a chain of any depth costs no recursion)."""
         self._memo.clear()
         self._pose_of = pose_of
+        for rid in self._order:
+            self.desired(rid)
 
     def desired(self, rid: str) -> Pose2 | None:
         """`rid`'s desired pose this tick (None: no reference, or its reference has no pose).
@@ -124,3 +138,18 @@ class Placement:
             return pose
         desired = self.desired(rid)
         return pose if desired is None else Pose2(pose.x, pose.y, desired.theta)
+
+
+def _reference_order(refs: dict[str, Reference]) -> tuple[str, ...]:
+    """The robots with a reference, each after the robot it references (linear)."""
+    order: list[str] = []
+    placed: set[str] = set()
+    for rid in refs:
+        path: list[str] = []
+        cur: str | None = rid
+        while cur is not None and cur not in placed and cur in refs:
+            path.append(cur)
+            placed.add(cur)
+            cur = refs[cur].ref
+        order.extend(reversed(path))
+    return tuple(order)

@@ -97,7 +97,7 @@ class ModePolicy:
         if obs.contact is not None:
             self.notice(robot, Trigger.CONTACT, reasons.contact(self.config, *obs.contact), t)
         if obs.resumed:
-            why = f"fresh state (seq {state.seq}) after {obs.quiet_s:.3f} s"
+            why = f"fresh states for {obs.quiet_s:.3f} s (seq {state.seq})"
             self.take(robot, Evidence(resumed=True), why, t)
         elif obs.stuck_drive is not None and mode is not Mode.FAILED:
             frozen = robot.ch.stuck.frozen
@@ -110,11 +110,15 @@ class ModePolicy:
         elif obs.sampled and mode is not Mode.FAILED:
             self.decide(robot, t)
 
-    def lose(self, robot: Robot, plant_alive: bool, quiet_s: float, ever_seen: bool) -> None:
-        """No fresh state for the stale timeout (or the plant is gone): STALE, unless it is."""
+    def lose(
+        self, robot: Robot, plant_alive: bool, quiet_s: float, ever_seen: bool, t: float
+    ) -> None:
+        """No fresh state for the stale timeout (or the plant is gone): STALE, unless it is.
+        `t`: the plant time now as this robot's own last state tells it."""
         why = reasons.lose(self.config, plant_alive, quiet_s, ever_seen)
-        if self.take(robot, Evidence(silent=True), why):
+        if self.take(robot, Evidence(silent=True), why, t):
             robot.ch.stuck.gap()
+            robot.ch.track.unsteady()
 
     def judge_probe(self, robot: Robot, t: float) -> None:
         """A FAILED robot's probe move is over: it recovers if the move followed its commands

@@ -6,10 +6,15 @@ same it is indistinguishable from a healthy one (and harmless); as soon as the c
 away, the measured twist does not follow. A loss of effectiveness or a weak wheel scales the
 motion, so the measured twist still follows every change of the command, only by less. The
 test therefore asks, over the last `window` consecutive samples: did the predicted motion change
-by at least `min_change` while the measured twist stayed within `tolerance` of constant?
+by at least `min_change` while the measured twist stayed within `tolerance` of constant, and has
+the prediction stood apart from the measured twist for the last `confirm` samples? The last
+condition keeps one lost or late command from looking like a frozen actuator: a robot that
+missed the first command of a turn holds its twist for one sample and then follows (seen on
+the loopback ROS fleet, whose commands go with congestion control DROP).
 
-Noise-free it needs one command change larger than `min_change` (well within 0.3 s of a
-cruising follower's corrections, measured on the pymunk plant); a noisy twist wider than
+Noise-free it needs one command change larger than `min_change` held for `confirm` samples
+(well within 0.3 s of a cruising follower's corrections, measured on the pymunk plant); a noisy
+twist wider than
 `tolerance` never looks frozen, so noise can delay the test but not fire it. This module knows
 nothing of modes, messages or the loss estimator.
 """
@@ -22,7 +27,17 @@ from collections import deque
 class StuckTest:
     """Per robot. `add` one consecutive sample; `gap` when the stream breaks or is excluded."""
 
-    __slots__ = ("_window", "_tol_v", "_tol_w", "_min_v", "_min_w", "_samples", "frozen")
+    __slots__ = (
+        "_window",
+        "_confirm",
+        "_tol_v",
+        "_tol_w",
+        "_min_v",
+        "_min_w",
+        "_samples",
+        "_apart",
+        "frozen",
+    )
 
     def __init__(
         self,
@@ -31,19 +46,23 @@ class StuckTest:
         tolerance_radps: float,
         min_change_mps: float,
         min_change_radps: float,
+        confirm: int = 1,
     ) -> None:
         self._window = window
+        self._confirm = confirm
         self._tol_v, self._tol_w = tolerance_mps, tolerance_radps
         self._min_v, self._min_w = min_change_mps, min_change_radps
         # (measured v, measured w, predicted v, predicted w), oldest first
         self._samples: deque[tuple[float, float, float, float]] = deque(maxlen=window)
+        self._apart = 0  # consecutive newest samples whose prediction is apart from the twist
         self.frozen: tuple[float, float] | None = None  # the twist it is stuck at, once found
 
     def gap(self) -> None:
         self._samples.clear()
+        self._apart = 0
 
     def reset(self) -> None:
-        self._samples.clear()
+        self.gap()
         self.frozen = None
 
     def add(
@@ -52,7 +71,14 @@ class StuckTest:
         """One sample; True when the window now shows a frozen actuator."""
         samples = self._samples
         samples.append((measured_v, measured_w, predicted_v, predicted_w))
-        if len(samples) < self._window:
+        # A command that came back to the measured value is being obeyed, as far as anyone
+        # can tell: the prediction must stand apart from the twist on each of the last samples.
+        apart = (
+            abs(predicted_v - measured_v) >= self._min_v
+            or abs(predicted_w - measured_w) >= self._min_w
+        )
+        self._apart = self._apart + 1 if apart else 0
+        if len(samples) < self._window or self._apart < self._confirm:
             return False
         mv = [s[0] for s in samples]
         mw = [s[1] for s in samples]
@@ -61,10 +87,7 @@ class StuckTest:
         pv = [s[2] for s in samples]
         pw = [s[3] for s in samples]
         moved = max(pv) - min(pv) >= self._min_v or max(pw) - min(pw) >= self._min_w
-        # The newest prediction must also differ from the frozen motion: a command that came
-        # back to the frozen value is being obeyed, as far as anyone can tell.
-        apart = abs(pv[-1] - mv[-1]) >= self._min_v or abs(pw[-1] - mw[-1]) >= self._min_w
-        if moved and apart:
+        if moved:
             self.frozen = (mv[-1], mw[-1])
             return True
         return False

@@ -10,6 +10,7 @@ This module owns time and the wire; every decision about robots belongs to the c
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import threading
 import time
@@ -21,14 +22,25 @@ import zenoh
 
 from controller.core.api import TickInput, TickOutput
 from controller.service.goals import GoalDesk
-from controller.service.inbox import StateInbox
+from controller.service.inbox import RateLimitedLog, StateInbox
 from controller.service.pacing import Pacer, SystemClock, TickSlot
 from controller.service.realtime import GcPolicy
 from controller.service.stats import LoopStatistics
+from controller.service.takeover import TakeoverDesk
 from protocol.codec import decode, encode
 from protocol.errors import DecodeError
 from protocol.keys import Keys
-from protocol.messages import Command, Event, RobotState, Status, Strategy, TickDone, Twist
+from protocol.messages import (
+    Command,
+    Event,
+    GoalRequest,
+    RobotState,
+    StateFlag,
+    Status,
+    Strategy,
+    TickDone,
+    Twist,
+)
 from protocol.query import ENCODING
 from protocol.receive import RejectCounters
 
@@ -65,6 +77,12 @@ class ServiceOptions:
     lockstep_wait_s: float = 5.0
     duration_s: float | None = None
     status_hz: float = 10.0
+    # A formation robot with no state this long after the plant's first is probably not in
+    # the plant's scene: warn (it stays STALE, commanded to stop).
+    missing_warn_s: float = 2.0
+    # Requests applied with the first tick (`run --route`), as if asked then: recorded, so a
+    # replay sees them, and answered to nobody.
+    initial_requests: tuple[GoalRequest, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,6 +90,7 @@ class RunSummary:
     ticks: int
     overruns: int
     rejected: int
+    successor: int | None = None  # the controller session this one stood down for
 
 
 class ControllerNode:
@@ -91,8 +110,17 @@ class ControllerNode:
         self._options = options
         self._sink = sink
         self.counters = RejectCounters()
-        self._inbox = StateInbox(session, keys, core.robots, self.counters)
+        # Lockstep wakes on arrival instead of polling; the callback only sets a flag.
+        self._arrived = threading.Event()
+        self._inbox = StateInbox(
+            session,
+            keys,
+            core.robots,
+            self.counters,
+            on_arrival=self._arrived.set if options.lockstep else None,
+        )
         self._goals = GoalDesk(session, keys, self.counters)
+        self._takeover = TakeoverDesk(session, keys, session_id, self.counters)
         self._cmd_pubs = {
             robot: session.declare_publisher(
                 keys.cmd(robot),
@@ -120,7 +148,6 @@ class ControllerNode:
         # Lockstep ticks on the plant's TickDone; the callback only keeps its bytes and wakes
         # the loop (a bounded deque: a flood cannot grow it).
         self._robots = frozenset(core.robots)
-        self._arrived = threading.Event()
         self._tick_done: deque[bytes] = deque(maxlen=64)
         self._wakeup = (
             session.declare_subscriber(keys.plant_tick, self._on_tick_done)
@@ -128,17 +155,25 @@ class ControllerNode:
             else None
         )
         self._token = session.liveliness().declare_token(keys.alive_controller)
+        self._session_token = session.liveliness().declare_token(
+            keys.alive_controller_session(session_id)
+        )
         self._stats = LoopStatistics(options.rate_hz)
         self._gc = GcPolicy()
         self._last_cmd: dict[str, Command] = {}
         self._last_output: TickOutput | None = None
+        self._initial: tuple[GoalRequest, ...] = options.initial_requests
         self._last_t = 0.0
         self._next_status_ns = 0
+        self._plant_seen_at: float | None = None  # monotonic time of the first state
+        self._missing_warned: set[str] = set()
+        self._timeout_log = RateLimitedLog()
 
     # -- the loop ----------------------------------------------------------------------------
 
     def run(self, stop: threading.Event) -> RunSummary:
-        """Tick until `stop` is set or the duration is over, then command every robot to zero."""
+        """Tick until `stop` is set, the duration is over or another controller takes over, then
+        command every robot to zero."""
         self._gc.freeze()
         try:
             if self._options.lockstep:
@@ -148,14 +183,19 @@ class ControllerNode:
         finally:
             self._gc.restore()
             self._stop_robots()
-        return RunSummary(self._stats.ticks, self._stats.overruns, self.counters.total)
+        return RunSummary(
+            self._stats.ticks, self._stats.overruns, self.counters.total, self._takeover.successor
+        )
+
+    def _stopping(self, stop: threading.Event) -> bool:
+        return stop.is_set() or self._takeover.poll()
 
     def _run_realtime(self, stop: threading.Event) -> None:
         clock = SystemClock()
         period_ns = round(1e9 / self._options.rate_hz)
         pacer = Pacer(period_ns, clock)
         end_tick = self._end_tick()
-        while not stop.is_set():
+        while not self._stopping(stop):
             slot = pacer.wait()
             if end_tick is not None and slot.tick >= end_tick:
                 break
@@ -175,7 +215,7 @@ class ControllerNode:
         last_t = 0.0
         mourned = False
         started = time.monotonic()
-        while not stop.is_set():
+        while not self._stopping(stop):
             if self._options.duration_s is not None:
                 if time.monotonic() - started >= self._options.duration_s:
                     break
@@ -249,7 +289,8 @@ class ControllerNode:
     ) -> None:
         begin = time.perf_counter_ns()
         self._poll_liveliness()
-        requests = self._goals.collect(tick, self._core.target_settling_s)
+        initial, self._initial = self._initial, ()
+        requests = initial + self._goals.collect(tick, self._core.target_settling_s)
         alive = self._plant_alive if plant_alive is None else plant_alive
         inputs = TickInput(tick=tick, t=t, states=states, plant_alive=alive, requests=requests)
         out = self._core.step(inputs)
@@ -258,7 +299,8 @@ class ControllerNode:
             self._last_cmd[cmd.robot] = cmd
         for event in out.events:
             self._publish_event(event)
-        self._goals.answer(out.replies)
+        self._goals.answer(out.replies[len(initial) :])
+        self._watch_robots(states)
         if self._sink is not None:
             self._sink.write_tick(inputs, out)
         self._last_output, self._last_t = out, t
@@ -291,9 +333,40 @@ class ControllerNode:
         # token still runs, on the staleness timeout alone.
         while (sample := self._liveliness.try_recv()) is not None:
             self._plant_alive = sample.kind == zenoh.SampleKind.PUT
+            if not self._plant_alive:
+                self._inbox.plant_lost()
+
+    def _watch_robots(self, states: tuple[RobotState, ...]) -> None:
+        """Say what the Status shows: a robot that never reports, a robot not obeying."""
+        now = time.monotonic()
+        if states and self._plant_seen_at is None:
+            self._plant_seen_at = now
+        seen = {s.robot for s in states}
+        if self._plant_seen_at is not None and now - self._plant_seen_at >= (
+            self._options.missing_warn_s
+        ):
+            for robot in self._core.robots:
+                if robot not in seen and robot not in self._missing_warned:
+                    self._missing_warned.add(robot)
+                    log.warning(
+                        "robot %s of the formation: no state %.1f s after the plant's first "
+                        "(plant session %s sends %s): is it in the plant's scene? It stays "
+                        "stale, commanded to stop",
+                        robot,
+                        self._options.missing_warn_s,
+                        f"{self._inbox.plant_session:016x}" if self._inbox.plant_session else "?",
+                        ", ".join(sorted(seen)) or "nothing",
+                    )
+        for state in states:
+            if state.state_flags & StateFlag.CMD_TIMEOUT and self._stats.ticks > 50:
+                self._timeout_log.warn(
+                    f"{state.robot} reports a command timeout: our commands do not reach it "
+                    "(lost on the way, or refused by the plant: another controller in charge?)"
+                )
 
     def status(self) -> Status:
         out = self._last_output
+        robots = out.robots if out else ()
         return Status(
             session=self._session_id,
             tick=out.tick if out else 0,
@@ -301,9 +374,10 @@ class ControllerNode:
             plant_session=self._inbox.plant_session,
             strategy=self._core.strategy,
             target_settling_s=self._core.target_settling_s,
-            robots=out.robots if out else (),
+            robots=tuple(dataclasses.replace(r, link=self._inbox.link(r.robot)) for r in robots),
             loop=self._stats.snapshot(),
             rejected=self.counters.snapshot(),
+            other_plant_session=self._inbox.other_plant_session,
         )
 
     def _stop_robots(self) -> None:

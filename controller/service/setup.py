@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from controller.core.config import CoreConfig
+from controller.core.config import CoreConfig, Law
 from controller.core.controller import Controller
 from controller.core.formation import Formation, default_formation
 from controller.core.table import CoefficientTable, builtin_table
@@ -24,6 +24,10 @@ from protocol.tomlfile import read_toml
 
 STALE_PERIODS = 10
 SAMPLE_DT_PERIODS = 5
+
+# The control rates both `ftc-controller run --rate` and the core accept (one bound, one place).
+RATE_MIN_HZ = 1.0
+RATE_MAX_HZ = 1000.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,13 +71,16 @@ def make_setup(
     formation_file: Path | None = None,
     table_file: Path | None = None,
     strategy: Strategy | None = None,
+    law: Law | None = None,
     target_settling_s: float | None = None,
     initial_goal: Waypoint | None = None,
     base: CoreConfig | None = None,
 ) -> CoreSetup:
     """The core for the given options (None: the documented default). Raises ConfigError."""
-    if not 1.0 <= rate_hz <= 10_000.0:
-        raise ConfigError(f"--rate must be in [1, 10000] Hz, got {rate_hz:g}")
+    if not RATE_MIN_HZ <= rate_hz <= RATE_MAX_HZ:  # also false for NaN
+        raise ConfigError(
+            f"--rate must be a number in [{RATE_MIN_HZ:g}, {RATE_MAX_HZ:g}] Hz, got {rate_hz:g}"
+        )
     period_s = 1.0 / rate_hz
     changes: dict[str, Any] = {"period_s": period_s}
     config = base or CoreConfig()
@@ -85,6 +92,8 @@ def make_setup(
     changes["max_sample_dt_s"] = max(config.max_sample_dt_s, SAMPLE_DT_PERIODS * period_s)
     if strategy is not None:
         changes["strategy"] = strategy
+    if law is not None:
+        changes["law"] = law
     if target_settling_s is not None:
         changes["target_settling_s"] = target_settling_s
     if initial_goal is not None:

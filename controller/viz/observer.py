@@ -57,7 +57,7 @@ from protocol.messages import (
     Waypoint,
 )
 from protocol.query import ENCODING
-from protocol.receive import RejectCounters, SeqTracker
+from protocol.receive import RejectCounters, StreamGate
 
 M = TypeVar("M", bound=Message)
 log = logging.getLogger("ftc-controller.view")
@@ -138,7 +138,8 @@ class Observer:
         self._states_sub = session.declare_subscriber(
             keys.all_states, zenoh.handlers.RingChannel(ring)
         )
-        self._seq = SeqTracker()
+        # The same session and sequence rules as the controller's (one plant followed).
+        self._gate = StreamGate(self.counters)
         self._newest_states: dict[str, RobotState] = {}
         self._truths_sub = session.declare_subscriber(
             keys.all_truths, zenoh.handlers.RingChannel(ring)
@@ -237,9 +238,8 @@ class Observer:
             if self._keys.robot_of(str(sample.key_expr)) != state.robot:
                 self.counters.count(RejectReason.OUT_OF_RANGE)  # a state on another's key
                 continue
-            if not self._seq.accept(state.robot, state.session, state.seq):
-                self.counters.count(RejectReason.OLD_SEQ)
-                continue
+            if self._gate.admit(state.robot, state.session, state.seq, time.monotonic()):
+                continue  # refused (counted by the gate) or held until confirmed
             self._newest_states[state.robot] = state
             self._accepted += 1
             self._t_s = state.t  # not max(): a restarted plant starts again at 0

@@ -12,6 +12,7 @@ from typing import Annotated
 import typer
 
 from controller.core.table import dump_table
+from ftccli.exits import EXIT_INTERNAL, fail, guard
 from lab.calibration.fit import FitError
 from lab.calibration.plots import PlotError, plot_calibration
 from lab.calibration.report import (
@@ -42,7 +43,6 @@ from lab.cli._calibration import (
     parse_levels,
     progress_bar,
 )
-from protocol.cli_options import EXIT_FAILED, EXIT_REFUSED, fail
 from protocol.errors import ConfigError
 
 app = typer.Typer()
@@ -55,6 +55,7 @@ DEFAULT_GOAL_AHEAD_M = 1.0
 
 
 @app.command("calibrate")
+@guard
 def calibrate_command(
     levels: Levels = DEFAULT_LEVELS,
     gains: Annotated[
@@ -83,20 +84,17 @@ def calibrate_command(
     law: LawOption = DEFAULT_LAW,
 ) -> None:
     """Sweep gains × fault levels × seeds, fit y = a·e^(−b·x) + c per level, write the table."""
-    try:
-        level_values = parse_levels(levels)
-        gain_values = parse_gains(gains)
-        workers = check_counts(seeds, jobs)
-        setup = make_setup(
-            scene=scene,
-            formation=formation,
-            horizon_s=horizon,
-            goal_ahead_m=goal_ahead,
-            settle_floor_m=settle_floor,
-            law=law,
-        )
-    except ConfigError as exc:
-        raise fail(str(exc), EXIT_REFUSED) from None
+    level_values = parse_levels(levels)
+    gain_values = parse_gains(gains)
+    workers = check_counts(seeds, jobs)
+    setup = make_setup(
+        scene=scene,
+        formation=formation,
+        horizon_s=horizon,
+        goal_ahead_m=goal_ahead,
+        settle_floor_m=settle_floor,
+        law=law,
+    )
     grid = Grid(level_values, gain_values, seeds)
     with progress_bar("calibrating", json_out) as progress:
         cal = calibrate(
@@ -108,7 +106,7 @@ def calibrate_command(
         try:
             out.write_text(toml, encoding="utf-8")
         except OSError as exc:
-            raise fail(f"cannot write {out}: {exc.strerror or exc}", EXIT_FAILED) from None
+            raise ConfigError(f"--out {out}: cannot write: {exc.strerror or exc}") from None
     if json_out:
         echo_json(calibration_plain(cal, setup, toml, str(out) if out and toml else None))
     else:
@@ -117,12 +115,12 @@ def calibrate_command(
         try:
             paths = plot_calibration(cal, plot)
         except PlotError as exc:
-            raise fail(str(exc), EXIT_FAILED) from None
+            raise ConfigError(str(exc)) from None
         if not json_out:
             typer.echo(f"figures: {', '.join(str(p) for p in paths)}")
     if not cal.ok:
         bad = next(lv for lv in cal.levels if lv.fit is None)
-        raise fail(str(FitError(f"level γ = {bad.gamma:g}: {bad.error}")), EXIT_FAILED)
+        raise fail(str(FitError(f"level γ = {bad.gamma:g}: {bad.error}")), EXIT_INTERNAL)
 
 
 def _print(cal: Calibration, floor_m: float, out: Path | None) -> None:

@@ -16,6 +16,8 @@ import typer
 from controller.core.config import CoreConfig
 from controller.core.table import builtin_table
 from controller.files import load_table
+from ftccli.exits import guard
+from ftccli.numbers import bounded
 from lab.calibration.plots import PlotError, plot_compensation, plot_loss
 from lab.calibration.report import (
     compensation_plain,
@@ -43,9 +45,9 @@ from lab.cli._calibration import (
     parse_levels,
     progress_bar,
 )
-from protocol.cli_options import EXIT_FAILED, EXIT_REFUSED, fail
 from protocol.errors import ConfigError
 from protocol.messages import Strategy
+from protocol.messages.goal import MAX_TARGET_SETTLING_S
 
 app = typer.Typer(
     name="study",
@@ -57,6 +59,7 @@ _DEFAULTS = CoreConfig()
 
 
 @app.command()
+@guard
 def loss(
     levels: Annotated[
         str, typer.Option("--levels", help="Actuation losses, comma-separated.")
@@ -76,21 +79,17 @@ def loss(
     law: LawOption = DEFAULT_LAW,
 ) -> None:
     """Table 5: every robot's settling time against actuation loss, at the nominal gain."""
-    try:
-        values = parse_levels(levels)
-        workers = check_counts(seeds, jobs)
-        setup = make_setup(
-            scene=scene,
-            formation=formation,
-            horizon_s=horizon,
-            goal_ahead_m=goal_ahead,
-            settle_floor_m=settle_floor,
-            law=law,
-        )
-        if not 1e-3 <= gain <= 1e3:
-            raise ConfigError(f"--gain must be in [0.001, 1000], got {gain:g}")
-    except ConfigError as exc:
-        raise fail(str(exc), EXIT_REFUSED) from None
+    values = parse_levels(levels)
+    workers = check_counts(seeds, jobs)
+    setup = make_setup(
+        scene=scene,
+        formation=formation,
+        horizon_s=horizon,
+        goal_ahead_m=goal_ahead,
+        settle_floor_m=settle_floor,
+        law=law,
+    )
+    bounded("--gain", gain, 1e-3, 1e3)
     with progress_bar("loss study", json_out) as progress:
         rows = loss_study(setup, values, seeds, gain=gain, jobs=workers, progress=progress)
     if json_out:
@@ -111,6 +110,7 @@ def loss(
 
 
 @app.command()
+@guard
 def compensation(
     levels: Annotated[
         str, typer.Option("--levels", help="Fault levels γ, comma-separated.")
@@ -140,31 +140,27 @@ def compensation(
     law: LawOption = DEFAULT_LAW,
 ) -> None:
     """Fault at runtime on a settled formation: settling time with `table` against `off`."""
-    try:
-        values = parse_levels(levels)
-        workers = check_counts(seeds, jobs)
-        base = dataclasses.replace(_DEFAULTS, target_settling_s=target, x_max=x_max)
-        setup = make_setup(
-            scene=scene,
-            formation=formation,
-            horizon_s=horizon,
-            goal_ahead_m=goal_ahead,
-            settle_floor_m=settle_floor,
-            base=base,
-            law=law,
-        )
-        faulty = _robots(robots, setup.formation.robots)
-    except ConfigError as exc:
-        raise fail(str(exc), EXIT_REFUSED) from None
-    try:
-        arms = [
-            Arm("off", Strategy.OFF, builtin_table()),
-            Arm("table (built-in)", Strategy.TABLE, builtin_table()),
-        ]
-        if table is not None:
-            arms.append(Arm("table (calibrated)", Strategy.TABLE, load_table(table)))
-    except ConfigError as exc:
-        raise fail(str(exc), EXIT_FAILED) from None
+    values = parse_levels(levels)
+    workers = check_counts(seeds, jobs)
+    bounded("--target", target, 0.0, MAX_TARGET_SETTLING_S, open_lo=True)
+    bounded("--x-max", x_max, _DEFAULTS.x_nom, 1.0e6)
+    base = dataclasses.replace(_DEFAULTS, target_settling_s=target, x_max=x_max)
+    setup = make_setup(
+        scene=scene,
+        formation=formation,
+        horizon_s=horizon,
+        goal_ahead_m=goal_ahead,
+        settle_floor_m=settle_floor,
+        base=base,
+        law=law,
+    )
+    faulty = _robots(robots, setup.formation.robots)
+    arms = [
+        Arm("off", Strategy.OFF, builtin_table()),
+        Arm("table (built-in)", Strategy.TABLE, builtin_table()),
+    ]
+    if table is not None:
+        arms.append(Arm("table (calibrated)", Strategy.TABLE, load_table(table)))
     with progress_bar("compensation study", json_out) as progress:
         cells = compensation_study(
             setup, values, arms, seeds, faulty=faulty, jobs=workers, progress=progress
@@ -199,6 +195,6 @@ def _plot(draw: Callable[[Path], list[Path]], plot: Path | None, json_out: bool)
     try:
         paths = draw(plot)
     except PlotError as exc:
-        raise fail(str(exc), EXIT_FAILED) from None
+        raise ConfigError(str(exc)) from None
     if not json_out:
         typer.echo(f"figures: {', '.join(str(p) for p in paths)}")

@@ -21,6 +21,7 @@ from protocol.messages.robot import (
 )
 from protocol.messages.status import (
     Event,
+    LinkQuality,
     LoopStats,
     Mode,
     PlantStatus,
@@ -30,6 +31,7 @@ from protocol.messages.status import (
     Strategy,
     Trigger,
 )
+from protocol.messages.takeover import TakeoverReply, TakeoverRequest
 
 Message = (
     RobotState
@@ -43,6 +45,8 @@ Message = (
     | Event
     | PlantStatus
     | TickDone
+    | TakeoverRequest
+    | TakeoverReply
 )
 
 MESSAGE_TYPES: tuple[type[Message], ...] = (
@@ -57,6 +61,8 @@ MESSAGE_TYPES: tuple[type[Message], ...] = (
     Event,
     PlantStatus,
     TickDone,
+    TakeoverRequest,
+    TakeoverReply,
 )
 
 __all__ = [
@@ -72,6 +78,7 @@ __all__ = [
     "GoalOp",
     "GoalReply",
     "GoalRequest",
+    "LinkQuality",
     "LoopStats",
     "Message",
     "Mode",
@@ -86,6 +93,8 @@ __all__ = [
     "Strategy",
     "TickDone",
     "Trigger",
+    "TakeoverReply",
+    "TakeoverRequest",
     "Twist",
     "Waypoint",
     "WheelSide",

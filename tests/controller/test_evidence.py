@@ -148,8 +148,13 @@ def test_the_stuck_test_separates_a_frozen_actuator_from_a_loss() -> None:
     noisy = [(0.5 + 0.01 * (-1) ** i, 0.0) for i in range(20)]  # a twist noisier than tolerance
 
     def fresh() -> StuckTest:
-        return StuckTest(15, 0.002, 0.01, 0.03, 0.1)
+        return StuckTest(15, 0.002, 0.01, 0.03, 0.1, confirm=3)
 
+    # One lost command at the start of a turn: the twist holds one sample, then follows.
+    turn = [(0.5, 0.0)] * 15 + [(0.5, -0.3)] * 5
+    late = [(0.5, 0.0)] * 16 + [(0.5, -0.3)] * 4
+    assert not feed(fresh(), late, turn)
+    assert feed(fresh(), [(0.5, 0.0)] * 20, turn)  # it never follows: frozen
     assert feed(fresh(), frozen, ramp)
     assert not feed(fresh(), loss, ramp)
     assert not feed(fresh(), noisy, ramp)

@@ -22,7 +22,8 @@ def test_demo_writes_the_table_the_report_and_the_plots(tmp_path: Path) -> None:
         timeout=100,
     )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    table = [line for line in proc.stdout.splitlines() if line.startswith("| ")]
+    with_, without = proc.stdout.split("without compensation (strategy off):")
+    table = [line for line in with_.splitlines() if line.startswith("| ")]
     rows = {line.split("|")[1].strip(): line for line in table[1:]}
     assert set(rows) == {"L", "F1", "F2", "F3", "F4"}
     injected = {"L": 0.5, "F1": 0.1, "F2": 0.2, "F3": 0.1, "F4": 0.5}
@@ -34,8 +35,15 @@ def test_demo_writes_the_table_the_report_and_the_plots(tmp_path: Path) -> None:
         assert cells[3] != "—", (robot, line)
         assert abs(float(cells[5]) - injected[robot]) <= 0.05, (robot, line)
         assert cells[7] == "compensated", (robot, line)
+        promised = cells[9]
+        assert promised != "—", (robot, line)  # the gain in force promises a settling time
+    # The same scenario without compensation, in lockstep: detected, and left at that.
+    off = [line for line in without.splitlines() if line.startswith("| ")][1:]
+    assert {ln.split("|")[1].strip() for ln in off} == set(injected)
+    assert all(ln.split("|")[8].strip() == "detected" for ln in off), off
     report = (out / "report.md").read_text()
     assert "| robot | fault γ |" in report and "## Events" in report
+    assert "without compensation" in report
     for name in ("gamma.png", "residuals.png", "trajectories.png", "errors.png", "gains.png"):
         assert (out / name).stat().st_size > 10_000
         assert f"]({name})" in report

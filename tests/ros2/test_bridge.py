@@ -109,26 +109,33 @@ def test_faster_odometry_is_decimated_with_no_command_between() -> None:
     assert fast == Outcome(None, None)
 
 
-def test_a_new_gid_is_a_new_session_only_once_the_old_one_is_silent() -> None:
+def test_a_new_gid_is_a_restarted_robot_only_once_the_old_one_is_silent() -> None:
     bridge, _ = make()
-    step(bridge, 0, 0)
-    session = bridge.session
+    first = step(bridge, 0, 0)
+    assert first.state is not None
     other = bytes(16)
     assert bridge.odometry(odo(1), Attachment(1, 0, other), T_NS, 0.05) is Drop.OTHER_PUBLISHER
+    assert bridge.restarts == 0
     silence_ns = int(Timing.for_rate(RATE).silence_s * 1e9)
     restarted = bridge.odometry(odo(30), Attachment(1, 0, other), 2 * silence_ns, 1.0)
     assert isinstance(restarted, Outcome) and restarted.state is not None
-    assert restarted.state.session != session and restarted.state.seq == 0
+    # The fleet's plant session and the robot's seq and ticks go on: the controller follows
+    # one plant session for the whole fleet. What drove the restarted robot is not known.
+    assert bridge.restarts == 1
+    assert restarted.state.session == first.state.session and restarted.state.seq == 1
+    assert restarted.state.tick > first.state.tick
+    assert restarted.state.cmd_seq == -1 and restarted.state.flags & StateFlag.CMD_TIMEOUT
 
 
-def test_ros2dds_starts_a_new_session_after_a_silence() -> None:
+def test_ros2dds_starts_a_new_stream_after_a_silence() -> None:
     bridge, _ = make()
-    step(bridge, 0, 0, gid=None)
-    session = bridge.session
+    first = step(bridge, 0, 0, gid=None)
     step(bridge, 1, T_NS, gid=None)
-    assert bridge.session == session
+    assert bridge.restarts == 0
     out = step(bridge, 40, 40 * T_NS, gid=None)  # 2 s later: longer than the silence
-    assert out.state is not None and out.state.session != session and out.state.seq == 0
+    assert bridge.restarts == 1 and first.state is not None and out.state is not None
+    assert out.state.session == first.state.session and out.state.seq == 2
+    assert out.state.flags & StateFlag.CMD_TIMEOUT
 
 
 @pytest.mark.parametrize(

@@ -31,10 +31,11 @@ def _load(path: Path) -> dict[str, Any]:
     return record
 
 
-@pytest.mark.skipif(not FILES, reason=f"no captured samples in {FOLDER} (see its README.md)")
-@pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
-def test_a_real_sample_is_what_the_adapter_expects(path: Path) -> None:
-    check(path)
+if FILES:  # captured on real machines (samples/README.md); the capture test below runs always
+
+    @pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
+    def test_a_real_sample_is_what_the_adapter_expects(path: Path) -> None:
+        check(path)
 
 
 @pytest.mark.zenoh

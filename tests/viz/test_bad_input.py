@@ -35,14 +35,14 @@ def test_a_file_that_is_not_a_recording(tmp_path: Path) -> None:
     bogus.write_text("these are my notes, not a recording\n")
     out = tmp_path / "notes.mcap"
     code, err = _run("export", str(bogus), "--out", str(out))
-    assert code == 1
+    assert code == 2  # bad files: 2 (README, exit codes)
     assert "not an ftc recording" in _one_error_line(err)
     assert not out.exists()
 
 
 def test_a_missing_recording(tmp_path: Path) -> None:
     code, err = _run("export", str(tmp_path / "nope.ftcrec"))
-    assert code == 1
+    assert code == 2  # bad files: 2 (README, exit codes)
     assert "No such file" in _one_error_line(err)
 
 
@@ -55,7 +55,7 @@ def test_a_recording_damaged_in_the_middle(runs: Runs, tmp_path: Path) -> None:
     damaged.write_bytes(bytes(data))
     out = tmp_path / "damaged.mcap"
     code, err = _run("export", str(damaged), "--out", str(out))
-    assert code == 1
+    assert code == 2  # bad files: 2 (README, exit codes)
     line = _one_error_line(err)
     assert "damaged" in line and "undecodable bytes after tick record" in line
     assert not out.exists()
@@ -72,7 +72,7 @@ def test_a_tick_whose_fields_do_not_decode(runs: Runs, tmp_path: Path) -> None:
     bad = tmp_path / "bad.ftcrec"
     bad.write_bytes(b"".join(msgpack.packb(r, use_bin_type=True) for r in records))
     code, err = _run("export", str(bad), "--out", str(tmp_path / "bad.mcap"))
-    assert code == 1
+    assert code == 2  # bad files: 2 (README, exit codes)
     assert "tick record 39 does not decode" in _one_error_line(err)
 
 
@@ -91,7 +91,7 @@ def test_a_faults_file_that_is_not_a_listing(tmp_path: Path) -> None:
     faults = tmp_path / "faults.json"
     faults.write_text('{"robot": "F1"}')
     code, err = _run("export", str(tmp_path / "x.ftcrec"), "--faults", str(faults))
-    assert code == 1
+    assert code == 2  # bad files: 2 (README, exit codes)
     assert "not a fault listing" in _one_error_line(err)
 
 
@@ -99,7 +99,7 @@ def test_a_faults_file_that_is_not_a_listing(tmp_path: Path) -> None:
 def test_a_missing_viz_extra(command: list[str], monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "foxglove", None)  # import foxglove now raises
     code, err = _run(*command)
-    assert code == 1
+    assert code == 2  # a missing extra: cannot do it as installed (README, exit codes)
     line = _one_error_line(err)
     assert "needs the optional viz extra" in line
     assert "pip install 'ftc-formation[viz]'" in line
@@ -108,7 +108,7 @@ def test_a_missing_viz_extra(command: list[str], monkeypatch: pytest.MonkeyPatch
 def test_a_missing_ros2_writer(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "mcap_ros2", None)
     code, err = _run("export", "run.ftcrec", "--profile", "ros2")
-    assert code == 1
+    assert code == 2  # a missing extra (README, exit codes)
     assert "mcap_ros2 is not installed" in _one_error_line(err)
 
 

@@ -167,7 +167,7 @@ def test_a_slow_and_a_flapping_viewer_cost_the_others_nothing(live: LiveRig) -> 
 
 def test_a_port_in_use_is_one_clear_line(live: LiveRig) -> None:
     proc = live.rig.cli("ftc-controller", "view", "--port", str(live.port), timeout_s=60)
-    assert proc.returncode == 1
+    assert proc.returncode == 2  # cannot do it as asked: 2 (README, exit codes)
     lines = proc.stderr.strip().splitlines()
     assert len([ln for ln in lines if ln.startswith("error:")]) == 1, proc.stderr
     assert f"cannot serve Foxglove on 127.0.0.1:{live.port}" in proc.stderr

@@ -12,6 +12,7 @@ the live view's channels, for Foxglove: `ftc-controller export`) with faults.jso
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from datetime import datetime
 from pathlib import Path
@@ -38,6 +39,11 @@ def main(argv: list[str] | None = None) -> int:
         "--out", type=Path, default=None, help="run directory (default runs/<timestamp>)"
     )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument(
+        "--no-compare",
+        action="store_true",
+        help="skip the second run without compensation (--strategy off, lockstep)",
+    )
     args = parser.parse_args(argv)
     if args.duration < 6.0:
         parser.error("--duration must be at least 6 s: the last fault comes at 5 s")
@@ -46,12 +52,27 @@ def main(argv: list[str] | None = None) -> int:
     options = DemoOptions(duration_s=args.duration, seed=args.seed, lockstep=args.lockstep, out=out)
     run = run_demo(options)
     result = analyse(run)
-    report = write_report(run, result, plots=not args.no_plots)
+    without = None
+    clean = run.clean_exit
+    if not args.no_compare:
+        print("\ndemo: the same scenario without compensation (--strategy off, in lockstep)")
+        off_options = dataclasses.replace(
+            options, lockstep=True, out=out / "without-compensation", strategy="off"
+        )
+        off_options.out.mkdir(parents=True, exist_ok=True)
+        off_run = run_demo(off_options)
+        without = analyse(off_run)
+        clean = clean and off_run.clean_exit
+    report = write_report(run, result, plots=not args.no_plots, without=without)
     write_mcap(run)
     print()
+    print(f"with compensation (strategy {options.strategy}):")
     print(result.table_markdown())
+    if without is not None:
+        print("without compensation (strategy off):")
+        print(without.table_markdown())
     print(f"\nrun written to {out}/ (report: {report})")
-    return 0 if run.clean_exit else 1
+    return 0 if clean else 1
 
 
 if __name__ == "__main__":

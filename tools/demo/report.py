@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from controller.service.recorder import Recording
-from protocol.messages import Mode
+from protocol.messages import Mode, Trigger
 from tools.demo.scenario import FIGURE_2, ROUTE, DemoRun
 from tools.demo.series import Series
 
@@ -31,6 +31,8 @@ class Row:
     gain: float
     final_mode: str
     settled_s: float  # from the route; NaN: not settled at the end
+    promised_s: float  # predicted_settling_s of the gain in force at the end; NaN: none
+    achieved_s: float  # the last `settled` notice's achieved_settling_s; NaN: none
 
 
 @dataclass(frozen=True)
@@ -41,12 +43,13 @@ class DemoResult:
     def table_markdown(self) -> str:
         head = (
             "| robot | fault γ | injected at (s) | detected at (s) | latency (ms) | γ̂ | gain x "
-            "| final mode | settled at (s) |\n|---|---|---|---|---|---|---|---|---|\n"
+            "| final mode | settled at (s) | promised (s) | achieved (s) |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|\n"
         )
         body = "".join(
             f"| {r.robot} | {r.gamma:g} | {r.injected_s:.2f} | {_f(r.detected_s, 2)} | "
             f"{_f(r.latency_ms, 0)} | {r.gamma_est:.3f} | {r.gain:.3f} | {r.final_mode} | "
-            f"{_f(r.settled_s, 2)} |\n"
+            f"{_f(r.settled_s, 2)} | {_f(r.promised_s, 2)} | {_f(r.achieved_s, 2)} |\n"
             for r in self.rows
         )
         return head + body
@@ -70,7 +73,7 @@ def _series(run: DemoRun) -> Series:
     times: list[float] = []
     cols: dict[str, dict[str, list[float]]] = {
         k: {r: [] for r in ROBOTS}
-        for k in ("gamma", "gain", "residual", "error_m", "settled", "x", "y")
+        for k in ("gamma", "gain", "residual", "error_m", "settled", "x", "y", "promised")
     }
     modes: dict[str, list[str]] = {r: [] for r in ROBOTS}
     last_pose: dict[str, tuple[float, float]] = {}
@@ -87,6 +90,8 @@ def _series(run: DemoRun) -> Series:
                 cols["residual"][r].append(row["residual"])
                 cols["error_m"][r].append(row["error_m"])
                 cols["settled"][r].append(1.0 if row["settled"] else 0.0)
+                promised = row.get("predicted_settling_s")
+                cols["promised"][r].append(math.nan if promised is None else promised)
                 modes[r].append(row["mode"])
                 if r in states:
                     last_pose[r] = (states[r]["pose"]["x"], states[r]["pose"]["y"])
@@ -104,6 +109,7 @@ def _series(run: DemoRun) -> Series:
         arr["x"],
         arr["y"],
         modes,
+        arr["promised"],
     )
 
 
@@ -145,12 +151,26 @@ def analyse(run: DemoRun) -> DemoResult:
                 gain=float(series.gain[robot][-1]),
                 final_mode=series.mode[robot][-1],
                 settled_s=_settled_since(series.t, series.settled[robot]),
+                promised_s=float(series.promised[robot][-1]),
+                achieved_s=next(
+                    (
+                        float(e.achieved_settling_s)
+                        for e in reversed(run.events)
+                        if e.robot == robot
+                        and e.trigger is Trigger.SETTLED
+                        and e.achieved_settling_s is not None
+                    ),
+                    math.nan,
+                ),
             )
         )
     return DemoResult(tuple(rows), series)
 
 
-def write_report(run: DemoRun, result: DemoResult, plots: bool) -> Path:
+def write_report(
+    run: DemoRun, result: DemoResult, plots: bool, without: DemoResult | None = None
+) -> Path:
+    """report.md for the run; `without`: the same scenario with `--strategy off` beside it."""
     out = run.options.out
     figures: list[str] = []
     if plots:
@@ -164,7 +184,8 @@ def write_report(run: DemoRun, result: DemoResult, plots: bool) -> Path:
     )
     pattern = ", ".join(f"{r} γ = {g:g} at {t:g} s" for r, g, t in FIGURE_2)
     route = " → ".join(f"({x:g}, {y:g})" for x, y, _ in ROUTE)
-    text = f"""# ftc demo run
+    text = (
+        f"""# ftc demo run
 
 Seed {run.options.seed}, {"lockstep" if run.options.lockstep else "real time"},
 {run.options.duration_s:g} s from the route. Route of the leader: {route}. Faults (the paper's
@@ -174,7 +195,19 @@ Figure 2 pattern, loss of effectiveness on translation, injected with `ftc-plant
 {result.table_markdown()}
 *settled at*: the time after which the robot's position error stays within the controller's
 settled band (2 % of its error at the last disturbance, never under 2.5 cm) to the end of the run.
+*promised*: the settling time the gain in force promises (the coefficient table's y(x));
+*achieved*: how long the compensated robot took to settle after the last change that disturbed
+it (a `settled` notice).
+"""
+        + (
+            ""
+            if without is None
+            else f"""
+## The same scenario without compensation (`--strategy off`, lockstep)
 
+{without.table_markdown()}"""
+        )
+        + f"""
 ## Events
 
 | t (s) | robot | from | to | γ̂ | gain x | reason |
@@ -183,7 +216,9 @@ settled band (2 % of its error at the last disturbance, never under 2.5 cm) to t
 
 ## Plots
 
-""" + "".join(f"![{name}]({name})\n\n" for name in figures)
+"""
+        + "".join(f"![{name}]({name})\n\n" for name in figures)
+    )
     path = out / "report.md"
     path.write_text(text)
     return path

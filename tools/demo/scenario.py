@@ -34,6 +34,7 @@ class DemoOptions:
     seed: int
     lockstep: bool
     out: Path
+    strategy: str = "table"  # the controller's --strategy
 
 
 @dataclass
@@ -155,17 +156,23 @@ def run_demo(options: DemoOptions) -> DemoRun:
     plant_args = ["run", "--seed", str(options.seed), "--listen", endpoint, *zflags]
     recording = out / "controller.ftcrec"
     ctl_args = ["run", "--record", str(recording), "--connect", endpoint, *zflags]
-    if options.lockstep:
-        plant_args += ["--lockstep", "--fault-schedule", str(_schedule(out))]
-        ctl_args.append("--lockstep")
-    mode = "lockstep" if options.lockstep else "real time"
-    print(f"demo: plant and controller on {endpoint}, seed {options.seed}, {mode}; -> {out}/")
-    programs = [launch("plant", [str(BIN / "ftc-plant"), *plant_args], out / "plant.log")]
-    run = DemoRun(options, recording, 0.0)
+    ctl_args += ["--strategy", options.strategy]
     route = out / "route.toml"
     route.write_text(
         "".join(f"[[waypoint]]\nx = {x}\ny = {y}\ntheta = {th}\n\n" for x, y, th in ROUTE)
     )
+    if options.lockstep:
+        # The route from the controller's first tick, which is plant tick 0: the fault
+        # schedule's plant times are then the scenario's times (t = 0 at the route).
+        plant_args += ["--lockstep", "--fault-schedule", str(_schedule(out))]
+        ctl_args += ["--lockstep", "--route", str(route)]
+    mode = "lockstep" if options.lockstep else "real time"
+    print(
+        f"demo: plant and controller on {endpoint}, seed {options.seed}, {mode}, strategy "
+        f"{options.strategy}; -> {out}/"
+    )
+    programs = [launch("plant", [str(BIN / "ftc-plant"), *plant_args], out / "plant.log")]
+    run = DemoRun(options, recording, 0.0)
     try:
         with open_session(ZenohSettings(connect=(endpoint,), fleet=FLEET), Role.CONNECTOR) as z:
             watch = _Watch(z, keys)
@@ -175,7 +182,6 @@ def run_demo(options: DemoOptions) -> DemoRun:
             _wait("the controller", lambda: watch.alive(keys.alive_controller))
             if options.lockstep:
                 # The plant applies the schedule itself; scenario time is plant time.
-                _must(_cli("ftc-controller", "route", str(route), endpoint=endpoint), "route")
                 _, _, held = _plant_now(endpoint)
                 for wire in held:
                     fault = from_plain(ActiveFault, wire)

@@ -23,3 +23,4 @@ class Series:
     x: dict[str, np.ndarray]
     y: dict[str, np.ndarray]
     mode: dict[str, list[str]]
+    promised: dict[str, np.ndarray]  # predicted_settling_s in force (NaN: none)
