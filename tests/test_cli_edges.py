@@ -103,6 +103,19 @@ CASES: list[tuple[str, list[str], dict[str, str], int, str]] = [
     ("ftc-controller", ["target", "2", "-e", DEAD, "-l", "tcp/127.0.0.1:0"], {}, 3,
      "no controller answered"),
     ("ftc-plant", ["run", "--seed", "-1"], {}, 2, "Invalid value for '--seed'"),  # usage too
+    # Control quality: the law, the strategy, a table of another law, an unmeetable target.
+    ("ftc-controller", ["run", "--law", "pid"], {}, 2, "Invalid value for '--law'"),
+    ("ftc-controller", ["run", "--strategy", "more"], {}, 2, "Invalid value for '--strategy'"),
+    ("ftc-controller", ["run", "--law", "paper", "--table", "{tmp}/t.toml"],
+     {"t.toml": 'law = "tracking"\n[[level]]\ngamma = 0.2\na = 1.0\nb = 1.0\nc = 1.0\n'}, 2,
+     "calibrated with the tracking law, not paper"),
+    ("ftc-controller", ["run", "--table", "{tmp}/t.toml"],
+     {"t.toml": 'law = "pd"\n[[level]]\ngamma = 0.2\na = 1.0\nb = 1.0\nc = 1.0\n'}, 2,
+     "law must be one of paper, tracking"),
+    ("ftc-controller", ["run", "--target-settling", "2"], {}, 2,
+     "y_target 2 s: no level of the coefficient table can meet it"),
+    ("ftc-controller", ["run", "--table", "paper", "--target-settling", "1"], {}, 2,
+     "its lowest floor c is 1.51 s"),
     ("ftc-controller", ["route", "--help"], {}, 0, ""),
 ]  # fmt: skip
 

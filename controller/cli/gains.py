@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from controller.cli._options import LawOption, TableOption
 from controller.core.config import CoreConfig
 from controller.core.gains import resolve_gain
-from controller.core.table import OutOfRangePolicy, builtin_table
-from controller.files import load_table
+from controller.core.table import OutOfRangePolicy
+from controller.files import choose_table
 from ftccli.exits import guard
 from ftccli.numbers import bounded
 from protocol.codec import plain
@@ -29,9 +29,8 @@ def gains(
     target: Annotated[
         float, typer.Option("--target", help="Target settling time y_target, s.")
     ] = _DEFAULTS.target_settling_s,
-    table: Annotated[
-        Path | None, typer.Option("--table", help="Coefficient table TOML (default: Table 4).")
-    ] = None,
+    table: TableOption = None,
+    law: LawOption = _DEFAULTS.law,
     policy: Annotated[
         OutOfRangePolicy, typer.Option("--policy", help="Outside the table's levels.")
     ] = _DEFAULTS.out_of_range,
@@ -44,7 +43,7 @@ def gains(
     bounded("--target", target, 0.0, MAX_TARGET_SETTLING_S, open_lo=True)
     bounded("--x-nom", x_nom, 0.0, MAX_GAIN, open_lo=True)
     bounded("--x-max", x_max, x_nom, MAX_GAIN)
-    coefficients = load_table(table) if table else builtin_table()
+    coefficients = choose_table(table, law)
     result = resolve_gain(
         coefficients,
         gamma,

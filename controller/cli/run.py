@@ -19,6 +19,7 @@ from typing import Annotated
 import typer
 import zenoh
 
+from controller.cli._options import LawOption, TableOption
 from controller.cli.goal import load_route
 from controller.core.config import Law
 from ftccli.exits import guard
@@ -48,15 +49,8 @@ def run(
     strategy: Annotated[
         Strategy, typer.Option("--strategy", help="Compensation strategy.")
     ] = Strategy.TABLE,
-    law: Annotated[
-        Law,
-        typer.Option(
-            "--law", help="Control law: tracking (feedforward, pursuit) or the paper's point law."
-        ),
-    ] = Law.TRACKING,
-    table: Annotated[
-        Path | None, typer.Option("--table", help="Coefficient table TOML (default: Table 4).")
-    ] = None,
+    law: LawOption = Law.TRACKING,
+    table: TableOption = None,
     core_config: Annotated[
         Path | None,
         typer.Option(

@@ -35,10 +35,6 @@ def view(
         Path | None,
         typer.Option("--formation", help="The controller's formation TOML (default: the paper's)."),
     ] = None,
-    table: Annotated[
-        Path | None,
-        typer.Option("--table", help="Coefficient table TOML, for predicted settling times."),
-    ] = None,
     *,
     link: ZenohSettings,
 ) -> None:
@@ -58,17 +54,14 @@ def view(
 
     import foxglove
 
-    from controller.core.config import CoreConfig
     from controller.core.formation import default_formation
-    from controller.core.table import builtin_table
-    from controller.files import load_formation, load_table
+    from controller.files import load_formation
     from controller.viz.channels import FleetChannels
     from controller.viz.documents import StatusDocuments
     from controller.viz.observer import Observer, ObserverStats
 
     try:
         shape = load_formation(formation) if formation else default_formation()
-        coefficients = load_table(table) if table else builtin_table()
         conf_line = describe(build_config(link, Role.CONNECTOR))
     except ConfigError as exc:
         raise fail(str(exc), EXIT_USAGE) from None
@@ -114,7 +107,7 @@ def view(
                 link.keys,
                 shape,
                 channels,
-                StatusDocuments(coefficients, CoreConfig().out_of_range),
+                StatusDocuments(),
                 rate,
             )
             log.info(

@@ -18,8 +18,9 @@ class TickInput:
 
     tick: int  # controller tick index, increasing (it may skip values after an overrun)
     t: float  # controller time, s (the service's clock; the plant's time in lockstep)
-    # The newest state of each robot received since start; robots may be missing, and a state
-    # may be the same one as last tick (nothing new arrived). At most one per robot.
+    # Each robot's states received since the last tick, oldest first, or (nothing new arrived)
+    # the newest one received before; robots may be missing. Old and repeated states are
+    # ignored, so handing the same state twice is harmless.
     states: tuple[RobotState, ...]
     plant_alive: bool = True  # False once the plant's liveliness token has gone
     requests: tuple[GoalRequest, ...] = ()  # applied at the start of this tick, in order

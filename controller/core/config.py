@@ -8,22 +8,15 @@ knows nothing of files or command lines: the service builds a `CoreConfig` from 
 from __future__ import annotations
 
 import dataclasses
-import enum
 import math
 from dataclasses import dataclass, field
 from typing import Any
 
 from controller.core.kinematics import RobotLimits
+from controller.core.laws import Law as Law  # re-exported: the configuration names it
 from controller.core.table import OutOfRangePolicy
 from protocol.errors import ConfigError
 from protocol.messages import Strategy, Waypoint
-
-
-class Law(enum.StrEnum):
-    """Which control law turns a pose and a desired pose into a command."""
-
-    PAPER = "paper"  # the paper's go-to-point law (controller.core.law)
-    TRACKING = "tracking"  # Kanayama tracking with feedforward of the moving place
 
 
 def _f(default: Any, unit: str, doc: str) -> Any:
@@ -119,10 +112,12 @@ class CoreConfig:
         "cancelled within the robot's limits); `off`: gain stays x_nom",
     )
     target_settling_s: float = _f(
-        2.0,
+        6.0,
         "s",
-        "y_target: the settling time compensation aims for; 2.0 s is the paper's fault-free "
-        "leader (Table 5) and is feasible in Table 4 up to γ ≈ 0.57",
+        "y_target: the settling time compensation aims for, after a goal step with the fault; "
+        "6 s is feasible in the shipped tracking table at every level up to γ = 0.6 (floor "
+        "c = 5.27 s, gain 3.3) and shorter than what x_nom achieves at every level (6.4 s at "
+        "γ = 0.2); at γ = 0.8 (c = 9.68 s) a robot is SATURATED and says so (docs/CALIBRATION.md)",
     )
     out_of_range: OutOfRangePolicy = _f(
         OutOfRangePolicy.CLAMP,

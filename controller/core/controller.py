@@ -60,6 +60,10 @@ class Controller:
         """Raises ConfigError when `session` is not a 64-bit unsigned integer."""
         if isinstance(session, bool) or not isinstance(session, int) or not 0 <= session < 2**64:
             raise ConfigError(f"controller session must be in [0, 2^64), got {session!r}")
+        if config.strategy is Strategy.TABLE:
+            refusal = table.refusal(config.law, config.target_settling_s)
+            if refusal is not None:
+                raise ConfigError(refusal)
         self.config = config
         self.formation = formation
         self.table = table
@@ -149,12 +153,18 @@ class Controller:
             self._t0 = now
         self._policy.begin_tick(self._tick)
         replies = tuple(self._apply(req) for req in inputs.requests)
-        latest = {s.robot: s for s in inputs.states if s.robot in self._robots}
+        arrived: dict[str, list[RobotState]] = {}
+        for s in inputs.states:
+            if s.robot in self._robots:
+                arrived.setdefault(s.robot, []).append(s)
         if inputs.plant_alive:
-            near = self._neighbours(latest)
+            # Every state, oldest first: two states of one robot in one tick (the loop's phase
+            # against the plant's) are two residual samples; keeping only the newest would
+            # break the drive model's chain at every such tick (docs/CONTROLLER.md).
+            near = self._neighbours({rid: states[-1] for rid, states in arrived.items()})
             for rid in self._order:
-                if rid in latest:
-                    self._ingest(self._robots[rid], latest[rid], now, near.get(rid))
+                for state in arrived.get(rid, ()):
+                    self._ingest(self._robots[rid], state, now, near.get(rid))
         self._check_stale(inputs.plant_alive, now)
         self._disturb(self._place.set_failed(r for r in self._order if self._failed(r)))
         if self._place.advance_route(self._pose_of, self.config.law is Law.TRACKING):
@@ -187,10 +197,18 @@ class Controller:
                 self._disturb(self._order)
         elif req.op is GoalOp.TARGET:
             assert req.target_settling_s is not None  # GoalRequest validates it
-            self._policy.target_s = req.target_settling_s
-            for rid in self._order:
-                if self._robots[rid].mode in RESOLVED:
-                    self._policy.resolve(self._robots[rid], self._clock_t(), "y_target changed")
+            refusal = (
+                self.table.refusal(self.config.law, req.target_settling_s)
+                if self.config.strategy is Strategy.TABLE
+                else None
+            )
+            if refusal is not None:
+                ok, reason = False, refusal
+            else:
+                self._policy.target_s = req.target_settling_s
+                for rid in self._order:
+                    if self._robots[rid].mode in RESOLVED:
+                        self._policy.resolve(self._robots[rid], self._clock_t(), "y_target changed")
         elif req.op is GoalOp.RESET:
             assert req.robot is not None  # GoalRequest validates it
             ok, reason = self._operator_reset(req.robot)

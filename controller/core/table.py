@@ -4,6 +4,7 @@ One row per fault level γ; between levels each coefficient is interpolated line
 outside the table an explicit `OutOfRangePolicy` decides. Tables load from and dump to TOML:
 
     source = "where the numbers come from"
+    law = "tracking"  # optional: the control law it was calibrated with
     [[level]]
     gamma = 0.2
     a = 16.0635
@@ -26,6 +27,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from controller.core.laws import Law
 from protocol.errors import ConfigError
 
 
@@ -102,6 +104,9 @@ class CoefficientTable:
 
     levels: tuple[Level, ...]
     source: str = ""
+    # The control law the table was calibrated with: it describes the plant under that law
+    # only. None: not said (a table written by hand), taken to fit any law.
+    law: Law | None = None
 
     def __post_init__(self) -> None:
         if not self.levels:
@@ -115,6 +120,37 @@ class CoefficientTable:
     @property
     def gammas(self) -> tuple[float, ...]:
         return tuple(lv.gamma for lv in self.levels)
+
+    def fits(self, law: Law) -> bool:
+        """Whether the table may be used with `law`."""
+        return self.law is None or self.law is law
+
+    def refusal(self, law: Law, target_s: float) -> str | None:
+        """Why the table cannot resolve gains for `law` and the target settling time
+        `target_s` (None: it can). A target at or below every level's floor is no target."""
+        if not self.fits(law):
+            assert self.law is not None
+            return (
+                f"the coefficient table was calibrated with the {self.law.value} law, not "
+                f"{law.value}: use a table made by `ftc-controller calibrate --law {law.value}` "
+                f"(the default table of each law is), or --law {self.law.value}"
+            )
+        if target_s <= self.lowest_floor_s:
+            return (
+                f"y_target {target_s:g} s: no level of the coefficient table can meet it (its "
+                f"lowest floor c is {self.lowest_floor_s:.2f} s); choose a target above that"
+            )
+        return None
+
+    @property
+    def lowest_floor_s(self) -> float:
+        """The smallest c of any level: a target at or below it no level can meet."""
+        return min(lv.c for lv in self.levels)
+
+    @property
+    def highest_floor_s(self) -> float:
+        """The largest c of any level: a target above it every level can meet."""
+        return max(lv.c for lv in self.levels)
 
     def coefficients(
         self, gamma: float, policy: OutOfRangePolicy = OutOfRangePolicy.CLAMP
@@ -165,18 +201,27 @@ def builtin_table() -> CoefficientTable:
             Level(0.8, 31.9441, 0.6521, 2.1744, sse=5.1503, rmse=0.5504),
         ),
         source="Shahab, Nasir, Alyazidi, Robotics 14(5):59, 2025, Table 4",
+        # law not said: it describes the authors' kinematic plant, not ours under either law,
+        # and stays one flag away (`--table paper`) whichever law runs
     )
 
 
 def table_from_mapping(data: Mapping[str, object], where: str = "table") -> CoefficientTable:
     """Build a table from parsed TOML. Raises ConfigError naming `where` and the bad entry."""
-    known = {"source", "level"}
+    known = {"source", "law", "level"}
     extra = sorted(set(data) - known)
     if extra:
-        raise ConfigError(f"{where}: unknown key(s) {', '.join(extra)} (expected source, level)")
+        raise ConfigError(
+            f"{where}: unknown key(s) {', '.join(extra)} (expected source, law, level)"
+        )
     source = data.get("source", "")
     if not isinstance(source, str):
         raise ConfigError(f"{where}: source must be a string")
+    raw_law = data.get("law")
+    names = tuple(x.value for x in Law)
+    if raw_law is not None and raw_law not in names:
+        raise ConfigError(f"{where}: law must be one of {', '.join(names)}, got {raw_law!r}")
+    law = None if raw_law is None else Law(str(raw_law))
     raw_levels = data.get("level")
     if not isinstance(raw_levels, list) or not raw_levels:
         raise ConfigError(f"{where}: needs at least one [[level]] table")
@@ -206,7 +251,7 @@ def table_from_mapping(data: Mapping[str, object], where: str = "table") -> Coef
         except ConfigError as exc:
             raise ConfigError(f"{where}: {exc}") from None
     try:
-        return CoefficientTable(tuple(levels), source)
+        return CoefficientTable(tuple(levels), source, law)
     except ConfigError as exc:
         raise ConfigError(f"{where}: {exc}".replace(": coefficient table:", ":")) from None
 
@@ -214,6 +259,8 @@ def table_from_mapping(data: Mapping[str, object], where: str = "table") -> Coef
 def dump_table(table: CoefficientTable) -> str:
     """The table as TOML text that `controller.files.load_table` reads back to an equal table."""
     lines = [f"source = {json.dumps(table.source, ensure_ascii=False)}"]
+    if table.law is not None:
+        lines.append(f"law = {json.dumps(table.law.value)}")
     for lv in table.levels:
         lines += ["", "[[level]]"]
         lines += [f"{k} = {_toml_float(getattr(lv, k))}" for k in ("gamma", "a", "b", "c")]

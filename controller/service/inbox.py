@@ -7,8 +7,10 @@ robot key, the oldest beyond counted `overflow`), drained once per tick without 
 each payload is decoded and goes through `StreamGate` (protocol.receive): one plant session is
 followed for every robot at once; another plant's states are refused (`session_conflict`),
 counted, logged and shown in Status, and followed only once the followed plant's liveliness has
-gone or it has been silent for `RESYNC_S`; implausible seq jumps wait for confirmation. Newest
-wins per robot. Every drop is counted by reason. This module knows nothing of the control law.
+gone or it has been silent for `RESYNC_S`; implausible seq jumps wait for confirmation. The core
+gets every state accepted since the last tick, oldest first (a state it skipped would break the
+chain of residual samples), or the newest one held when none arrived. Every drop is counted by
+reason. This module knows nothing of the control law.
 """
 
 from __future__ import annotations
@@ -102,6 +104,7 @@ class StateInbox:
         self._clock = clock
         self._gate = StreamGate(counters)
         self._newest: dict[str, RobotState] = {}
+        self._arrived: dict[str, list[RobotState]] = {}  # accepted since the last `take`
         self._links = {robot: _Link() for robot in robots}
         self._log = RateLimitedLog()
         self._conflict_log = RateLimitedLog()
@@ -137,7 +140,21 @@ class StateInbox:
         self._gate.sender_lost()
 
     def drain(self) -> tuple[RobotState, ...]:
-        """Take everything waiting, keep the newest valid state per robot, return them all."""
+        """`collect`, then `take`."""
+        self.collect()
+        return self.take()
+
+    def take(self) -> tuple[RobotState, ...]:
+        """The states collected since the last call, per robot oldest first; for a robot with
+        none, the newest one held."""
+        out: list[RobotState] = []
+        for robot, newest in self._newest.items():
+            out.extend(self._arrived.get(robot) or (newest,))
+        self._arrived.clear()
+        return tuple(out)
+
+    def collect(self) -> dict[str, int]:
+        """Decode and admit everything waiting; the newest tick held per robot."""
         items, refused = self._intake.drain()
         for reason, n in refused.items():
             self._counters.count(reason, n)
@@ -152,7 +169,7 @@ class StateInbox:
                     self._gate.sender_back(int(session))
             else:
                 self.accept(key, payload, now)
-        return tuple(self._newest.values())
+        return {robot: state.tick for robot, state in self._newest.items()}
 
     def accept(self, key: str, payload: bytes, now: float | None = None) -> RobotState | None:
         """Validate one payload received on `key`; count and drop it when it is bad."""
@@ -186,7 +203,9 @@ class StateInbox:
                 followed,
             )
             self._newest.clear()  # never hand the core a mix of two plants' states
+            self._arrived.clear()
         self._newest[state.robot] = state
+        self._arrived.setdefault(state.robot, []).append(state)
         self._links[state.robot].note(state, now)
         return state
 

@@ -255,10 +255,9 @@ class ControllerNode:
         wanted = [r for r in done.robots if r in self._robots]
         deadline = time.monotonic() + self._options.lockstep_wait_s
         while True:
-            states = self._inbox.drain()
-            ticks = {s.robot: s.tick for s in states}
+            ticks = self._inbox.collect()
             if all(ticks.get(r, -1) >= done.tick for r in wanted) or stop.is_set():
-                return states
+                return self._inbox.take()
             if time.monotonic() >= deadline:
                 log.warning(
                     "lockstep: tick %d: states of %s announced but not received after %g s",
@@ -266,7 +265,7 @@ class ControllerNode:
                     ", ".join(r for r in wanted if ticks.get(r, -1) < done.tick),
                     self._options.lockstep_wait_s,
                 )
-                return states
+                return self._inbox.take()
             time.sleep(0.0005)
 
     def _on_tick_done(self, sample: zenoh.Sample) -> None:

@@ -15,8 +15,8 @@ from typing import Any
 from controller.core.config import CoreConfig, Law
 from controller.core.controller import Controller
 from controller.core.formation import Formation, default_formation
-from controller.core.table import CoefficientTable, builtin_table
-from controller.files import load_formation, load_table
+from controller.core.table import CoefficientTable
+from controller.files import choose_table, load_formation
 from protocol.codec import from_plain, plain
 from protocol.errors import ConfigError, DecodeError
 from protocol.messages import Strategy, Waypoint
@@ -69,7 +69,7 @@ def make_setup(
     session: int,
     rate_hz: float,
     formation_file: Path | None = None,
-    table_file: Path | None = None,
+    table_file: Path | str | None = None,
     strategy: Strategy | None = None,
     law: Law | None = None,
     target_settling_s: float | None = None,
@@ -100,7 +100,7 @@ def make_setup(
         changes["initial_goal"] = initial_goal
     config = dataclasses.replace(config, **changes)
     formation = load_formation(formation_file) if formation_file else default_formation()
-    table = load_table(table_file) if table_file else builtin_table()
+    table = choose_table(table_file, config.law)
     return CoreSetup(config, formation, table, session)
 
 

@@ -11,8 +11,9 @@ an event's log line.
 
 `robots` is keyed by robot id so a Plot panel path is plain (`/controller/status.robots.F1.gain`);
 `rows` is the same data as a list, for the Table panel. `mode_index` is the mode's position in
-`Mode` (nominal 0 … stale 5), for plotting. `predicted_settling_s` is what the coefficient table
-predicts for the robot's γ̂ at the gain in force (null while it is failed or stale). Sessions
+`Mode` (nominal 0 … stale 5), for plotting. `predicted_settling_s` is the controller's own
+promise from its RobotStatus (what its table predicts for γ̂ at the gain in force; null while
+the robot is nominal, failed or stale), so the view never needs the table. Sessions
 are left out on purpose: two lockstep runs with one seed differ only in their random session
 ids, and their files must be identical.
 
@@ -25,7 +26,6 @@ import json
 from collections.abc import Sequence
 from typing import Any
 
-from controller.core.table import CoefficientTable, OutOfRangePolicy
 from controller.viz.frame import StatusView
 from protocol.codec import plain
 from protocol.messages import ActiveFault, Event, Mode, RobotStatus
@@ -80,16 +80,7 @@ def status_schema(robots: Sequence[str]) -> dict[str, Any]:
 
 
 class StatusDocuments:
-    """Makes status documents; holds the table that predicts settling times."""
-
-    def __init__(self, table: CoefficientTable, policy: OutOfRangePolicy) -> None:
-        self._table = table
-        self._policy = policy
-
-    def predicted_settling_s(self, row: RobotStatus) -> float | None:
-        if row.mode in (Mode.FAILED, Mode.STALE):
-            return None
-        return self._table.coefficients(row.gamma_est, self._policy).settling_s(row.gain)
+    """Makes status documents."""
 
     def _row(self, row: RobotStatus) -> dict[str, Any]:
         return {
@@ -101,7 +92,7 @@ class StatusDocuments:
             "residual": row.residual,
             "error_m": row.error_m,
             "settled": row.settled,
-            "predicted_settling_s": self.predicted_settling_s(row),
+            "predicted_settling_s": row.predicted_settling_s,
             "v_mps": row.v,
             "w_radps": row.w,
         }

@@ -47,7 +47,7 @@ def export(recording: Path, out: Path, faults: Sequence[ActiveFault] = ()) -> Ex
     with Recording(recording) as rec:
         setup = CoreSetup.from_plain(rec.setup)
         robots = setup.formation.robots
-        docs = StatusDocuments(setup.table, setup.config.out_of_range)
+        docs = StatusDocuments()
         context = foxglove.Context()
         ticks = frames = events = fault_updates = 0
         shown: tuple[ActiveFault, ...] | None = None

@@ -135,7 +135,7 @@ def export_ros2(recording: Path, out: Path) -> ExportSummary:
     with Recording(recording) as rec:
         setup = CoreSetup.from_plain(rec.setup)
         robots = setup.formation.robots
-        docs = StatusDocuments(setup.table, setup.config.out_of_range)
+        docs = StatusDocuments()
         ticks = frames = events = 0
         with partial.open("wb") as stream:
             writer = Writer(stream, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD)

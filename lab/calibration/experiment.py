@@ -6,12 +6,15 @@ lockstep, tick by tick, and the settling time of every robot measured from the e
     result.settling_s        # per robot, formation order; NaN: never settled within the horizon
     result.formation_s       # max over robots; NaN if any robot never settled
 
-A calibration trial (§9.2, §13 of the paper) has the loss of effectiveness γ on every robot from
-t = 0 and the scalar gain held at x for the whole run (strategy `off`, x_nom = x): the formation
-starts from the scene's seeded poses and the leader drives to a goal `goal_ahead_m` straight ahead
-of its initial pose, keeping its heading. A compensation trial (`run_compensation`) first drives
-the healthy formation to such a goal until it has settled, then, at the same tick, gives the
-leader a second goal and injects the fault, with the strategy under test.
+A calibration trial (§9.2, §13 of the paper) has the loss of effectiveness γ on every robot and
+the scalar gain held at x for the whole run (strategy `off`, x_nom = x), and measures one leg:
+the leader drives to a goal `goal_ahead_m` straight ahead of its pose, keeping its heading. Where
+the leg starts is the setup's `start`: SCATTERED (the paper's) from the scene's seeded poses,
+with the fault from t = 0; SETTLED from a formation that first drove, healthy, to such a goal and
+came to rest, the fault appearing with the measured leg's goal. SETTLED is the leg a fault at
+runtime disturbs, so its table is what the controller's promise (predicted_settling_s) speaks
+of. A compensation trial (`run_compensation`) starts the same way, with the strategy under test
+instead of a held gain and the fault on the chosen robots.
 
 Settling time (paper §11): the time after which a robot's error stays within `settle_fraction` of
 its value at the start of the leg (the first tick, with the goal already set), never narrower
@@ -25,6 +28,7 @@ This module does not know Zenoh, the wall clock, processes, the command line or 
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -58,6 +62,13 @@ REST_W_RADPS = 0.02
 REST_S = 0.5
 
 
+class Start(enum.StrEnum):
+    """Where a calibration trial's measured leg starts (module docstring)."""
+
+    SCATTERED = "scattered"  # the scene's seeded poses, the fault from t = 0 (the paper's)
+    SETTLED = "settled"  # a formation at rest after a healthy first leg, the fault with the goal
+
+
 @dataclass(frozen=True, slots=True)
 class Setup:
     """What every trial of a sweep shares. Raises ConfigError when it cannot describe a trial."""
@@ -70,6 +81,7 @@ class Setup:
     settle_fraction: float = 0.02  # the paper's 2 % rule
     settle_floor_m: float | None = None  # narrowest band; None: base.epsilon_m; 0: paper exactly
     physics_dt_s: float = 0.001
+    start: Start = Start.SCATTERED  # calibration trials only (the studies choose their own)
 
     def __post_init__(self) -> None:
         if set(self.scene.ids) != set(self.formation.robots):
@@ -268,6 +280,8 @@ def trial_config(setup: Setup, gain: float) -> CoreConfig:
 def run_trial(setup: Setup, trial: Trial) -> TrialResult:
     """One calibration run (module docstring). Deterministic: a function of its arguments."""
     rig = Rig(setup, trial_config(setup, trial.gain), builtin_table(), trial.seed)
+    if setup.start is Start.SETTLED:
+        rig.leg(rig.goal_ahead())
     leg = rig.leg(rig.goal_ahead(), loe_everywhere(setup.formation.robots, trial.gamma))
     return TrialResult(trial, leg)
 

@@ -158,6 +158,6 @@ def plot_compensation(cells: Sequence[CompensationCell], out_dir: Path) -> list[
     robots = list(cells[0].results[0].leg.robots)
     fig, axes = plt.subplots(1, len(levels), figsize=(4.5 * len(levels), 4), squeeze=False)
     for ax, g in zip(axes[0], levels, strict=True):
-        series = {c.arm: c.median_s for c in cells if c.gamma == g}
+        series = {f"{c.law.value} {c.arm}": c.median_s for c in cells if c.gamma == g}
         _bars(ax, robots, series, f"fault γ = {g:g}")
     return [_save(fig, plt, out / "compensation_study.png")]

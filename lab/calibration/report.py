@@ -223,6 +223,7 @@ def compensation_table(cells: Sequence[CompensationCell], title: str) -> Table:
     robots = cells[0].results[0].leg.robots
     t = Table(title=title)
     t.add_column("γ", justify="right")
+    t.add_column("law")
     t.add_column("strategy")
     for r in robots:
         t.add_column(f"{r} s", justify="right")
@@ -234,6 +235,7 @@ def compensation_table(cells: Sequence[CompensationCell], title: str) -> Table:
         total = sum(len(r.detected) for r in c.results)
         t.add_row(
             f"{c.gamma:g}",
+            c.law.value,
             c.arm,
             *(cell(v) for v in c.median_s),
             cell(c.formation_s),
@@ -253,6 +255,7 @@ def compensation_plain(
         "cells": [
             {
                 "gamma": c.gamma,
+                "law": c.law.value,
                 "strategy": c.arm,
                 "median_s": [num(v) for v in c.median_s],
                 "formation_s": num(c.formation_s),

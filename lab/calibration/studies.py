@@ -21,6 +21,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from controller.core.laws import Law
 from controller.core.table import CoefficientTable
 from lab.calibration.experiment import (
     Leg,
@@ -108,11 +109,15 @@ def loss_study(
 
 @dataclass(frozen=True, slots=True)
 class Arm:
-    """One way of running the controller in the comparison."""
+    """One way of running the controller in the comparison: a law, a strategy, a table."""
 
-    name: str  # "off", "table (built-in)", "table (calibrated)"
+    name: str  # "off", "inverse", "table (shipped)", "table (Table 4)", ...
     strategy: Strategy
     table: CoefficientTable
+    law: Law | None = None  # None: the setup's
+
+    def law_of(self, setup: Setup) -> Law:
+        return setup.base.law if self.law is None else self.law
 
 
 @dataclass(frozen=True, slots=True)
@@ -141,7 +146,9 @@ def run_compensation(setup: Setup, trial: CompensationTrial) -> CompensationResu
     unknown = sorted(set(trial.faulty) - set(setup.formation.robots))
     if unknown:
         raise ConfigError(f"unknown robot(s) to fault: {', '.join(unknown)}")
-    config = dataclasses.replace(setup.base, strategy=trial.arm.strategy)
+    config = dataclasses.replace(
+        setup.base, strategy=trial.arm.strategy, law=trial.arm.law_of(setup)
+    )
     rig = Rig(setup, config, trial.arm.table, trial.seed)
     approach = rig.leg(rig.goal_ahead())
     leg = rig.leg(rig.goal_ahead(), loe_everywhere(trial.faulty, trial.gamma))
@@ -155,6 +162,7 @@ class CompensationCell:
     gamma: float
     arm: str
     results: tuple[CompensationResult, ...]  # one per seed
+    law: Law
 
     @property
     def median_s(self) -> tuple[float, ...]:
@@ -191,7 +199,8 @@ def compensation_study(
     cells = []
     for i in range(0, len(results), seeds):
         chunk = tuple(results[i : i + seeds])
-        cells.append(CompensationCell(chunk[0].trial.gamma, chunk[0].trial.arm.name, chunk))
+        arm = chunk[0].trial.arm
+        cells.append(CompensationCell(chunk[0].trial.gamma, arm.name, chunk, arm.law_of(setup)))
     return tuple(cells)
 
 

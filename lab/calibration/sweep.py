@@ -19,6 +19,7 @@ from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from typing import TypeVar
 
+from controller.core.laws import Law
 from controller.core.table import CoefficientTable, Level
 from lab.calibration.experiment import Leg, Setup, Trial, TrialResult, run_trial
 from lab.calibration.fit import ExpFit, FitError, fit_exp_decay
@@ -126,9 +127,9 @@ class Calibration:
     def ok(self) -> bool:
         return all(lv.fit is not None for lv in self.levels)
 
-    def table(self, source: str) -> CoefficientTable:
+    def table(self, source: str, law: Law | None = None) -> CoefficientTable:
         """The coefficient table. Raises FitError naming the first level that did not fit."""
-        return CoefficientTable(tuple(lv.level() for lv in self.levels), source)
+        return CoefficientTable(tuple(lv.level() for lv in self.levels), source, law)
 
 
 def run_all(

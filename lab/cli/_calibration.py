@@ -22,7 +22,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedCo
 from controller.core.config import CoreConfig, Law
 from controller.core.formation import default_formation
 from controller.files import load_formation
-from lab.calibration.experiment import Setup
+from lab.calibration.experiment import Setup, Start
 from lab.calibration.sweep import Progress as ProgressFn
 from plant.scene import default_scene, load_scene
 from protocol.errors import ConfigError
@@ -134,6 +134,7 @@ def make_setup(
     settle_floor_m: float | None,
     base: CoreConfig | None = None,
     law: Law | None = None,
+    start: Start = Start.SCATTERED,
 ) -> Setup:
     """The experiment setup from the command line's files and values. Raises ConfigError."""
     config = base or CoreConfig()
@@ -146,6 +147,7 @@ def make_setup(
         horizon_s=horizon_s,
         goal_ahead_m=goal_ahead_m,
         settle_floor_m=settle_floor_m,
+        start=start,
     )
 
 

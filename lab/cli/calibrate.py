@@ -6,13 +6,16 @@ In-process (plant physics and controller core in lockstep), no Zenoh, no wall cl
 
 from __future__ import annotations
 
+import shlex
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from controller.core.laws import Law
 from controller.core.table import dump_table
 from ftccli.exits import EXIT_INTERNAL, fail, guard
+from lab.calibration.experiment import Setup, Start
 from lab.calibration.fit import FitError
 from lab.calibration.plots import PlotError, plot_calibration
 from lab.calibration.report import (
@@ -82,6 +85,15 @@ def calibrate_command(
     plot: PlotDir = None,
     json_out: JsonOut = False,
     law: LawOption = DEFAULT_LAW,
+    start: Annotated[
+        Start,
+        typer.Option(
+            "--start",
+            help="Where each measured leg starts: settled (a formation at rest, the fault with "
+            "the goal: what a runtime fault disturbs) or scattered (the scene's poses, the "
+            "paper's).",
+        ),
+    ] = Start.SETTLED,
 ) -> None:
     """Sweep gains × fault levels × seeds, fit y = a·e^(−b·x) + c per level, write the table."""
     level_values = parse_levels(levels)
@@ -94,14 +106,15 @@ def calibrate_command(
         goal_ahead_m=goal_ahead,
         settle_floor_m=settle_floor,
         law=law,
+        start=start,
     )
     grid = Grid(level_values, gain_values, seeds)
     with progress_bar("calibrating", json_out) as progress:
         cal = calibrate(
             setup, grid, metric=metric, fit_range=fit_range, jobs=workers, progress=progress
         )
-    source = _source(cal, levels, gains, horizon, goal_ahead, setup.floor_m, scene, formation)
-    toml = dump_table(cal.table(source)) if cal.ok else None
+    source = _source(cal, setup, levels, gains, scene, formation)
+    toml = dump_table(cal.table(source, setup.base.law)) if cal.ok else None
     if toml is not None and out is not None:
         try:
             out.write_text(toml, encoding="utf-8")
@@ -142,19 +155,66 @@ def _print(cal: Calibration, floor_m: float, out: Path | None) -> None:
 
 def _source(
     cal: Calibration,
+    setup: Setup,
     levels: str,
     gains: str,
-    horizon_s: float,
-    goal_ahead_m: float,
-    floor_m: float,
     scene: Path | None,
     formation: Path | None,
 ) -> str:
-    """How the table was made, without a date, so the same inputs give the same bytes."""
+    """How the table was made, without a date, so the same inputs give the same bytes: the
+    command line that makes it again (lab.cli.calibrate.source_argv reads it back), then what
+    each trial is, in words."""
+    argv = [
+        "--law", setup.base.law.value,
+        "--start", setup.start.value,
+        "--levels", levels,
+        "--gains", gains,
+        "--seeds", str(cal.grid.seeds),
+        "--horizon", f"{setup.horizon_s:g}",
+        "--goal-ahead", f"{setup.goal_ahead_m:g}",
+        "--settle-floor", f"{setup.floor_m:g}",
+        "--metric", cal.metric.value,
+        "--fit-range", cal.fit_range.value,
+        *(("--scene", str(scene)) if scene else ()),
+        *(("--formation", str(formation)) if formation else ()),
+    ]  # fmt: skip
+    fault = "with the goal of the measured leg" if setup.start is Start.SETTLED else "from t = 0"
     return (
-        f"ftc-controller calibrate: levels {levels}; gains {gains} ({len(cal.grid.gains)}); "
-        f"seeds 0-{cal.grid.seeds - 1}; horizon {horizon_s:g} s; goal {goal_ahead_m:g} m "
-        f"ahead; loe on every robot from t = 0, gain held; {cal.metric.value} settling time, "
-        f"2 % rule, band >= {floor_m:g} m; fit range {cal.fit_range.value}; "
-        f"scene {scene or 'built-in'}; formation {formation or 'built-in'}"
+        f"ftc-controller calibrate {shlex.join(argv)}; {len(cal.grid.gains)} gains; loe on "
+        f"every robot {fault}, gain held; {cal.metric.value} settling time, 2 % rule, band "
+        f">= {setup.floor_m:g} m; scene {scene or 'built-in'}; formation "
+        f"{formation or 'built-in'}"
     )
+
+
+SOURCE_PREFIX = "ftc-controller calibrate "
+
+
+def source_argv(source: str) -> list[str]:
+    """The arguments of `calibrate` that made a table, from its `source` (as `_source` writes
+    it). Raises ConfigError when the source was not written by `calibrate`."""
+    if not source.startswith(SOURCE_PREFIX):
+        raise ConfigError(f"not a source written by ftc-controller calibrate: {source!r}")
+    return shlex.split(source[len(SOURCE_PREFIX) :].split(";", 1)[0])
+
+
+def setup_from_source(source: str) -> tuple[Setup, Metric]:
+    """The trials' setup and the settling time fitted, as the `calibrate` that wrote `source`
+    had them: what a check that a table still describes its plant runs again."""
+    argv = source_argv(source)
+    if len(argv) % 2:
+        raise ConfigError(f"a source's options come in pairs: {argv!r}")
+    opts = dict(zip(argv[::2], argv[1::2], strict=True))
+    try:
+        setup = make_setup(
+            scene=Path(opts["--scene"]) if "--scene" in opts else None,
+            formation=Path(opts["--formation"]) if "--formation" in opts else None,
+            horizon_s=float(opts["--horizon"]),
+            goal_ahead_m=float(opts["--goal-ahead"]),
+            settle_floor_m=float(opts["--settle-floor"]),
+            law=Law(opts["--law"]),
+            start=Start(opts["--start"]),
+        )
+        return setup, Metric(opts["--metric"])
+    except (KeyError, ValueError) as exc:
+        raise ConfigError(f"the source does not say how its trials ran: {exc}") from None

@@ -13,9 +13,9 @@ from typing import Annotated
 
 import typer
 
-from controller.core.config import CoreConfig
+from controller.core.config import CoreConfig, Law
 from controller.core.table import builtin_table
-from controller.files import load_table
+from controller.files import choose_table, load_table
 from ftccli.exits import guard
 from ftccli.numbers import bounded
 from lab.calibration.plots import PlotError, plot_compensation, plot_loss
@@ -117,8 +117,11 @@ def compensation(
     ] = "0.2,0.4,0.6,0.8",
     table: Annotated[
         Path | None,
-        typer.Option("--table", help="A calibrated table TOML, compared as well."),
+        typer.Option("--table", help="A calibrated table TOML, compared as well (its law)."),
     ] = None,
+    laws: Annotated[
+        str, typer.Option("--laws", help="Control laws compared, comma-separated.")
+    ] = "tracking,paper",
     robots: Annotated[
         str, typer.Option("--robots", help="Robots given the fault: 'all' or a,b,c.")
     ] = "all",
@@ -137,10 +140,10 @@ def compensation(
     jobs: Jobs = None,
     plot: PlotDir = None,
     json_out: JsonOut = False,
-    law: LawOption = DEFAULT_LAW,
 ) -> None:
-    """Fault at runtime on a settled formation: settling time with `table` against `off`."""
+    """Fault at runtime on a settled formation: settling time with each strategy and law."""
     values = parse_levels(levels)
+    law_list = _laws(laws)
     workers = check_counts(seeds, jobs)
     bounded("--target", target, 0.0, MAX_TARGET_SETTLING_S, open_lo=True)
     bounded("--x-max", x_max, _DEFAULTS.x_nom, 1.0e6)
@@ -152,15 +155,25 @@ def compensation(
         goal_ahead_m=goal_ahead,
         settle_floor_m=settle_floor,
         base=base,
-        law=law,
     )
     faulty = _robots(robots, setup.formation.robots)
-    arms = [
-        Arm("off", Strategy.OFF, builtin_table()),
-        Arm("table (built-in)", Strategy.TABLE, builtin_table()),
-    ]
-    if table is not None:
-        arms.append(Arm("table (calibrated)", Strategy.TABLE, load_table(table)))
+    extra = load_table(table) if table is not None else None
+    arms = []
+    for law in law_list:
+        shipped = choose_table(None, law)
+        arms += [
+            Arm("off", Strategy.OFF, shipped, law),
+            Arm("inverse", Strategy.INVERSE, shipped, law),
+            Arm("table (shipped)", Strategy.TABLE, shipped, law),
+            Arm("table (Table 4)", Strategy.TABLE, builtin_table(), law),
+        ]
+        if extra is not None and extra.fits(law):
+            arms.append(Arm(f"table ({table})", Strategy.TABLE, extra, law))
+    for arm in arms:
+        if arm.strategy is Strategy.TABLE:
+            refusal = arm.table.refusal(arm.law_of(setup), target)
+            if refusal is not None:
+                raise ConfigError(f"{arm.name}: {refusal}")
     with progress_bar("compensation study", json_out) as progress:
         cells = compensation_study(
             setup, values, arms, seeds, faulty=faulty, jobs=workers, progress=progress
@@ -174,6 +187,18 @@ def compensation(
         )
         console().print(compensation_table(cells, title))
     _plot(lambda d: plot_compensation(cells, d), plot, json_out)
+
+
+def _laws(text: str) -> tuple[Law, ...]:
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    known = ", ".join(x.value for x in Law)
+    try:
+        chosen = tuple(Law(n) for n in names)
+    except ValueError:
+        raise ConfigError(f"--laws: each of {known}, got {text!r}") from None
+    if not chosen or len(set(chosen)) != len(chosen):
+        raise ConfigError(f"--laws: one or more of {known}, each once, got {text!r}")
+    return chosen
 
 
 def _robots(text: str, known: tuple[str, ...]) -> tuple[str, ...]:

@@ -12,9 +12,11 @@ import pytest
 from typer.testing import CliRunner
 
 from controller.cli import app
+from controller.core.config import Law
 from controller.files import load_table
 from controller.service.setup import make_setup
 from lab.cli._calibration import parse_gains, parse_levels
+from lab.cli.calibrate import source_argv
 from protocol.errors import ConfigError
 
 BIN = Path(sys.executable).parent
@@ -42,11 +44,18 @@ def test_small_calibration_writes_a_table_the_controller_loads(small_table: Path
         assert lv.points is not None and lv.points >= 4
         assert lv.sse is not None and lv.rmse is not None
         assert lv.settling_s(1.0) > lv.settling_s(3.0) > lv.c  # falls with gain toward c
-    assert "levels 0.2,0.4" in table.source and "seeds 0-0" in table.source
-    # what `ftc-controller run --table` builds its core from
-    setup = make_setup(session=1, rate_hz=100.0, table_file=small_table)
+    assert table.law is Law.PAPER
+    # the source is the command line that makes the table again
+    argv = source_argv(table.source)
+    assert argv[: argv.index("--levels")] == ["--law", "paper", "--start", "settled"]
+    assert argv[argv.index("--levels") + 1] == "0.2,0.4" and "--seeds" in argv
+    # what `ftc-controller run --table` builds its core from: with the law it was made with
+    setup = make_setup(session=1, rate_hz=100.0, table_file=small_table, law=Law.PAPER)
     assert setup.table == table
     setup.build()
+    other = make_setup(session=1, rate_hz=100.0, table_file=small_table, law=Law.TRACKING)
+    with pytest.raises(ConfigError, match="calibrated with the paper law, not tracking"):
+        other.build()
 
 
 def test_gains_command_accepts_the_table(small_table: Path) -> None:

@@ -97,14 +97,18 @@ def test_study_commands_json(tmp_path: Path) -> None:
     result = runner.invoke(
         app,
         ["study", "compensation", "--levels", "0.4", "--seeds", "1", "--robots", "F1",
-         "--jobs", "1", "--json", "--plot", str(tmp_path)],
+         "--jobs", "1", "--json", "--plot", str(tmp_path), "--laws", "paper"],
     )  # fmt: skip
     assert result.exit_code == 0, result.output
     out = json.loads(result.stdout)
     assert out["faulty"] == ["F1"]
-    assert [c["strategy"] for c in out["cells"]] == ["off", "table (built-in)"]
-    off, table = (c["median_s"][1] for c in out["cells"])  # F1
-    assert table <= off
+    arms = ["off", "inverse", "table (shipped)", "table (Table 4)"]
+    assert [(c["law"], c["strategy"]) for c in out["cells"]] == [("paper", a) for a in arms]
+    f1 = {c["strategy"]: c["median_s"][1] for c in out["cells"]}
+    assert all(f1[arm] <= f1["off"] for arm in arms[1:]), f1  # any compensation beats none
+    assert (
+        f1["table (shipped)"] <= f1["table (Table 4)"]
+    )  # the table of our plant beats the paper's
     assert (tmp_path / "compensation_study.png").exists()
     result = runner.invoke(
         app, ["study", "loss", "--levels", "0,0.2", "--seeds", "1", "--jobs", "1", "--json"]

@@ -32,6 +32,10 @@ from protocol.messages import (
     Waypoint,
 )
 
+# The kinematic tests resolve gains with the paper's Table 4, so they aim for the paper's
+# y_target (2 s, feasible in it up to γ ≈ 0.57), not the default one of the shipped tables.
+TABLE_4_CONFIG = CoreConfig(target_settling_s=2.0)
+
 
 @dataclass
 class SimRobot:
@@ -194,7 +198,7 @@ def solo(
     limits = RobotLimits(wheel_speed_max_radps=v_max_mps / 0.05)
     config.setdefault("leader_speed_max_mps", v_max_mps)
     cfg = dataclasses.replace(
-        CoreConfig(), limits=limits, initial_goal=goal or Waypoint(1.0e4, 0.0), **config
+        TABLE_4_CONFIG, limits=limits, initial_goal=goal or Waypoint(1.0e4, 0.0), **config
     )
     formation = Formation((FormationNode("R"),))
     plant = KinematicPlant(

@@ -10,14 +10,14 @@ import math
 import numpy as np
 import pytest
 
-from controller.core.config import CoreConfig, Law
+from controller.core.config import Law
 from controller.core.controller import Controller
 from controller.core.formation import default_formation
 from controller.core.kinematics import Pose2, compose, inverse, wrap
 from controller.core.settling import settling_time
 from controller.core.table import builtin_table
 from protocol.messages import GoalOp, GoalRequest, Mode, Strategy, Waypoint
-from tests.controller.sim import KinematicPlant, loe_at, run_lockstep
+from tests.controller.sim import TABLE_4_CONFIG, KinematicPlant, loe_at, run_lockstep
 
 F = default_formation()
 GOAL = {0: (GoalRequest(GoalOp.GOAL, (Waypoint(2.0, 0.0, 0.0),)),)}
@@ -31,7 +31,7 @@ def test_formation_converges_from_random_poses(seed: int) -> None:
         for rid in F.robots
     }
     plant = KinematicPlant(poses)
-    ctl = Controller(CoreConfig(), F, builtin_table(), 1)
+    ctl = Controller(TABLE_4_CONFIG, F, builtin_table(), 1)
     goal = {0: (GoalRequest(GoalOp.GOAL, (Waypoint(4.0, 1.0, 0.5),)),)}
     trace = run_lockstep(ctl, plant, 3000, requests=goal)
     assert trace.transitions() == []
@@ -61,7 +61,7 @@ def _settle(strategy: Strategy, robot: str, gamma: float, seed: int) -> float:
         )
     plant = KinematicPlant(poses)
     # The paper's method on the paper's law.
-    cfg = dataclasses.replace(CoreConfig(), strategy=strategy, law=Law.PAPER)
+    cfg = dataclasses.replace(TABLE_4_CONFIG, strategy=strategy, law=Law.PAPER)
     ctl = Controller(cfg, F, builtin_table(), 1)
     trace = run_lockstep(ctl, plant, 1500, schedule=loe_at({10: {robot: gamma}}), requests=GOAL)
     modes = {r.mode for o in trace.outputs for r in o.robots if r.robot == robot}

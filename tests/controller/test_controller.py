@@ -9,11 +9,12 @@ import math
 import pytest
 
 from controller.core.api import TickInput, TickOutput
-from controller.core.config import CoreConfig
+from controller.core.config import Law
 from controller.core.controller import Controller
 from controller.core.formation import default_formation
 from controller.core.kinematics import Pose2
 from controller.core.table import builtin_table
+from protocol.errors import ConfigError
 from protocol.messages import (
     Event,
     GoalOp,
@@ -25,7 +26,7 @@ from protocol.messages import (
     Twist,
     Waypoint,
 )
-from tests.controller.sim import KinematicPlant, loe_at, run_lockstep, solo
+from tests.controller.sim import TABLE_4_CONFIG, KinematicPlant, loe_at, run_lockstep, solo
 
 F = default_formation()
 
@@ -58,7 +59,7 @@ def _state(
 
 
 def _ctl(**changes: object) -> Controller:
-    return Controller(dataclasses.replace(CoreConfig(), **changes), F, builtin_table(), 5)
+    return Controller(dataclasses.replace(TABLE_4_CONFIG, **changes), F, builtin_table(), 5)
 
 
 def _nominal_states(seq: int, t: float | None = None, session: int = 7) -> tuple[RobotState, ...]:
@@ -245,7 +246,7 @@ def test_failed_follower_children_re_reference_to_its_parent() -> None:
         for p in [F.placement(rid)]
     }
     plant = KinematicPlant(poses)
-    ctl = Controller(CoreConfig(), F, builtin_table(), 1)
+    ctl = Controller(TABLE_4_CONFIG, F, builtin_table(), 1)
     trace = run_lockstep(
         ctl,
         plant,
@@ -265,7 +266,7 @@ def test_failed_follower_children_re_reference_to_its_parent() -> None:
 def test_failed_leader_hands_the_goal_to_its_first_child() -> None:
     poses = {rid: Pose2(F.placement(rid).x, F.placement(rid).y, 0.0) for rid in F.robots}
     plant = KinematicPlant(poses)
-    ctl = Controller(CoreConfig(), F, builtin_table(), 1)
+    ctl = Controller(TABLE_4_CONFIG, F, builtin_table(), 1)
     trace = run_lockstep(
         ctl,
         plant,
@@ -304,7 +305,10 @@ def test_target_change_re_resolves_and_can_saturate() -> None:
         300,
         schedule=loe_at({100: {"R": 0.4}}),
         requests={
-            200: (GoalRequest(GoalOp.TARGET, target_settling_s=1.0),),
+            # below c at γ = 0.4 (1.70 s), above the lowest floor (1.51 s): saturates
+            200: (GoalRequest(GoalOp.TARGET, target_settling_s=1.6),),
+            # below every floor: no level can meet it, refused and nothing changes
+            210: (GoalRequest(GoalOp.TARGET, target_settling_s=1.0),),
             250: (GoalRequest(GoalOp.TARGET, target_settling_s=3.0),),
         },
     )
@@ -312,6 +316,23 @@ def test_target_change_re_resolves_and_can_saturate() -> None:
     assert modes == [Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED, Mode.COMPENSATED]
     assert trace.outputs[220].robots[0].gain == 5.0
     assert trace.outputs[-1].robots[0].gain == ctl.resolution("R").x  # type: ignore[union-attr]
+    refused = trace.outputs[210].replies[0]
+    assert not refused.ok and "no level of the coefficient table can meet it" in refused.reason
+    assert refused.target_settling_s == 1.6
+    assert trace.outputs[200].replies[0].ok
+
+
+def test_a_table_of_another_law_or_an_unmeetable_target_is_refused_at_start() -> None:
+    tracking_table = dataclasses.replace(builtin_table(), law=Law.TRACKING)
+    with pytest.raises(ConfigError, match="calibrated with the tracking law, not paper"):
+        Controller(dataclasses.replace(TABLE_4_CONFIG, law=Law.PAPER), F, tracking_table, 1)
+    # Without the table strategy the table is not used: nothing to refuse.
+    off = dataclasses.replace(TABLE_4_CONFIG, law=Law.PAPER, strategy=Strategy.OFF)
+    Controller(off, F, tracking_table, 1)
+    with pytest.raises(ConfigError, match="y_target 1.5 s: no level"):
+        Controller(
+            dataclasses.replace(TABLE_4_CONFIG, target_settling_s=1.5), F, builtin_table(), 1
+        )
 
 
 def test_off_strategy_never_compensates() -> None:
@@ -328,7 +349,7 @@ def test_healthy_robot_in_the_kinematic_plant_gives_no_residual_and_no_clipping(
     plant = KinematicPlant(
         {rid: Pose2(*rng.uniform(-3, 3, 2), rng.uniform(-3, 3)) for rid in F.robots}
     )
-    ctl = Controller(CoreConfig(), F, builtin_table(), 1)
+    ctl = Controller(TABLE_4_CONFIG, F, builtin_table(), 1)
     trace = run_lockstep(
         ctl, plant, 800, requests={0: (GoalRequest(GoalOp.GOAL, (Waypoint(4, 4),)),)}
     )
@@ -346,7 +367,7 @@ def test_actuation_delay_is_predicted_when_configured(matched: bool) -> None:
         {rid: Pose2(*(float(u) for u in rng.uniform(-3, 3, 3))) for rid in F.robots},
         actuation_delay_s=0.005,
     )
-    cfg = dataclasses.replace(CoreConfig(), actuation_delay_s=0.005 if matched else 0.0)
+    cfg = dataclasses.replace(TABLE_4_CONFIG, actuation_delay_s=0.005 if matched else 0.0)
     ctl = Controller(cfg, F, builtin_table(), 1)
     trace = run_lockstep(
         ctl, plant, 600, requests={0: (GoalRequest(GoalOp.GOAL, (Waypoint(4, 4),)),)}

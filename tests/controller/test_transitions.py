@@ -72,7 +72,7 @@ SCRIPTS: dict[str, tuple[Script, list[tuple[Mode, Trigger, Mode]]]] = {
             800,
             gamma={100: 0.4, 330: 0.0},
             drop=(range(260, 290), range(650, 680)),
-            target={200: 1.0, 230: 2.0},
+            target={200: 1.6, 230: 2.0},
         ),
         [
             (N, T.DETECT, D),
@@ -87,12 +87,13 @@ SCRIPTS: dict[str, tuple[Script, list[tuple[Mode, Trigger, Mode]]]] = {
         ],
     ),
     "saturate-stale-clear": (
-        # y_target 1 s is below every level's floor c: saturated whatever γ̂ does
+        # y_target 1.52 s is below the floor c of every γ ≥ 0.21 (a target below every
+        # level's floor, 1.51 s, is refused at start): saturated while γ̂ is near 0.4
         Script(
             600,
             gamma={100: 0.4, 300: 0.0},
             drop=(range(200, 230),),
-            config={"target_settling_s": 1.0},
+            config={"target_settling_s": 1.52},
         ),
         [
             (N, T.DETECT, D),

@@ -133,7 +133,7 @@ def test_a_weak_wheel_outside_the_papers_model_is_seen_as_about_half_its_loss(ri
     wait_status(rig, lambda s: s.robot("F2").v > 0.3, 10.0, "F2 moving")
     fault = inject(rig, "F2", "wheel", "--gamma", "0.4", "--side", "left")
     detected = first_event(rig, "F2", Mode.DETECTED, fault.start_t, 5.0)
-    assert detected.t - fault.start_t <= 0.25  # slower than loe when the robot is turning
+    assert detected.t - fault.start_t <= 0.25  # 0.03 s measured; margin for a loaded machine
     compensated = first_event(rig, "F2", Mode.COMPENSATED, fault.start_t, 5.0)
     # γ/2 = 0.2 driving straight; less while turning toward the strong side, more the other way
     assert 0.08 <= compensated.gamma_est <= 0.32, compensated

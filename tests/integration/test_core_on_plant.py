@@ -22,8 +22,10 @@ from protocol.messages import (
     GoalOp,
     GoalRequest,
     Mode,
+    RobotState,
     Trigger,
     Waypoint,
+    WheelSide,
 )
 
 pytestmark = pytest.mark.timeout(120)
@@ -36,22 +38,29 @@ def _run(
     double_every: int = 0,
     miss_every: int = 0,
     fault: tuple[int, FaultSpec] | None = None,
+    late_every: int = 0,
 ) -> tuple[list[Event], Controller]:
     """Lockstep, except that every `double_every`-th plant step the core runs twice (the plant
-    skips the first command) and every `miss_every`-th it does not run at all (the plant holds
-    the last command for two steps and the core never sees one state): what real time does."""
+    skips the first command), every `miss_every`-th it does not run at all (the plant holds
+    the last command for two steps and the core never sees one state), and every
+    `late_every`-th it runs one step late, seeing that step's states and the next one's
+    together: what real time does."""
     sim = Simulator(default_scene(), seed=seed, session=1)
     core = Controller(CoreConfig(), default_formation(), builtin_table(), 7)
     events: list[Event] = []
     tick = 0
+    held: tuple[RobotState, ...] = ()
     for k in range(ticks):
         if fault is not None and k == fault[0]:
             sim.set_fault(fault[1])
         steps = 2 if double_every and k % double_every == 0 else 1
         if miss_every and k % miss_every == miss_every - 1:
             steps = 0
+        if late_every and k % late_every == late_every - 1:
+            held, steps = sim.states(), 0
         for _ in range(steps):
-            out = core.step(TickInput(tick, sim.t, sim.states(), True, GOAL if k == 0 else ()))
+            states, held = held + sim.states(), ()
+            out = core.step(TickInput(tick, sim.t, states, True, GOAL if k == 0 else ()))
             tick += 1
             for cmd in out.commands:
                 sim.command(cmd)  # the plant keeps the newest: the first of two is skipped
@@ -96,6 +105,29 @@ def test_a_fault_is_estimated_exactly_when_the_core_misses_and_doubles_ticks() -
     assert core.mode("F4") is Mode.COMPENSATED
     resolution = core.resolution("F4")
     assert resolution is not None and abs(resolution.gamma - 0.4) <= 0.01
+
+
+@pytest.mark.parametrize("late_every", [0, 2, 3])
+def test_a_weak_wheel_is_detected_at_once_when_states_arrive_two_at_a_time(
+    late_every: int,
+) -> None:
+    """In real time the loop's phase against the plant's often hands the core two states of a
+    robot at once. Each is a residual sample: keeping only the newest broke the drive model's
+    chain, and under a weak wheel (which changes the turn rate too) the model could not resync
+    while turning, so detection waited for the turn to end (0.3-0.9 s late in HIL)."""
+    spec = FaultSpec("F2", FaultKind.WHEEL, gamma=0.4, side=WheelSide.LEFT)
+    events, core = _run(2, 260, fault=(111, spec), late_every=late_every)
+    detected = [e for e in events if e.to_mode is Mode.DETECTED]
+    assert [e.robot for e in detected] == ["F2"], detected
+    assert detected[0].t - 1.11 <= 0.06, detected[0]
+    assert core.mode("F2") is Mode.COMPENSATED
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_states_arriving_two_at_a_time_raise_no_false_alarm(seed: int) -> None:
+    events, core = _run(seed, 900, late_every=3, double_every=5)
+    assert events == []
+    assert all(core.mode(r) is Mode.NOMINAL for r in core.robots)
 
 
 def test_more_gain_never_settles_slower() -> None:

@@ -19,7 +19,9 @@ runner = CliRunner()
 
 
 def test_hand_computed_gain_for_table_4() -> None:
-    result = runner.invoke(app, ["gains", "--gamma", "0.2", "--target", "2.0", "--json"])
+    result = runner.invoke(
+        app, ["gains", "--gamma", "0.2", "--target", "2.0", "--table", "paper", "--json"]
+    )
     assert result.exit_code == 0, result.output
     out = json.loads(result.stdout)
     expected = -math.log((2.0 - 1.5081) / 16.0635) / 1.1144
@@ -70,7 +72,8 @@ def test_bad_arguments_exit_non_zero_with_a_reason(args: list[str], message: str
 
 def test_as_a_subprocess() -> None:
     proc = subprocess.run(
-        [str(BIN / "ftc-controller"), "gains", "--gamma", "0.4", "--target", "2.5", "--json"],
+        [str(BIN / "ftc-controller"), "gains", "--gamma", "0.4", "--target", "2.5"]
+        + ["--table", "paper", "--json"],
         capture_output=True,
         text=True,
         timeout=60,

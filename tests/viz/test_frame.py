@@ -9,11 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 from controller.core.formation import default_formation
 from controller.core.kinematics import Pose2, compose
-from controller.core.table import OutOfRangePolicy, builtin_table
 from controller.viz import layout
 from controller.viz.documents import StatusDocuments, faults_document, status_schema
 from controller.viz.frame import StatusView, Trails, desired_poses, in_force, references
@@ -39,9 +36,16 @@ ROUTE = (Waypoint(3.0, 0.0, 0.0), Waypoint(5.0, 1.0, 0.0))
 
 
 def _row(
-    robot: str, mode: Mode, ref: str | None, gamma: float = 0.0, gain: float = 1.0
+    robot: str,
+    mode: Mode,
+    ref: str | None,
+    gamma: float = 0.0,
+    gain: float = 1.0,
+    promised_s: float | None = None,
 ) -> RobotStatus:
-    return RobotStatus(robot, mode, ref, gamma, gain, 0.0, 0.0, False, 0.0, 0.0)
+    return RobotStatus(
+        robot, mode, ref, gamma, gain, 0.0, 0.0, False, 0.0, 0.0, predicted_settling_s=promised_s
+    )
 
 
 def test_the_goal_holder_wants_its_waypoint_and_followers_their_place() -> None:
@@ -96,13 +100,14 @@ def test_faults_in_force_by_plant_time() -> None:
     assert doc["robots"] == {"F2": "loe"} and doc["faults"][0]["end_s"] is None
 
 
-def test_the_status_document_predicts_settling_from_the_table() -> None:
-    docs = StatusDocuments(builtin_table(), OutOfRangePolicy.CLAMP)
-    rows = (_row("L", Mode.COMPENSATED, None, gamma=0.5, gain=4.647), _row("F1", Mode.STALE, "L"))
+def test_the_status_document_carries_the_controllers_promise() -> None:
+    docs = StatusDocuments()
+    rows = (
+        _row("L", Mode.COMPENSATED, None, gamma=0.5, gain=4.647, promised_s=2.0),
+        _row("F1", Mode.STALE, "L"),
+    )
     doc = docs.document(StatusView(7, 0.07, Strategy.TABLE, 2.0, rows))
-    table = builtin_table().coefficients(0.5)
-    assert doc["robots"]["L"]["predicted_settling_s"] == table.settling_s(4.647)
-    assert doc["robots"]["L"]["predicted_settling_s"] == pytest.approx(2.0, abs=0.01)
+    assert doc["robots"]["L"]["predicted_settling_s"] == 2.0
     assert doc["robots"]["F1"]["predicted_settling_s"] is None
     assert doc["robots"]["L"]["mode_index"] == 2
     assert [r["robot"] for r in doc["rows"]] == ["L", "F1"]

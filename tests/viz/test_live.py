@@ -65,10 +65,16 @@ def test_five_robots_arrive_with_the_modes_the_controller_reports(live: LiveRig)
         assert client.channels["/controller/status"]["schemaName"] == "ftc.ControllerStatus"
         assert client.channels["/fleet/scene"]["schemaName"] == "foxglove.SceneUpdate"
         ghosts = {f"ghost/{r}" for r in ROBOTS}  # every desired pose known: the route too
+        # Poses may reach the view before the controller's first status: until then a robot's
+        # mode is drawn unknown. Wait for a scene that knows both.
         scene = client.until(
-            lambda m: m.topic == "/fleet/scene" and ghosts <= {e.id for e in m.message.entities},
+            lambda m: (
+                m.topic == "/fleet/scene"
+                and ghosts <= {e.id for e in m.message.entities}
+                and "unknown" not in scene_modes(m.message).values()
+            ),
             10.0,
-            "a scene with every robot's desired pose",
+            "a scene with every robot's desired pose and mode",
         )
         status = client.until(lambda m: m.topic == "/controller/status", 10.0, "a status")
         modes = scene_modes(scene.message)
