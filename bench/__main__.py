@@ -30,6 +30,8 @@ BENCHES: dict[str, tuple[list[str], list[str]]] = {
         ["-m", "bench.false_alarms"],
         ["-m", "bench.false_alarms", "--seeds", "2", "--fault-seeds", "2", "--minutes", "1"],
     ),
+    "motion": (["-m", "bench.motion"], ["-m", "bench.motion", "--seeds", "1"]),
+    "promise": (["-m", "bench.promise"], ["-m", "bench.promise"]),
 }
 
 

@@ -131,6 +131,9 @@ class Leg:
     max_gain: tuple[float, ...]  # the largest gain in force during the leg, per robot
     duration_s: float  # how long the leg ran (the horizon, or less when it came to rest)
     at_rest: bool  # it ended because every robot was in its band and at rest
+    # The last promise (RobotStatus.predicted_settling_s) in force during the leg, per robot;
+    # None: the robot was never compensated.
+    predicted_s: tuple[float | None, ...] = ()
 
     @property
     def failed(self) -> tuple[str, ...]:
@@ -230,6 +233,7 @@ class Rig:
         bands = [max(setup.settle_fraction * r.error_m, setup.floor_m) for r in out.robots]
         errors = [[r.error_m] for r in out.robots]
         max_gain = [r.gain for r in out.robots]
+        predicted = [r.predicted_settling_s for r in out.robots]
         modes: list[set[Mode]] = [{r.mode} for r in out.robots]
         at_rest = 0
         for _ in range(ticks):
@@ -239,6 +243,8 @@ class Rig:
             for i, r in enumerate(out.robots):
                 errors[i].append(r.error_m)
                 max_gain[i] = max(max_gain[i], r.gain)
+                if r.predicted_settling_s is not None:
+                    predicted[i] = r.predicted_settling_s
                 modes[i].add(r.mode)
             at_rest = at_rest + 1 if _resting(out.robots, bands) else 0
         times = [k * self.period_s for k in range(len(errors[0]))]
@@ -253,6 +259,7 @@ class Rig:
             max_gain=tuple(max_gain),
             duration_s=times[-1],
             at_rest=at_rest >= rest_ticks,
+            predicted_s=tuple(predicted),
         )
 
 

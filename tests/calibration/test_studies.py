@@ -75,9 +75,11 @@ def test_the_fault_is_detected_and_the_gain_raised(cells: tuple[CompensationCell
         if c.arm == "off":
             assert c.max_gain == (1.0,) * 5
             assert all(Mode.COMPENSATED not in m for m in result.leg.modes)
+            assert result.leg.predicted_s == (None,) * 5  # no compensation, no promise
         else:
             assert all(x > 1.0 for x in c.max_gain), c.max_gain
             assert all(m & {Mode.COMPENSATED, Mode.SATURATED} for m in result.leg.modes)
+            assert all(p is not None and p > 0.0 for p in result.leg.predicted_s)
 
 
 def test_loss_study_is_table_5_shaped() -> None:
