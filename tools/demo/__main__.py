@@ -27,7 +27,12 @@ def main(argv: list[str] | None = None) -> int:
         prog="make demo ARGS=...", description=__doc__.split("\n\n")[0]
     )
     parser.add_argument(
-        "--duration", type=float, default=15.0, help="seconds after the route starts (default 15)"
+        "--duration",
+        type=float,
+        default=35.0,
+        # Long enough for the formation to settle at the route's end in both runs: measured,
+        # at 18 s with compensation and 31 s without.
+        help="seconds after the route starts (default 35)",
     )
     parser.add_argument("--seed", type=int, default=2, help="the plant's seed (initial poses)")
     parser.add_argument(
