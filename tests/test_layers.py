@@ -105,3 +105,20 @@ def test_the_controllers_commands_never_load_the_simulator(argv: list[str], code
         assert "lab.cli.calibrate" in loaded  # the lab's command, loaded only now
     else:
         assert loaded == [], (argv, loaded, proc.stderr[-2000:])
+
+
+# A settings declaration, not logic: ~80 fields of 3-5 lines each (unit and documentation, from
+# which docs/CONTROLLER.md's configuration table is generated) and their range checks.
+_LONG_BY_NATURE = {"config.py"}
+CORE_MODULE_MAX_LINES = 350
+
+
+def test_no_module_of_the_core_grows_into_a_god_object() -> None:
+    """One concern per module (issue: no module of controller/core over about 300 lines)."""
+    sizes = {
+        p.name: len(p.read_text(encoding="utf-8").splitlines())
+        for p in (ROOT / "controller" / "core").glob("*.py")
+        if p.name not in _LONG_BY_NATURE
+    }
+    too_long = {name: n for name, n in sizes.items() if n > CORE_MODULE_MAX_LINES}
+    assert not too_long, too_long

@@ -1,10 +1,10 @@
 """The controller core: `Controller.step(TickInput) -> TickOutput`, a pure state machine.
 
-One tick: apply the goal requests; let each robot's channel take its newest state (fresh,
-repeated, old, or from a restarted plant) and turn it into evidence; let the mode table
+One tick: apply the goal requests; let each robot's channel take its states (fresh, repeated,
+old, or from a restarted plant) and turn them into evidence; let the mode table
 (controller.core.modes) decide on that evidence; mark robots without fresh data STALE;
-re-reference the children of FAILED robots; shape each robot's command toward its desired pose
-(controller.core.shaper, .placement); limit it to the robot's wheel speed and acceleration;
+re-reference the children of FAILED robots; steer each robot toward its desired pose
+(controller.core.steering, .placement); limit it to the robot's wheel speed and acceleration;
 report. The controller gathers evidence, asks the table, and carries out the row it returns.
 
 No clock, no randomness, no I/O: the same input sequence gives the same outputs bit for bit.
@@ -26,13 +26,10 @@ from controller.core.modes import Evidence
 from controller.core.placement import Placement
 from controller.core.policy import RESOLVED, ModePolicy, Robot
 from controller.core.probe import Probe, ProbePhase
-from controller.core.pursuit import pursue, pursued_point
-from controller.core.safety import SafetySettings, safe_commands
 from controller.core.screen import Exclusion, nearest_neighbours
 from controller.core.settling import SettleTracker
-from controller.core.shaper import CommandShaper
+from controller.core.steering import Steering, clamp_t
 from controller.core.table import CoefficientTable
-from controller.core.tracking_law import reference_twist
 from protocol.errors import ConfigError
 from protocol.messages import (
     Command,
@@ -43,12 +40,9 @@ from protocol.messages import (
     RobotState,
     RobotStatus,
     Strategy,
-    Trigger,
     Twist,
     Waypoint,
 )
-
-_TIME_MAX_S = 1.0e9
 
 
 class Controller:
@@ -86,21 +80,15 @@ class Controller:
             waypoint_tol_m=config.waypoint_tol_m,
             initial_goal=config.initial_goal,
         )
-        self._shaper = CommandShaper(config)
-        self._safety = SafetySettings(
-            clearance_m=config.safety_clearance_m,
-            lookahead_m=config.safety_lookahead_m,
-            gain_per_s=config.safety_gain_per_s,
-            sensing_m=config.safety_sensing_m,
-            iterations=50,
-        )
-        self._pace_mps: float | None = None
         self._plant_session: int | None = None
         self._tick = 0
         self._t = 0.0
         self._t0: float | None = None  # controller time of the first tick
         self._policy = ModePolicy(
             config=config, table=table, formation=formation, session=session, clock=self._clock_t
+        )
+        self._steer = Steering(
+            config, self._robots, self._order, self._place, self._policy, self._clock_t
         )
         # The plant's clock as last seen: the newest state's time and the controller time it
         # arrived. Events without a state of their own (timeouts, requests) are stamped with
@@ -171,10 +159,10 @@ class Controller:
             self._disturb(self._order)
         self._place.begin_tick(self._pose_of)
         answers = self._command_tick()
-        pace = self._pace()
-        self._announce_pace(pace)
-        wanted = {rid: self._shape(self._robots[rid], pace) for rid in self._order}
-        safe, min_sep = self._keep_apart(wanted)
+        pace = self._steer.pace()
+        self._steer.announce_pace(pace)
+        wanted = {rid: self._steer.shape(self._robots[rid], pace) for rid in self._order}
+        safe, min_sep = self._steer.keep_apart(wanted)
         commands = tuple(self._send(self._robots[rid], *safe[rid], answers) for rid in self._order)
         return TickOutput(
             tick=inputs.tick,
@@ -253,7 +241,7 @@ class Controller:
         if obs.arrival is None:
             return
         self._plant_session = state.session
-        t = _clamp_t(state.t)
+        t = clamp_t(state.t)
         if self._plant_t_at is None or t >= self._plant_t:
             self._plant_t, self._plant_t_at = t, now
         self._policy.react(robot, obs, state, t)
@@ -269,192 +257,11 @@ class Controller:
             self._policy.lose(robot, plant_alive, quiet, last is not None, self._clock_t(robot))
 
     # --- commands --------------------------------------------------------------------------
-    def _pace(self) -> float | None:
-        """The goal holder's delivered-speed cap while the slowest other robot cannot follow the
-        usual one: `pace_margin` of its deliverable speed, its top speed × (1 − γ̂)."""
-        cfg = self.config
-        holder = self._place.holder()
-        slowest = min(
-            (cfg.limits.v_max_mps * (1.0 - r.ch.est.gamma) for r in self._robots.values()
-             if r.mode in RESOLVED and r.id != holder),
-            default=math.inf,
-        )  # fmt: skip
-        pace = cfg.pace_margin * slowest
-        return pace if pace < cfg.leader_speed_max_mps else None
-
-    def _announce_pace(self, pace: float | None) -> None:
-        """A `pace` notice on the goal holder when the pace starts, moves by 5 cm/s from what
-        was announced, or ends."""
-        was = self._pace_mps
-        moved = (was is None) != (pace is None) or (
-            was is not None and pace is not None and abs(pace - was) >= 0.05
-        )
-        holder = self._place.holder()
-        if not moved or holder is None:
-            return
-        self._pace_mps = pace
-        why = (
-            "the formation moves at its usual pace again"
-            if pace is None
-            else f"the formation slows to {pace:.2f} m/s: its slowest robot keeps its place"
-        )
-        self._policy.notice(self._robots[holder], Trigger.PACE, why, self._clock_t())
-
-    def _reference_motion(self, rid: str) -> tuple[float, float, float | None]:
-        """How `rid`'s place moves: its reference's measured speed along its heading and the
-        goal holder's turn rate (every frame's heading is the holder's plus fixed offsets),
-        carried through the offset. (0, 0) for the goal holder: its waypoints stand still."""
-        placed = self._place.placed_in(rid)
-        holder = self._place.holder()
-        if placed is None or holder is None:
-            return 0.0, 0.0, None
-        ref, frame, offset = placed
-        ref_state = self._robots[ref].ch.track.state
-        top = self._robots[holder].ch.track.state
-        if ref_state is None or top is None:
-            return 0.0, 0.0, None
-        return reference_twist(
-            frame,
-            float(ref_state.twist.v),
-            float(top.twist.w),
-            offset,
-            float(ref_state.pose.theta),
-        )
-
-    def _shape(self, robot: Robot, pace: float | None) -> tuple[float, float]:
-        """The command the law and the shaping rules give `robot`, before the safety layer."""
-        pose = robot.ch.track.pose
-        desired = self._place.desired(robot.id)
-        v = w = 0.0
-        if pose is not None and desired is not None:
-            v_ref, w_ref, path = self._reference_motion(robot.id)
-            target = desired if path is None else Pose2(desired.x, desired.y, path)
-            out = self._shaper.law(pose, target, robot.gain, v_ref, w_ref)
-            if not self._shaper.tracks(v_ref):
-                out = self._shaper.law(pose, desired, robot.gain, v_ref, w_ref)
-            robot.error_m = out.distance_m
-            if robot.settle.update(out.distance_m):
-                self._announce_settled(robot)
-            holder = self._place.is_holder(robot.id)
-            pursuit = self._pursuit(robot, pose, pace) if holder else None
-            if robot.mode in (Mode.STALE, Mode.FAILED):
-                pass
-            elif pursuit is not None:
-                v, w = pursuit
-            else:
-                v, w = self._shaper.drive(
-                    out,
-                    robot.loss,
-                    holder,
-                    tracking=self._shaper.tracks(v_ref),
-                    cancel=self.config.strategy is Strategy.INVERSE,
-                    pace_mps=pace,
-                )
-        else:
-            robot.settle.reset()
-        if robot.mode is Mode.FAILED:
-            v, w = self._probe(robot)
-        return v, w
-
-    def _pursuit(self, robot: Robot, pose: Pose2, pace: float | None) -> tuple[float, float] | None:
-        """The goal holder's command along its route (tracking law), or None for the final
-        approach to the last waypoint (the point law's) and for the paper's law."""
-        cfg = self.config
-        start = self._place.route_start
-        route = self._place.route
-        if cfg.law is not Law.TRACKING or start is None or not route:
-            return None
-        target, rest = pursued_point((pose.x, pose.y), start, route, cfg.pursuit_lookahead_m)
-        if rest <= 0.0:
-            return None
-        loss = robot.loss
-        keep = 1.0 - loss if loss < 1.0 else 1.0
-        # Speeds here are delivered speeds; a compensated holder is commanded 1/(1 − γ̂) more.
-        cap = self._shaper.leader_cap(0.0, pace)
-        v, w = pursue(
-            pose,
-            target,
-            cap,
-            cfg.limits.v_max_mps,
-            self._place.reach_m,
-            cfg.pursuit_margin,
-            robot.gain * cfg.k3,
-        )
-        return v / keep, w
-
-    def _announce_settled(self, robot: Robot) -> None:
-        if robot.announced or robot.mode not in RESOLVED:
-            return
-        robot.announced = True
-        now = self._clock_t()
-        took = max(0.0, now - robot.disturbed_t)
-        promised = robot.resolution.predicted_settling_s if robot.resolution else math.nan
-        why = f"settled {took:.2f} s after the last change; promised {promised:.2f} s"
-        self._policy.notice(robot, Trigger.SETTLED, why, now, achieved_settling_s=took)
-
-    def _keep_apart(
-        self, wanted: dict[str, tuple[float, float]]
-    ) -> tuple[dict[str, tuple[float, float]], float | None]:
-        """The safety layer over every robot with a pose, and the closest two robot centres
-        this tick. The barrier reasons about the motion robots *deliver*: a compensated robot's
-        command is scaled by 1 − γ̂ going in and back coming out, and a robot that is not
-        steered (STALE, FAILED) moves as it was last measured to."""
-        ids = [rid for rid in self._order if self._pose_of(rid) is not None]
-        if len(ids) < 2:
-            return wanted, None
-        poses = [p for rid in ids if (p := self._pose_of(rid)) is not None]
-        movable: list[bool] = []
-        delivered: list[tuple[float, float]] = []
-        keeps: list[float] = []
-        for rid in ids:
-            robot = self._robots[rid]
-            steered = self.config.safety and robot.mode not in (Mode.STALE, Mode.FAILED)
-            keep = 1.0 - robot.loss if robot.loss < 1.0 else 1.0
-            state = robot.ch.track.state
-            if not steered and state is not None:
-                delivered.append((float(state.twist.v), float(state.twist.w)))
-            else:
-                # What the robot can do at all: the barrier's answer then stays near feasible.
-                v, w = self.config.limits.saturate(*wanted[rid])
-                delivered.append((v * keep, w))
-            movable.append(steered)
-            keeps.append(keep)
-        result = safe_commands(poses, delivered, movable, self._safety)
-        safe = dict(wanted)
-        for rid, steered, keep, (v, w), before in zip(
-            ids, movable, keeps, result.commands, delivered, strict=True
-        ):
-            if steered and (v, w) != before:
-                safe[rid] = (v / keep, w)
-        return safe, result.min_separation_m
-
     def _send(self, robot: Robot, v: float, w: float, answers: int) -> Command:
         track = robot.ch.track
         v, w = track.limited(v, w)
         seq = track.record(v, w)
         return Command(robot.id, self.session, seq, answers, Twist(v, w))
-
-    def _probe(self, robot: Robot) -> tuple[float, float]:
-        """A FAILED robot's command: stop, except during a probe move (and judge the probe)."""
-        cfg = self.config
-        state = robot.ch.track.state
-        pose = robot.ch.track.pose
-        if state is None or pose is None:
-            return 0.0, 0.0
-        t = _clamp_t(state.t)
-        clear = all(
-            (p := self._pose_of(rid)) is None
-            or math.hypot(p.x - pose.x, p.y - pose.y) > cfg.probe_clearance_m
-            for rid in self._order
-            if rid != robot.id
-        )
-        was = robot.probe.phase
-        driving = robot.probe.drive(t, clear)
-        if was is ProbePhase.WAITING and driving:
-            robot.ch.fresh()
-        if robot.probe.phase is ProbePhase.DONE:
-            self._policy.judge_probe(robot, t)
-        return (cfg.probe_speed_mps, 0.0) if driving else (0.0, 0.0)
 
     def _command_tick(self) -> int:
         newest = -1
@@ -505,11 +312,7 @@ class Controller:
         track = robot.ch.track if robot is not None else None
         if track is not None and track.state is not None and track.last_fresh_t is not None:
             elapsed = max(0.0, self._t - track.last_fresh_t)
-            return _clamp_t(float(track.state.t) + elapsed)
+            return clamp_t(float(track.state.t) + elapsed)
         if self._plant_t_at is None:
-            return _clamp_t(self._t - (self._t0 or 0.0))
-        return _clamp_t(self._plant_t + max(0.0, self._t - self._plant_t_at))
-
-
-def _clamp_t(t: float) -> float:
-    return min(max(t, 0.0), _TIME_MAX_S) if math.isfinite(t) else 0.0
+            return clamp_t(self._t - (self._t0 or 0.0))
+        return clamp_t(self._plant_t + max(0.0, self._t - self._plant_t_at))
