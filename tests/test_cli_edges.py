@@ -116,6 +116,11 @@ CASES: list[tuple[str, list[str], dict[str, str], int, str]] = [
      "y_target 2 s: no level of the coefficient table can meet it"),
     ("ftc-controller", ["run", "--table", "paper", "--target-settling", "1"], {}, 2,
      "its lowest floor c is 1.51 s"),
+    ("ftc-controller", ["study", "compensation", "--laws", "tracking", "--table", "{tmp}/t.toml"],
+     {"t.toml": 'law = "paper"\n[[level]]\ngamma = 0.2\na = 1.0\nb = 1.0\nc = 1.0\n'}, 2,
+     "calibrated with the paper law, which --laws (tracking) does not compare"),
+    ("ftc-controller", ["study", "compensation", "--laws", "pid"], {}, 2,
+     "--laws: each of paper, tracking"),
     ("ftc-controller", ["route", "--help"], {}, 0, ""),
 ]  # fmt: skip
 

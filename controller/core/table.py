@@ -147,11 +147,6 @@ class CoefficientTable:
         """The smallest c of any level: a target at or below it no level can meet."""
         return min(lv.c for lv in self.levels)
 
-    @property
-    def highest_floor_s(self) -> float:
-        """The largest c of any level: a target above it every level can meet."""
-        return max(lv.c for lv in self.levels)
-
     def coefficients(
         self, gamma: float, policy: OutOfRangePolicy = OutOfRangePolicy.CLAMP
     ) -> Coefficients:

@@ -158,6 +158,12 @@ def compensation(
     )
     faulty = _robots(robots, setup.formation.robots)
     extra = load_table(table) if table is not None else None
+    if extra is not None and not any(extra.fits(law) for law in law_list):
+        assert extra.law is not None
+        raise ConfigError(
+            f"--table {table}: calibrated with the {extra.law.value} law, which --laws "
+            f"({laws}) does not compare"
+        )
     arms = []
     for law in law_list:
         shipped = choose_table(None, law)
