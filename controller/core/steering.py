@@ -151,8 +151,12 @@ class Steering:
         if cfg.law is not Law.TRACKING or start is None or not route:
             return None
         target, rest = pursued_point((pose.x, pose.y), start, route, cfg.pursuit_lookahead_m)
-        if rest <= 0.0:
+        if rest <= 0.0 and len(route) == 1:
             return None
+        # With waypoints still to pass, the last one within the lookahead is pursued, never
+        # left to the point law: that law drove to the *next* waypoint and its heading, an S
+        # round the corner at 1.8 rad/s that moved the places 2 m out backwards at 2 m/s, and
+        # every follower hooked round to catch its place (seen in the demo's trajectories).
         loss = robot.loss
         keep = 1.0 - loss if loss < 1.0 else 1.0
         # Speeds here are delivered speeds; a compensated holder is commanded 1/(1 − γ̂) more.

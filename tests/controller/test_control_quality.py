@@ -157,3 +157,28 @@ def test_the_formation_slows_to_its_weakest_robot_and_speeds_up_again() -> None:
     # the leader's speed follows the pace (within the acceleration limit of a change of it)
     held = range(engaged[0] + 50, engaged[-1])
     assert all(lead[i] <= paces[i] + 0.05 for i in held if paces[i] is not None)
+
+
+def test_a_corner_near_the_routes_end_is_pursued_and_the_places_never_swing() -> None:
+    """The last waypoint within the lookahead while another is still to pass: the goal holder
+    pursues it, not the next waypoint with the point law (which made an S through the corner
+    at up to 1.8 rad/s, moved places 2 m out backwards at 2 m/s, and every follower hooked)."""
+    from controller.core.controller import Controller
+    from controller.core.formation import default_formation
+    from controller.core.table import builtin_table
+    from protocol.messages import GoalOp, GoalRequest
+
+    formation = default_formation()
+    poses = {rid: formation.placement(rid) for rid in formation.robots}
+    plant = KinematicPlant(poses)
+    cfg = dataclasses.replace(CoreConfig(), law=Law.TRACKING)
+    ctl = Controller(cfg, formation, builtin_table(), 5)
+    route = (Waypoint(2.5, 0.0), Waypoint(4.0, 1.0), Waypoint(5.5, 1.0))
+    trace = run_lockstep(ctl, plant, 2000, requests={1: (GoalRequest(GoalOp.ROUTE, route),)})
+    final = trace.outputs[-1]
+    assert all(r.settled for r in final.robots), final.robots  # the V came to rest whole
+    followers = range(1, len(formation.robots))
+    worst = max(out.robots[i].error_m for out in trace.outputs[100:] for i in followers)
+    assert worst < 0.25, worst  # every follower kept near its place through the corner
+    lead_w = max(abs(out.commands[0].twist.w) for out in trace.outputs[100:])
+    assert lead_w < 1.0, lead_w
