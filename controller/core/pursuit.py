@@ -9,8 +9,8 @@ formation moves no faster than `margin` of the robots' top speed in the turn:
 
     v ≤ margin · v_max / (1 + |κ| · r_max),     ω = v · κ
 
-(a place at distance r from the leader moves at v + ω·r in a turn). The last lookahead of the
-route is left to the point law, which brings the leader to rest on the final waypoint. This
+(a place at distance r from the leader moves at v + ω·r in a turn). Once the last waypoint is
+the only one left and within the lookahead, the point law brings the leader to rest on it. This
 module knows nothing of robots' names, modes or messages other than `Waypoint`.
 """
 

@@ -42,14 +42,21 @@ class CommandShaper:
         return self.config.law is Law.TRACKING and abs(v_ref_mps) >= self.config.v_track_min_mps
 
     def law(
-        self, pose: Pose2, desired: Pose2, gain: float, v_ref_mps: float, w_ref_radps: float
+        self,
+        pose: Pose2,
+        desired: Pose2,
+        gain: float,
+        v_ref_mps: float,
+        w_ref_radps: float,
+        feedforward: float = 1.0,
     ) -> LawOutput:
-        """The control law in use toward `desired`, which moves with (v_ref, w_ref)."""
+        """The control law in use toward `desired`, which moves with (v_ref, w_ref);
+        `feedforward` scales the tracking law's translational feedforward (tracking_law)."""
         cfg = self.config
         if self.tracks(v_ref_mps):
             return track(
                 pose, desired, v_ref_mps, w_ref_radps, gain, self._gains, cfg.k1, cfg.k3,
-                cfg.epsilon_m,
+                cfg.epsilon_m, feedforward,
             )  # fmt: skip
         return control(pose, desired, cfg.k1, cfg.k3, gain, cfg.epsilon_m)
 

@@ -115,7 +115,13 @@ class Steering:
         if pose is not None and desired is not None:
             v_ref, w_ref, path = self._reference_motion(robot.id)
             target = desired if path is None else Pose2(desired.x, desired.y, path)
-            out = self.shaper.law(pose, target, robot.gain, v_ref, w_ref)
+            # A loss scales the feedforward too, and a gain change alone leaves the place's
+            # motion short of it: the table strategy gives a compensated robot its place's
+            # speed back (`inverse` divides the whole command instead, in the shaper).
+            ff = 1.0
+            if self.config.strategy is Strategy.TABLE and 0.0 < robot.loss < 1.0:
+                ff = 1.0 / (1.0 - robot.loss)
+            out = self.shaper.law(pose, target, robot.gain, v_ref, w_ref, ff)
             if not self.shaper.tracks(v_ref):
                 out = self.shaper.law(pose, desired, robot.gain, v_ref, w_ref)
             robot.error_m = out.distance_m

@@ -82,9 +82,12 @@ def track(
     k1: float,
     k3: float,
     epsilon_m: float,
+    feedforward: float = 1.0,
 ) -> LawOutput:
     """The command that keeps `pose` on the moving `reference` (see the module docs). Below
-    `v_track_min_mps` of reference speed: the paper's point law toward it (k1, k3, ε)."""
+    `v_track_min_mps` of reference speed: the paper's point law toward it (k1, k3, ε).
+    `feedforward` scales the translational feedforward v_r·cos e_θ alone: 1/(1 − γ̂) gives a
+    robot with a loss γ̂ its place's speed back, while the gain x scales the feedback."""
     if abs(v_r_mps) < gains.v_track_min_mps:
         return control(pose, reference, k1, k3, gain, epsilon_m)
     dx = reference.x - pose.x
@@ -96,11 +99,11 @@ def track(
     if math.hypot(dx, dy) > gains.capture_m or abs(e_th) > math.pi / 2:
         out = control(pose, reference, k1, k3, gain, epsilon_m)
         return LawOutput(
-            out.v_mps + v_r_mps * math.cos(e_th),
+            out.v_mps + feedforward * v_r_mps * math.cos(e_th),
             out.w_radps + w_r_radps,
             out.distance_m,
             out.psi_rad,
         )
-    v = v_r_mps * math.cos(e_th) + gain * gains.k_x * e_x
+    v = feedforward * v_r_mps * math.cos(e_th) + gain * gains.k_x * e_x
     w = w_r_radps + v_r_mps * (gain * gains.k_y * e_y + gain * gains.k_theta * math.sin(e_th))
     return LawOutput(v, w, math.hypot(dx, dy), e_th)

@@ -73,15 +73,17 @@ def test_a_robot_that_cannot_be_steered_makes_the_other_give_way() -> None:
 GAINS = TrackingGains(k_x=3.0, k_y=15.0, k_theta=8.0, v_track_min_mps=0.05, capture_m=1.0)
 
 
-def _follow(start: Pose2, steps: int, v_r: float, w_r: float) -> list[float]:
-    """A robot tracking a reference unicycle (v_r, w_r) from the origin heading +x; the
-    distance to the reference at every step."""
+def _follow(
+    start: Pose2, steps: int, v_r: float, w_r: float, loss: float = 0.0, ff: float = 1.0
+) -> list[float]:
+    """A robot tracking a reference unicycle (v_r, w_r) from the origin heading +x, its drive
+    delivering (1 − loss) of the commanded speed; the distance to the reference at every step."""
     ref = Pose2(0.0, 0.0, 0.0)
     pose = start
     errors = []
     for _ in range(steps):
-        out = track(pose, ref, v_r, w_r, 1.0, GAINS, 1.0, 3.0, 0.02)
-        pose = arc_step(pose, out.v_mps, out.w_radps, 0.01)
+        out = track(pose, ref, v_r, w_r, 1.0, GAINS, 1.0, 3.0, 0.02, ff)
+        pose = arc_step(pose, (1.0 - loss) * out.v_mps, out.w_radps, 0.01)
         ref = arc_step(ref, v_r, w_r, 0.01)
         errors.append(math.hypot(ref.x - pose.x, ref.y - pose.y))
     return errors
@@ -90,6 +92,15 @@ def _follow(start: Pose2, steps: int, v_r: float, w_r: float) -> list[float]:
 def test_a_robot_on_its_moving_reference_stays_on_it() -> None:
     errors = _follow(Pose2(0.0, 0.0, 0.0), 500, 0.5, 0.2)
     assert max(errors) < 1e-3  # the feedforward alone keeps it there (arc vs Euler: O(dt²))
+
+
+def test_a_loss_leaves_a_lag_that_the_restored_feedforward_removes() -> None:
+    """A loss scales the feedforward too: at the nominal gain the robot settles behind its
+    moving place; with the feedforward divided by 1 − γ (the table strategy) it is on it."""
+    lagging = _follow(Pose2(0.0, 0.0, 0.0), 1000, 0.5, 0.0, loss=0.4)
+    restored = _follow(Pose2(0.0, 0.0, 0.0), 1000, 0.5, 0.0, loss=0.4, ff=1.0 / 0.6)
+    assert lagging[-1] > 0.02  # v_r·γ / ((1 − γ)·k_x) behind, for good
+    assert max(restored) < 1e-3
 
 
 def test_a_straight_line_reference_is_tracked_with_no_steady_error() -> None:

@@ -20,7 +20,7 @@ from tests.hil.scenario import fault_events, first_event, inject, settled, start
 pytestmark = [pytest.mark.hil, pytest.mark.timeout(120)]
 ROUTE = [(2.5, 0.0), (5.0, 1.5), (7.5, 1.5)]
 FROM_ONSET_S = 3.0  # the shape is measured from this long after the fault's onset
-# Generous: bench.motion measures mean 3.6 cm, p95 6.6 cm with this fault in lockstep; real time
+# Generous: bench.motion measures mean 2.7 cm, p95 5.9 cm with this fault in lockstep; real time
 # on a loaded machine adds late ticks and states.
 MEAN_BOUND_M = 0.15
 MAX_BOUND_M = 0.40
