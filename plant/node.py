@@ -50,12 +50,13 @@ from plant.sim import Simulator
 from protocol import DecodeError, Keys, RejectReason, decode, encode
 from protocol.intake import Intake
 from protocol.messages import Command, PlantStatus, RejectCount, TickDone
+from protocol.publishers import plant_status_publisher, state_publisher, tick_publisher
+from protocol.query import ENCODING
 from protocol.receive import RejectCounters
 
 log = logging.getLogger("ftc-plant")
 _GONE, _BACK = "gone", "back"  # intake marks: a controller's liveliness token went, came
 
-MSGPACK = zenoh.Encoding("application/msgpack")
 QUERY_RING = 32  # fault queries buffered between two steps
 QUERIES_PER_STEP = 16
 # After a wake-up that found no new command, poll again this soon: the wake-up callback and
@@ -114,39 +115,18 @@ class PlantNode:
         self._controller_up = threading.Event()
         self._next_status = 0.0
         drop = zenoh.CongestionControl.DROP
-        self._state_pubs = {
-            r: session.declare_publisher(
-                keys.state(r),
-                encoding=MSGPACK,
-                congestion_control=drop,
-                priority=zenoh.Priority.REAL_TIME,
-            )
-            for r in sim.robots
-        }
+        self._state_pubs = {r: state_publisher(session, keys, r) for r in sim.robots}
         self._truth_pubs = {
             r: session.declare_publisher(
                 keys.truth(r),
-                encoding=MSGPACK,
+                encoding=ENCODING,
                 congestion_control=drop,
                 priority=zenoh.Priority.DATA_LOW,
             )
             for r in sim.robots
         }
-        self._status_pub = session.declare_publisher(
-            keys.plant_status, encoding=MSGPACK, congestion_control=drop
-        )
-        # Same priority as the states, so it reaches the controller after them; BLOCK, so the
-        # controller never waits for a barrier that congestion dropped.
-        self._tick_pub = (
-            session.declare_publisher(
-                keys.plant_tick,
-                encoding=MSGPACK,
-                congestion_control=zenoh.CongestionControl.BLOCK,
-                priority=zenoh.Priority.REAL_TIME,
-            )
-            if options.lockstep
-            else None
-        )
+        self._status_pub = plant_status_publisher(session, keys)
+        self._tick_pub = tick_publisher(session, keys) if options.lockstep else None
         # Every command key through one bounded front door, drained each step: newest wins (the
         # simulator keeps the newest per robot), a stalled step or a flood drops old commands
         # (counted) instead of blocking Zenoh, and every message is seen or counted.
@@ -238,7 +218,7 @@ class PlantNode:
                 if result.rejected is not None:
                     self._reject(result.rejected)
                 try:
-                    query.reply(self.keys.plant_fault, encode(result.reply), encoding=MSGPACK)
+                    query.reply(self.keys.plant_fault, encode(result.reply), encoding=ENCODING)
                 except zenoh.ZError:
                     pass  # the querier went away; nothing to answer
 

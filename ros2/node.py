@@ -43,6 +43,8 @@ from plant.actuator import DriveLimits, Motion
 from plant.faults import FaultBook
 from protocol import DecodeError, Keys, RejectReason, decode, encode
 from protocol.messages import Command, PlantStatus, RejectCount, RobotState, Status, TickDone
+from protocol.publishers import plant_status_publisher, state_publisher, tick_publisher
+from protocol.query import ENCODING
 from protocol.receive import RejectCounters
 from ros2.attachment import Attachment, gid_of
 from ros2.bridge import Drop, RobotBridge, Timing
@@ -53,7 +55,6 @@ from ros2.names import Distro, KeyForm, MsgType, Node, Qos
 from ros2.robots import RobotEntry
 
 log = logging.getLogger("ftc-ros2")
-MSGPACK = zenoh.Encoding("application/msgpack")
 QUERY_RING = 32
 INBOX_LEN = 4096  # odometry samples queued between two loop turns (oldest dropped beyond)
 STATUS_PERIOD_S = 0.5
@@ -156,12 +157,7 @@ class Ros2Node:
                 RobotBridge(entry, self.session_id, self.timing, self.faults, rng, options.limits),
                 cmd_key,
                 session.declare_publisher(cmd_key, congestion_control=drop),
-                session.declare_publisher(
-                    keys.state(entry.id),
-                    encoding=MSGPACK,
-                    congestion_control=drop,
-                    priority=zenoh.Priority.REAL_TIME,
-                ),
+                state_publisher(session, keys, entry.id),
                 gid_of(pub_token),
             )
             self._robots[entry.id] = robot
@@ -181,22 +177,11 @@ class Ros2Node:
         self._queries = session.declare_queryable(
             keys.plant_fault, zenoh.handlers.RingChannel(QUERY_RING)
         )
-        self._status_pub = session.declare_publisher(
-            keys.plant_status, encoding=MSGPACK, congestion_control=drop
-        )
+        self._status_pub = plant_status_publisher(session, keys)
         self._controller = session.declare_subscriber(
             keys.controller_status, zenoh.handlers.RingChannel(1)
         )
-        self._tick_pub = (
-            session.declare_publisher(
-                keys.plant_tick,
-                encoding=MSGPACK,
-                congestion_control=zenoh.CongestionControl.BLOCK,
-                priority=zenoh.Priority.REAL_TIME,
-            )
-            if options.rounds
-            else None
-        )
+        self._tick_pub = tick_publisher(session, keys) if options.rounds else None
         # tick -> (robots whose state of that tick went out, first state's arrival ns, its t)
         self._rounds: dict[int, tuple[list[str], int, float]] = {}
         self._announced = -1
@@ -310,7 +295,7 @@ class Ros2Node:
                 if result.rejected is not None:
                     self.rejected.count(result.rejected)
                 try:
-                    query.reply(self.keys.plant_fault, encode(result.reply), encoding=MSGPACK)
+                    query.reply(self.keys.plant_fault, encode(result.reply), encoding=ENCODING)
                 except zenoh.ZError:
                     pass  # the querier went away
 

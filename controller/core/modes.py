@@ -174,8 +174,8 @@ def _faulty(m: Mode) -> tuple[Transition, ...]:
             *_CLEAR,
         ),
     ]
+    what = "estimate converged" if m is Mode.DETECTED else "γ̂ or y_target changed and"
     if m is not Mode.SATURATED:
-        what = "estimate converged" if m is Mode.DETECTED else "γ̂ or y_target changed and"
         rows.append(
             _row(
                 m,
@@ -188,7 +188,6 @@ def _faulty(m: Mode) -> tuple[Transition, ...]:
             )
         )
     if m is not Mode.COMPENSATED:
-        what = "estimate converged" if m is Mode.DETECTED else "γ̂ or y_target changed and"
         rows.append(
             _row(
                 m,

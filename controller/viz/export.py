@@ -17,7 +17,6 @@ nothing of Zenoh.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -29,7 +28,7 @@ from controller.service.setup import CoreSetup
 from controller.viz.channels import FleetChannels
 from controller.viz.documents import StatusDocuments, faults_document
 from controller.viz.frame import in_force
-from controller.viz.ticks import CHUNK_BYTES, ExportError, ExportSummary, tick_views
+from controller.viz.ticks import CHUNK_BYTES, ExportSummary, finish, partial_of, tick_views
 from protocol.messages import ActiveFault
 
 
@@ -43,7 +42,7 @@ def export(recording: Path, out: Path, faults: Sequence[ActiveFault] = ()) -> Ex
     """Write `out` from `recording`. Raises RecordingError (not a recording), DamagedRecording,
     ConfigError (its setup cannot be rebuilt), OSError, ExportError. Writes to a temporary file
     beside `out` and renames it, so a failed export leaves no half-written file."""
-    partial = out.with_name(f".{out.name}.partial")
+    partial = partial_of(out)
     with Recording(recording) as rec:
         setup = CoreSetup.from_plain(rec.setup)
         robots = setup.formation.robots
@@ -86,8 +85,5 @@ def export(recording: Path, out: Path, faults: Sequence[ActiveFault] = ()) -> Ex
             partial.unlink(missing_ok=True)
             raise
         torn = rec.torn_bytes
-    if ticks == 0:
-        partial.unlink(missing_ok=True)
-        raise ExportError(f"{recording}: the recording holds no ticks")
-    os.replace(partial, out)
+    finish(partial, out, recording, ticks)
     return ExportSummary(ticks, frames, events, fault_updates, torn, out.stat().st_size)

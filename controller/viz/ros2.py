@@ -18,7 +18,6 @@ Foxglove or Zenoh.
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +28,7 @@ from controller.service.recorder import Recording
 from controller.service.setup import CoreSetup
 from controller.viz.documents import StatusDocuments, dumps, event_text
 from controller.viz.frame import Frame
-from controller.viz.ticks import CHUNK_BYTES, ExportError, ExportSummary, tick_views
+from controller.viz.ticks import CHUNK_BYTES, ExportSummary, finish, partial_of, tick_views
 from controller.viz.topics import TOPIC_EVENTS, TOPIC_STATUS, TOPIC_TF, WORLD, desired_frame
 
 _SEP = "=" * 80 + "\n"
@@ -131,7 +130,7 @@ def odometry(frame: Frame, robot: str) -> dict[str, Any]:
 
 def export_ros2(recording: Path, out: Path) -> ExportSummary:
     """Write `out` from `recording`; raises like `export.export`."""
-    partial = out.with_name(f".{out.name}.partial")
+    partial = partial_of(out)
     with Recording(recording) as rec:
         setup = CoreSetup.from_plain(rec.setup)
         robots = setup.formation.robots
@@ -178,8 +177,5 @@ def export_ros2(recording: Path, out: Path) -> ExportSummary:
                 partial.unlink(missing_ok=True)
                 raise
         torn = rec.torn_bytes
-    if ticks == 0:
-        partial.unlink(missing_ok=True)
-        raise ExportError(f"{recording}: the recording holds no ticks")
-    os.replace(partial, out)
+    finish(partial, out, recording, ticks)
     return ExportSummary(ticks, frames, events, 0, torn, out.stat().st_size)

@@ -12,6 +12,7 @@ Knows nothing of Foxglove, Zenoh or MCAP; reads no clock.
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,6 +42,19 @@ class ExportSummary:
     fault_updates: int
     torn_bytes: int  # bytes of a torn last record, not exported (the run was killed mid-write)
     size_bytes: int
+
+
+def partial_of(out: Path) -> Path:
+    """Where an export is written until it is complete, so that `out` is never half a file."""
+    return out.with_name(f".{out.name}.partial")
+
+
+def finish(partial: Path, out: Path, recording: Path, ticks: int) -> None:
+    """Put a complete export in place of `out`; drop it when the recording held no ticks."""
+    if ticks == 0:
+        partial.unlink(missing_ok=True)
+        raise ExportError(f"{recording}: the recording holds no ticks")
+    os.replace(partial, out)
 
 
 def load_faults(path: Path) -> tuple[ActiveFault, ...]:

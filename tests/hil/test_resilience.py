@@ -101,7 +101,10 @@ def test_controller_killed_the_plant_stops_every_robot_and_a_new_controller_take
     rig.start_controller()
     taken = wait_status(
         rig,
-        lambda s: s.session != before.session and all_in(s, Mode.NOMINAL),
+        # NOMINAL alone is every robot's mode before the first state: wait for the plant too.
+        lambda s: (
+            s.session != before.session and s.plant_session is not None and all_in(s, Mode.NOMINAL)
+        ),
         20.0,
         "the new controller in charge",
     )
