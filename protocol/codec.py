@@ -9,6 +9,12 @@ Cost is bounded before anything is built: a payload over its type's size limit i
 its length alone (the robot streams, 100 Hz per robot, are small: `STREAM_MAX_BYTES`), a top
 level that is not a map from its first byte, and the envelope (`v`, `type`, and the type the
 caller expects) is checked before the fields are decoded.
+
+Two decoders, one verdict: every payload first meets the fast path of `protocol.compiled` (one
+generated function per type, near `msgpack.unpackb`'s own speed), which accepts or passes; what
+it does not accept goes to the reference decoder here, which accepts it or raises `DecodeError`
+with the reason and field. Refusals therefore keep exactly the reference's reasons and counts.
+Encoding uses the generated encoders (same maps, same bytes as `to_wire`).
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from typing import Any, TypeVar, cast
 
 import msgpack
 
+from protocol import compiled
 from protocol.errors import DecodeError, InvalidMessage, RejectReason
 from protocol.messages import MESSAGE_TYPES, Message
 
@@ -249,14 +256,33 @@ def to_wire(msg: Message) -> dict[str, object]:
     return {"v": PROTOCOL_VERSION, "type": msg.TYPE, **body}
 
 
+def _envelope(cls: type[Message]) -> tuple[tuple[str, object], ...]:
+    return (("v", PROTOCOL_VERSION), ("type", cls.TYPE))
+
+
+# Generated once per type (protocol.compiled): the encoder of its whole wire map, envelope first
+# as in `to_wire`, and the fast decoder, which checks the envelope too.
+_WIRE_ENCODERS = {cls: compiled.encoder(cls, _envelope(cls)) for cls in MESSAGE_TYPES}
+_FAST_DECODERS = {cls: compiled.decoder(cls, _envelope(cls)) for cls in MESSAGE_TYPES}
+_FAST_BY_NAME = {cls.TYPE: _FAST_DECODERS[cls] for cls in MESSAGE_TYPES}
+_packb = msgpack.packb
+_unpackb = msgpack.unpackb
+
+
 def encode(msg: Message) -> bytes:
     """Serialise one message. Never fails for a constructed message (they are valid by type)."""
-    return cast(bytes, msgpack.packb(to_wire(msg), use_bin_type=True))
+    return cast(bytes, _packb(_WIRE_ENCODERS[type(msg)](msg), use_bin_type=True))
 
 
 def max_bytes(cls: type[Message] | None) -> int:
     """The largest payload a receiver expecting `cls` accepts (None: any type)."""
     return STREAM_MAX_BYTES if cls is not None and cls.TYPE in _STREAM_TYPES else MAX_PAYLOAD_BYTES
+
+
+# Per expected type: its size limit and fast decoder, looked up once per payload.
+_FAST_PLANS: dict[type[Any], tuple[int, Callable[[Any], Any]]] = {
+    cls: (max_bytes(cls), _FAST_DECODERS[cls]) for cls in MESSAGE_TYPES
+}
 
 
 def _unpack(data: bytes | bytearray | memoryview, limit: int) -> dict[str, object]:
@@ -283,11 +309,14 @@ def _unpack(data: bytes | bytearray | memoryview, limit: int) -> dict[str, objec
     return cast(dict[str, object], obj)
 
 
-def _decode(
-    data: bytes | bytearray | memoryview,
-    expect: type[Message] | None,
-    robots: Collection[str] | None,
-) -> Message:
+def _check_robot(msg: Message, robots: Collection[str]) -> None:
+    robot = getattr(msg, "robot", None)
+    if isinstance(robot, str) and robot not in robots:
+        raise DecodeError(RejectReason.UNKNOWN_ROBOT, f"{robot!r} is not known here", "robot")
+
+
+def _reference(data: bytes | bytearray | memoryview, expect: type[Message] | None) -> Message:
+    """The reference decoder: the message, or DecodeError with the reason and field."""
     obj = _unpack(data, max_bytes(expect))
     type_name = obj.get("type")
     if not isinstance(type_name, str):
@@ -299,12 +328,7 @@ def _decode(
         raise DecodeError(
             RejectReason.UNEXPECTED_TYPE, f"expected {expect.TYPE}, got {type_name}", "type"
         )
-    msg = cast(Message, _decoder_for(cls)(obj, ""))
-    if robots is not None:
-        robot = getattr(msg, "robot", None)
-        if isinstance(robot, str) and robot not in robots:
-            raise DecodeError(RejectReason.UNKNOWN_ROBOT, f"{robot!r} is not known here", "robot")
-    return msg
+    return cast(Message, _decoder_for(cls)(obj, ""))
 
 
 def decode_any(
@@ -315,7 +339,18 @@ def decode_any(
     `robots`, when given, is the set of known robot ids: a message whose `robot` field names
     another robot is refused with `RejectReason.UNKNOWN_ROBOT`.
     """
-    return _decode(data, None, robots)
+    msg: Message | None = None
+    if data and data[0] in _MAP_MARKERS and len(data) <= MAX_PAYLOAD_BYTES:
+        try:  # the fast path (see the module docstring); arrays as tuples, for protocol.compiled
+            obj = _unpackb(data, raw=False, strict_map_key=False, use_list=False)
+            msg = _FAST_BY_NAME[obj["type"]](obj)
+        except Exception:  # any doubt at all: the reference decoder names the reason
+            msg = None
+    if msg is None:
+        msg = _reference(data, None)
+    if robots is not None:
+        _check_robot(msg, robots)
+    return msg
 
 
 def decode(
@@ -328,4 +363,15 @@ def decode(
 
     A payload over `max_bytes(expect)` is refused unread, and one of another type before its
     fields are decoded."""
-    return cast(M, _decode(data, cast(type[Message], expect), robots))
+    limit, fast = _FAST_PLANS[expect]
+    msg: M | None = None
+    if data and data[0] in _MAP_MARKERS and len(data) <= limit:
+        try:  # as in decode_any; the fast decoder of `expect` checks the envelope itself
+            msg = fast(_unpackb(data, raw=False, strict_map_key=False, use_list=False))
+        except Exception:
+            msg = None
+    if msg is None:
+        msg = cast(M, _reference(data, cast(type[Message], expect)))
+    if robots is not None:
+        _check_robot(msg, robots)
+    return msg

@@ -35,6 +35,11 @@ def _str_problem(name: str) -> str | None:
     return None
 
 
+# For callers that already know they hold a str (the messages' fast checks): no type test, and
+# a cache hit is one C call.
+str_name_problem = _str_problem
+
+
 def check_name(name: str, what: str = "name") -> str:
     """Return `name` unchanged, or raise ValueError saying why it cannot be a key chunk."""
     problem = name_problem(name)

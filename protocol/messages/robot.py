@@ -1,6 +1,12 @@
 """Messages between a robot (or the plant standing in for it) and the controller.
 
 Pure data: no I/O, no encoding. Every instance is valid, because construction validates.
+
+The types here carry the robot streams (100 Hz per robot, decoded and built on every tick), so
+each `__post_init__` first tests all its rules in one expression and calls the `_checks`
+functions, which name the field and reason, only when that test fails: the same rules, with
+one function call in the common case instead of one per field. Keep the two halves in step
+(tests/protocol/test_codec_fast.py refuses every field out of range, one at a time).
 """
 
 from __future__ import annotations
@@ -9,7 +15,17 @@ import enum
 from dataclasses import dataclass
 from typing import ClassVar
 
+from protocol.ids import str_name_problem
 from protocol.messages import _checks as check
+from protocol.messages._checks import (
+    ANGLE_LIMIT_RAD,
+    INT64_MAX,
+    POSITION_LIMIT_M,
+    SPEED_LIMIT_MPS,
+    TIME_LIMIT_S,
+    TURN_RATE_LIMIT_RADPS,
+    UINT64_MAX,
+)
 
 
 class StateFlag(enum.IntFlag):
@@ -28,6 +44,13 @@ class Pose:
     theta: float
 
     def __post_init__(self) -> None:
+        # Chained comparisons are False for nan, so nan and +-inf take the slow path.
+        if (
+            -POSITION_LIMIT_M <= self.x <= POSITION_LIMIT_M
+            and -POSITION_LIMIT_M <= self.y <= POSITION_LIMIT_M
+            and -ANGLE_LIMIT_RAD <= self.theta <= ANGLE_LIMIT_RAD
+        ):
+            return
         check.finite("x", self.x, -check.POSITION_LIMIT_M, check.POSITION_LIMIT_M)
         check.finite("y", self.y, -check.POSITION_LIMIT_M, check.POSITION_LIMIT_M)
         check.finite("theta", self.theta, -check.ANGLE_LIMIT_RAD, check.ANGLE_LIMIT_RAD)
@@ -41,6 +64,11 @@ class Twist:
     w: float
 
     def __post_init__(self) -> None:
+        if (
+            -SPEED_LIMIT_MPS <= self.v <= SPEED_LIMIT_MPS
+            and -TURN_RATE_LIMIT_RADPS <= self.w <= TURN_RATE_LIMIT_RADPS
+        ):
+            return
         check.finite("v", self.v, -check.SPEED_LIMIT_MPS, check.SPEED_LIMIT_MPS)
         check.finite("w", self.w, -check.TURN_RATE_LIMIT_RADPS, check.TURN_RATE_LIMIT_RADPS)
 
@@ -62,6 +90,17 @@ class RobotState:
     flags: int = 0  # StateFlag bits
 
     def __post_init__(self) -> None:
+        if (
+            type(self.robot) is str
+            and str_name_problem(self.robot) is None
+            and 0 <= self.session <= UINT64_MAX
+            and 0 <= self.seq <= INT64_MAX
+            and 0 <= self.tick <= INT64_MAX
+            and 0.0 <= self.t <= TIME_LIMIT_S
+            and -1 <= self.cmd_seq <= INT64_MAX
+            and 0 <= self.flags <= UINT64_MAX
+        ):
+            return
         check.name("robot", self.robot)
         check.integer("session", self.session, 0, check.UINT64_MAX)
         check.integer("seq", self.seq, 0, check.INT64_MAX)
@@ -90,6 +129,14 @@ class Command:
     twist: Twist
 
     def __post_init__(self) -> None:
+        if (
+            type(self.robot) is str
+            and str_name_problem(self.robot) is None
+            and 0 <= self.session <= UINT64_MAX
+            and 0 <= self.seq <= INT64_MAX
+            and -1 <= self.tick <= INT64_MAX
+        ):
+            return
         check.name("robot", self.robot)
         check.integer("session", self.session, 0, check.UINT64_MAX)
         check.integer("seq", self.seq, 0, check.INT64_MAX)
@@ -110,6 +157,14 @@ class RobotTruth:
     twist: Twist
 
     def __post_init__(self) -> None:
+        if (
+            type(self.robot) is str
+            and str_name_problem(self.robot) is None
+            and 0 <= self.session <= UINT64_MAX
+            and 0 <= self.tick <= INT64_MAX
+            and 0.0 <= self.t <= TIME_LIMIT_S
+        ):
+            return
         check.name("robot", self.robot)
         check.integer("session", self.session, 0, check.UINT64_MAX)
         check.integer("tick", self.tick, 0, check.INT64_MAX)
@@ -133,6 +188,14 @@ class TickDone:
     robots: tuple[str, ...]  # the robots whose state of this tick was published
 
     def __post_init__(self) -> None:
+        if (
+            0 <= self.session <= UINT64_MAX
+            and 0 <= self.tick <= INT64_MAX
+            and 0.0 <= self.t <= TIME_LIMIT_S
+            and all(type(r) is str and str_name_problem(r) is None for r in self.robots)
+            and len(set(self.robots)) == len(self.robots)
+        ):
+            return
         check.integer("session", self.session, 0, check.UINT64_MAX)
         check.integer("tick", self.tick, 0, check.INT64_MAX)
         check.finite("t", self.t, 0.0, check.TIME_LIMIT_S)

@@ -1,0 +1,270 @@
+"""The codec's fast path: one decoder and one encoder per message type, generated once.
+
+`protocol.codec` keeps the reference decoder (a tree of small per-type closures that names the
+reason and field of every refusal). Walking that tree costs ~10 µs per RobotState, against
+~1.5 µs for `msgpack.unpackb` of the same bytes, and every message of the robot streams takes it,
+100 Hz per robot. This module writes, from each dataclass's annotations, one flat Python
+function per type, compiled once (as `dataclasses` writes `__init__`): every field is read by
+name, its type checked with `type(x) is T`, floats checked finite, nested maps decoded by the
+nested type's function, and the instance built without calling `__init__` (below). Then the
+type's own `__post_init__` runs: the value rules stay in the message classes, in one place.
+
+A fast decoder only says yes or "not me": on any doubt (a missing key, another type, a value
+rule, a key that is not a string) it raises, and the codec asks the reference decoder, which
+accepts or refuses with the exact reason and field. So the reasons and counts of refusals are
+the reference's by construction, and the fast path is right when it accepts exactly what the
+reference accepts, with equal results: `tests/protocol/test_codec_fast.py` checks both on
+generated, corrupted and truncated messages.
+
+Building without `__init__`: a frozen dataclass's `__init__` assigns through
+`object.__setattr__`, one call per field. The decoder instead fills a plain slotted twin of the
+class (same `__slots__`, so the same memory layout), then sets its `__class__` to the message
+class, which Python allows exactly for identical layouts (checked once, when generated). The
+result is an ordinary frozen instance: same type, equality, hash, repr, and assignment raises.
+
+Arrays: the caller unpacks with `use_list=False` (and `strict_map_key=False`: the decoders check
+keys themselves), so a `tuple[...]` field arrives as the
+tuple the dataclass holds and is checked, not copied.
+
+This module does not know Zenoh, the payload limits, protocol versions or rejection reasons.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import types
+import typing
+from collections.abc import Callable
+from typing import Any
+
+
+class NotFast(Exception):
+    """The fast decoder cannot accept this input; the reference decoder decides why."""
+
+
+_Fn = Callable[[Any], Any]
+
+
+class _Writer:
+    """Source text and namespace of the generated functions, one per dataclass and array type."""
+
+    def __init__(self) -> None:
+        self.namespace: dict[str, object] = {
+            "NotFast": NotFast,
+            "_float": float,
+            "_int": int,
+            "_str": str,
+            "_bool": bool,
+            "_tuple": tuple,
+            "_dict": dict,
+            "_none": type(None),
+            "_keys_are_str": _keys_are_str,
+        }
+        self.names: dict[object, str] = {}
+        self.chunks: list[str] = []
+        self.source: list[str] = []  # everything compiled so far, for reading (`source()`)
+        self._counter = 0
+
+    def constant(self, value: object, stem: str) -> str:
+        self._counter += 1
+        name = f"_{stem}{self._counter}"
+        self.namespace[name] = value
+        return name
+
+    # ---- decoding ------------------------------------------------------------------------
+
+    def check(self, hint: object, var: str, indent: str) -> list[str]:
+        """Lines that check (and convert, for int -> float) the value in local `var`."""
+        args = typing.get_args(hint)
+        if hint is bool:
+            return [f"{indent}if type({var}) is not _bool: raise NotFast"]
+        if hint is int:
+            return [f"{indent}if type({var}) is not _int: raise NotFast"]
+        if hint is str:
+            return [f"{indent}if type({var}) is not _str: raise NotFast"]
+        if hint is float:
+            # Integers are accepted for floats (as in the reference); `x - x` is 0.0 only for
+            # finite x (inf - inf and nan - nan are nan).
+            return [
+                f"{indent}if type({var}) is not _float:",
+                f"{indent}    if type({var}) is not _int: raise NotFast",
+                f"{indent}    {var} = _float({var})",
+                f"{indent}if {var} - {var} != 0.0: raise NotFast",
+            ]
+        if isinstance(hint, type) and issubclass(hint, enum.Enum):
+            members = self.constant({m.value: m for m in hint}, "members")
+            return [
+                f"{indent}if type({var}) is not _str: raise NotFast",
+                f"{indent}{var} = {members}[{var}]",
+            ]
+        if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+            return self.build(hint, var, var, indent, f"{var}_")
+        if isinstance(hint, types.UnionType) and len(args) == 2 and type(None) in args:
+            inner = next(a for a in args if a is not type(None))
+            return [f"{indent}if {var} is not None:", *self.check(inner, var, indent + "    ")]
+        if typing.get_origin(hint) is tuple and len(args) == 2 and args[1] is Ellipsis:
+            return [f"{indent}{var} = {self.array(args[0])}({var})"]
+        raise TypeError(f"codec cannot handle the annotation {hint!r}")  # pragma: no cover
+
+    def array(self, item: object) -> str:
+        key = ("array", item)
+        if key in self.names:
+            return self.names[key]
+        name = self.names[key] = f"_array{len(self.names)}"
+        lines = [f"def {name}(a):", "    if type(a) is not _tuple: raise NotFast"]
+        body = self.check(item, "x", "        ")
+        if item in (bool, int, str):  # checked in place: the tuple is the value
+            lines += ["    for x in a:", *body, "    return a"]
+        else:
+            lines += ["    out = []", "    for x in a:", *body, "        out.append(x)"]
+            lines += ["    return _tuple(out)"]
+        self.chunks.append("\n".join(lines))
+        return name
+
+    def decoder(self, cls: type[Any], head: tuple[tuple[str, object], ...] = ()) -> str:
+        key = ("decode", cls, head)
+        if key in self.names:
+            return self.names[key]
+        name = self.names[key] = f"_decode{len(self.names)}_{cls.__name__}"
+        lines = [f"def {name}(m):"]
+        for k, value in head:  # the envelope: exact type and value
+            want, want_type = self.constant(value, "head"), self.constant(type(value), "type")
+            lines.append(f"    h = m[{k!r}]")
+            lines.append(f"    if type(h) is not {want_type} or h != {want}: raise NotFast")
+        lines += self.build(cls, "m", "o", "    ", "", len(head))
+        lines.append("    return o")
+        self.chunks.append("\n".join(lines))
+        return name
+
+    def build(
+        self, cls: type[Any], src: str, out: str, indent: str, tag: str, extra: int = 0
+    ) -> list[str]:
+        """Lines that decode the map in local `src` into an instance of `cls` in local `out`.
+
+        Nested dataclasses are written inline (no call per nested map); `tag` keeps their
+        locals apart. `extra` is the number of envelope keys the map also holds."""
+        hints = typing.get_type_hints(cls)
+        fields = dataclasses.fields(cls)
+        seen = f"{tag}seen"
+        lines = [f"{indent}if type({src}) is not _dict: raise NotFast"]
+        required = sum(1 for f in fields if _default(f) is dataclasses.MISSING)
+        lines.append(f"{indent}{seen} = {required + extra}")
+        names = [f"{tag}f{i}" for i in range(len(fields))]
+        for f, var in zip(fields, names, strict=True):
+            default = _default(f)
+            if default is dataclasses.MISSING:  # KeyError when missing: ask the reference
+                lines.append(f"{indent}{var} = {src}[{f.name!r}]")
+                lines += self.check(hints[f.name], var, indent)
+            else:
+                absent = self.constant(object(), "absent")
+                lines += [
+                    f"{indent}{var} = {src}.get({f.name!r}, {absent})",
+                    f"{indent}if {var} is {absent}:",
+                    f"{indent}    {var} = {self.constant(default, 'default')}",
+                    f"{indent}else:",
+                    f"{indent}    {seen} += 1",
+                    *self.check(hints[f.name], var, indent + "    "),
+                ]
+        # Keys other than the fields are ignored (forward compatibility), but must be strings
+        # like every key; when every key is a field's, no scan is needed.
+        lines.append(f"{indent}if len({src}) != {seen} and not _keys_are_str({src}): raise NotFast")
+        lines.append(f"{indent}{out} = {self.constant(_twin_of(cls), 'twin')}()")
+        lines += [f"{indent}{out}.{f.name} = {var}" for f, var in zip(fields, names, strict=True)]
+        lines.append(f"{indent}{out}.__class__ = {self.constant(cls, 'cls')}")
+        post_init = getattr(cls, "__post_init__", None)
+        if post_init is not None:
+            lines.append(f"{indent}{self.constant(post_init, 'post_init')}({out})")
+        return lines
+
+    # ---- encoding ------------------------------------------------------------------------
+
+    def plain(self, hint: object, expr: str) -> str:
+        """An expression turning `expr` (of type `hint`) into plain msgpack-able values."""
+        args = typing.get_args(hint)
+        if hint in (bool, int, float, str):
+            return expr
+        if isinstance(hint, type) and issubclass(hint, enum.Enum):
+            return f"{expr}.value"
+        if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+            return f"{self.encoder(hint)}({expr})"
+        if isinstance(hint, types.UnionType) and len(args) == 2 and type(None) in args:
+            inner = next(a for a in args if a is not type(None))
+            inner_expr = self.plain(inner, "x")
+            if inner_expr == "x":
+                return expr
+            return f"(None if (x := {expr}) is None else {inner_expr})"
+        if typing.get_origin(hint) is tuple and len(args) == 2 and args[1] is Ellipsis:
+            item = self.plain(args[0], "y")
+            return expr if item == "y" else f"[{item} for y in {expr}]"
+        raise TypeError(f"codec cannot handle the annotation {hint!r}")  # pragma: no cover
+
+    def encoder(self, cls: type[Any], head: tuple[tuple[str, object], ...] = ()) -> str:
+        key = ("encode", cls, head)
+        if key in self.names:
+            return self.names[key]
+        name = self.names[key] = f"_encode{len(self.names)}_{cls.__name__}"
+        hints = typing.get_type_hints(cls)
+        items = [f"{k!r}: {self.constant(v, 'head')}" for k, v in head]
+        items += [f"{f.name!r}: {self.plain(hints[f.name], 'o.' + f.name)}" for f in _fields(cls)]
+        self.chunks.append(f"def {name}(o):\n    return {{{', '.join(items)}}}")
+        return name
+
+    def compile(self) -> None:
+        text = "\n\n".join(self.chunks)
+        exec(text, self.namespace)  # our own source, written above from the annotations
+        self.source.append(text)
+        self.chunks = []
+
+
+def _fields(cls: type[Any]) -> tuple[dataclasses.Field[Any], ...]:
+    return dataclasses.fields(cls)
+
+
+def _default(f: dataclasses.Field[Any]) -> object:
+    if f.default_factory is not dataclasses.MISSING:  # pragma: no cover - none in protocol v1
+        raise TypeError(f"codec cannot handle the default factory of {f.name}")
+    return f.default
+
+
+def _keys_are_str(m: dict[object, object]) -> bool:
+    return all(type(k) is str for k in m)
+
+
+def _twin_of(cls: type[Any]) -> type:
+    """A plain class with `cls`'s slots; its instances may become instances of `cls`."""
+    slots = cls.__dict__.get("__slots__")
+    if slots is None:  # pragma: no cover - every message dataclass has slots=True
+        raise TypeError(f"{cls.__name__} needs slots=True for the fast decoder")
+    twin = type(f"_{cls.__name__}Twin", (), {"__slots__": tuple(slots)})
+    probe = twin()
+    probe.__class__ = cls  # raises TypeError now, at import, if the layouts ever differ
+    return twin
+
+
+_WRITER = _Writer()
+
+
+def decoder(cls: type[Any], head: tuple[tuple[str, object], ...] = ()) -> _Fn:
+    """The fast decoder of dataclass `cls`: `f(unpacked)` returns an instance or raises (NotFast,
+    KeyError, InvalidMessage, ...), and then the caller asks the reference decoder. `head` are
+    keys that must hold exactly these values (a message's envelope)."""
+    name = _WRITER.decoder(cls, head)
+    _WRITER.compile()
+    return typing.cast(_Fn, _WRITER.namespace[name])
+
+
+def encoder(cls: type[Any], head: tuple[tuple[str, object], ...] = ()) -> _Fn:
+    """The function turning an instance of dataclass `cls` into its plain map: the `head` keys
+    and values first (a message's envelope), then every field in declaration order."""
+    name = _WRITER.encoder(cls, head)
+    _WRITER.compile()
+    return typing.cast(_Fn, _WRITER.namespace[name])
+
+
+def source() -> str:
+    """The Python source of every generated function (for reading and debugging)."""
+    return "\n\n".join(_WRITER.source)
+
+
+__all__ = ["NotFast", "decoder", "encoder", "source"]
