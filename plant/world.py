@@ -27,22 +27,20 @@ This module does not know commands, faults, limits, random numbers, Zenoh or the
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import pymunk
+from pymunk import _chipmunk as pymunk_chipmunk
 
 from plant.actuator import Motion
 from plant.scene import InitialPose, RobotSpec
 
-# pymunk objects route every attribute assignment through a Python-level __setattr__ (a typing
-# aid); the inner loop calls the property setters directly, which is the same assignment.
-_SET_VELOCITY: Callable[[pymunk.Body, tuple[float, float]], None] = vars(pymunk.Body)[
-    "velocity"
-].fset
-_SET_ANGULAR_VELOCITY: Callable[[pymunk.Body, float], None] = vars(pymunk.Body)[
-    "angular_velocity"
-].fset
+# The inner loop talks to Chipmunk through pymunk's own cffi bindings: pymunk's properties wrap
+# each C call in Python (a Vec2d per read, an assert per write, a typing __setattr__), which cost
+# more than the physics for a handful of robots. Same C functions, same arguments, same order:
+# the results are bit for bit those of the properties. See `World.advance` for `cpSpaceStep`.
+_cp = pymunk_chipmunk.lib
 
 COLLISION_SLOP_M = 1e-3  # Chipmunk's default (0.1) is tuned for pixels, not metres
 SOLVER_ITERATIONS = 10
@@ -128,6 +126,10 @@ class World:
             self._parts.append(self._add_robot(spec, pose))
         self._bodies = [p.body for p in self._parts]
         self._controls = [p.control for p in self._parts]
+        # Chipmunk handles (cpBody*, cpSpace*) of the same objects, for the inner loop.
+        self._body_ptrs = [b._body for b in self._bodies]
+        self._control_ptrs = [c._body for c in self._controls]
+        self._space_ptr = space._space
         self._kin: list[tuple[float, float, float, float, float, float]] = []
         self._states: list[BodyState | None] = []
         self._read()
@@ -156,25 +158,33 @@ class World:
         return self._parts[index]
 
     def _read(self) -> None:
+        get_position, get_velocity = _cp.cpBodyGetPosition, _cp.cpBodyGetVelocity
+        get_angle, get_angular_velocity = _cp.cpBodyGetAngle, _cp.cpBodyGetAngularVelocity
         kin = []
-        for body in self._bodies:
-            p = body.position
-            u = body.velocity
-            kin.append((p.x, p.y, body.angle, u.x, u.y, body.angular_velocity))
+        for body in self._body_ptrs:
+            p = get_position(body)
+            u = get_velocity(body)
+            kin.append((p.x, p.y, get_angle(body), u.x, u.y, get_angular_velocity(body)))
         self._kin = kin
         self._states = [None] * len(kin)
 
     def advance(self, motions: Sequence[Motion]) -> None:
-        """Run one control period with robot i delivering `motions[i]` throughout."""
+        """Run one control period with robot i delivering `motions[i]` throughout.
+
+        The first physics step goes through `pymunk.Space.step`, which also settles what Python
+        changed in the space since the last one (bodies added, queued removals, callbacks); the
+        other N - 1 call `cpSpaceStep` directly: between them nothing but velocities changes,
+        and the wrapper would do nothing else.
+        """
         dt = self.physics_dt_s
         period = self.period_s
         rest = 1.0 / ((self.substeps - 1) * dt)
         cos, sin = math.cos, math.sin
-        set_velocity, set_angular_velocity = _SET_VELOCITY, _SET_ANGULAR_VELOCITY
+        set_velocity, set_angular_velocity = _cp.cpBodySetVelocity, _cp.cpBodySetAngularVelocity
         halves: list[float] = []
         speeds: list[float] = []
         for control, motion, (_, _, th0, ux0, uy0, w0) in zip(
-            self._controls, motions, self._kin, strict=True
+            self._control_ptrs, motions, self._kin, strict=True
         ):
             w = motion.w_radps
             half = 0.5 * w * period
@@ -190,16 +200,18 @@ class World:
             set_angular_velocity(control, (w * period - w0 * dt) * rest)
             halves.append(half)
             speeds.append(speed)
-        step = self.space.step
-        for _ in range(self.substeps - 1):
-            step(dt)
+        self.space.step(dt)
+        space, space_step = self._space_ptr, _cp.cpSpaceStep
+        for _ in range(self.substeps - 2):
+            space_step(space, dt)
+        get_angle, get_angular_velocity = _cp.cpBodyGetAngle, _cp.cpBodyGetAngularVelocity
         for body, control, motion, half, speed in zip(
-            self._bodies, self._controls, motions, halves, speeds, strict=True
+            self._body_ptrs, self._control_ptrs, motions, halves, speeds, strict=True
         ):
-            heading = body.angle + body.angular_velocity * dt + half
+            heading = get_angle(body) + get_angular_velocity(body) * dt + half
             set_velocity(control, (speed * cos(heading), speed * sin(heading)))
             set_angular_velocity(control, motion.w_radps)
-        step(dt)
+        space_step(space, dt)
         self._read()
 
     def state(self, index: int) -> BodyState:
