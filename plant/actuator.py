@@ -81,19 +81,22 @@ class DriveLimits:
             r * (wheels.right_radps - wheels.left_radps) / self.track_m,
         )
 
-    def _peak_wheel(self, v_mps: float, w_radps: float) -> float:
-        """max(|w_R|, |w_L|) of a motion (or of a change of motion), rad/s."""
-        half = 0.5 * w_radps * self.track_m
-        return max(abs(v_mps + half), abs(v_mps - half)) / self.wheel_radius_m
+
+def _excess(v_mps: float, w_radps: float, cap_radps: float, limits: DriveLimits) -> float | None:
+    """None when max(|w_R|, |w_L|) of (v, w) (a motion or a change of motion) is within
+    `cap_radps` (with the relative margin), else the factor that brings it down to the cap."""
+    half = 0.5 * w_radps * limits.track_m
+    peak = max(abs(v_mps + half), abs(v_mps - half)) / limits.wheel_radius_m
+    if peak <= cap_radps * (1.0 + LIMIT_REL_TOL):
+        return None
+    return cap_radps / peak
 
 
 def saturate(motion: Motion, limits: DriveLimits) -> Motion:
     """Scale (v, w) so that no wheel exceeds its speed limit; the curvature is kept."""
-    peak = limits._peak_wheel(motion.v_mps, motion.w_radps)
-    cap = limits.wheel_speed_limit_radps
-    if peak <= cap * (1.0 + LIMIT_REL_TOL):
+    scale = _excess(motion.v_mps, motion.w_radps, limits.wheel_speed_limit_radps, limits)
+    if scale is None:
         return motion
-    scale = cap / peak
     return Motion(motion.v_mps * scale, motion.w_radps * scale)
 
 
@@ -107,10 +110,9 @@ def limit_change(
     """
     dv = target.v_mps - previous.v_mps
     dw = target.w_radps - previous.w_radps
-    peak = limits._peak_wheel(dv, dw)
-    if peak <= max_wheel_step_radps * (1.0 + LIMIT_REL_TOL):
+    scale = _excess(dv, dw, max_wheel_step_radps, limits)
+    if scale is None:
         return target
-    scale = max_wheel_step_radps / peak
     return Motion(previous.v_mps + dv * scale, previous.w_radps + dw * scale)
 
 
@@ -127,7 +129,20 @@ class DriveLimiter:
 
     def limit(self, target: Motion, *, braking: bool) -> Motion:
         """The motion the drive can deliver this step toward `target` (before any fault)."""
-        step = self._brake_step if braking else self._accel_step
-        limited = limit_change(saturate(target, self.limits), self.previous, step, self.limits)
+        # saturate, then limit_change, written out on floats: this runs per robot and step.
+        limits = self.limits
+        v, w = target.v_mps, target.w_radps
+        speed_scale = _excess(v, w, limits.wheel_speed_limit_radps, limits)
+        if speed_scale is not None:
+            v, w = v * speed_scale, w * speed_scale
+        previous = self.previous
+        dv, dw = v - previous.v_mps, w - previous.w_radps
+        scale = _excess(dv, dw, self._brake_step if braking else self._accel_step, limits)
+        if scale is not None:
+            limited = Motion(previous.v_mps + dv * scale, previous.w_radps + dw * scale)
+        elif speed_scale is None:
+            limited = target  # nothing limited it
+        else:
+            limited = Motion(v, w)
         self.previous = limited
         return limited

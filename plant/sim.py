@@ -36,6 +36,7 @@ from plant.fault_models import FaultedDrive, measure
 from plant.faults import FaultBook
 from plant.scene import Scene, place_robots
 from plant.world import World
+from protocol.compiled import constructor
 from protocol.errors import ConfigError, RejectReason
 from protocol.messages import (
     ActiveFault,
@@ -50,6 +51,12 @@ from protocol.messages import (
 from protocol.receive import Held, RejectCounters, StreamGate
 
 _TIMEOUT_EPS_S = 1e-9
+# `RobotState(...)` and friends without the frozen __init__'s setattr per field, validation
+# included: the plant builds one state per robot per tick (protocol.compiled).
+_state = constructor(RobotState)
+_truth = constructor(RobotTruth)
+_pose = constructor(Pose)
+_twist = constructor(Twist)
 
 
 class Simulator:
@@ -174,18 +181,23 @@ class Simulator:
         period = self.control_period_s
         timeout = self.cmd_timeout_s + _TIMEOUT_EPS_S
         held = self.faults.held
+        cmds, cmd_ticks, targets = self._cmd, self._cmd_tick, self._target
+        in_effect, flags = self._in_effect, self._flags
+        timed_out = int(StateFlag.CMD_TIMEOUT)
         motions: list[Motion] = []
-        for i, robot in enumerate(self.robots):
-            cmd = self._cmd[i]
-            if cmd is None or (k - self._cmd_tick[i]) * period > timeout:
-                limited = self._limiters[i].limit(STOP, braking=True)
-                self._in_effect[i] = -1
-                self._flags[i] = int(StateFlag.CMD_TIMEOUT)
+        for i, (robot, limiter, drive) in enumerate(
+            zip(self.robots, self._limiters, self._drives, strict=True)
+        ):
+            cmd = cmds[i]
+            if cmd is None or (k - cmd_ticks[i]) * period > timeout:
+                limited = limiter.limit(STOP, braking=True)
+                in_effect[i] = -1
+                flags[i] = timed_out
             else:
-                limited = self._limiters[i].limit(self._target[i], braking=False)
-                self._in_effect[i] = cmd.seq
-                self._flags[i] = 0
-            motions.append(self._drives[i].apply(limited, held(robot), k))
+                limited = limiter.limit(targets[i], braking=False)
+                in_effect[i] = cmd.seq
+                flags[i] = 0
+            motions.append(drive.apply(limited, held(robot), k))
         self._motions = tuple(motions)
         self.world.advance(motions)
         self.tick = k + 1
@@ -196,11 +208,14 @@ class Simulator:
         """Measure every robot at the current tick (this is where measurement draws happen)."""
         k = self.tick
         rng = self._rng
+        held = self.faults.held
         measured: list[tuple[float, float, float, bool]] = []
-        for i, robot in enumerate(self.robots):
-            self._seq[i] += 1
-            x, y, theta = self.world.pose(i)
-            faults = self.faults.held(robot)
+        seqs = self._seq
+        for i, (robot, (x, y, theta)) in enumerate(
+            zip(self.robots, self.world.poses(), strict=True)
+        ):
+            seqs[i] += 1
+            faults = held(robot)
             if faults:
                 m = measure(x, y, theta, faults, k, rng)
                 measured.append((m.x_m, m.y_m, m.theta_rad, m.dropped))
@@ -218,29 +233,30 @@ class Simulator:
         twist = self._twists[i]
         if twist is None:
             body = self.world.state(i)
-            twist = self._twists[i] = Twist(body.v_mps, body.w_radps)
+            twist = self._twists[i] = _twist(body.v_mps, body.w_radps)
         return twist
 
     def states(self) -> tuple[RobotState, ...]:
         """The measured states of the current tick, in scene order, dropped ones omitted."""
         if self._states is None:
-            t = self.t
+            t, tick, session = self.t, self.tick, self.session
+            seqs, in_effect, flags, twist = self._seq, self._in_effect, self._flags, self._twist
             out = []
             for i, robot in enumerate(self.robots):
                 x, y, theta, dropped = self._measured[i]
                 if dropped:
                     continue
                 out.append(
-                    RobotState(
+                    _state(
                         robot,
-                        self.session,
-                        self._seq[i],
-                        self.tick,
+                        session,
+                        seqs[i],
+                        tick,
                         t,
-                        Pose(x, y, theta),
-                        self._twist(i),
-                        self._in_effect[i],
-                        self._flags[i],
+                        _pose(x, y, theta),
+                        twist(i),
+                        in_effect[i],
+                        flags[i],
                     )
                 )
             self._states = tuple(out)
@@ -254,12 +270,12 @@ class Simulator:
             for i, robot in enumerate(self.robots):
                 body = self.world.state(i)
                 out.append(
-                    RobotTruth(
+                    _truth(
                         robot,
                         self.session,
                         self.tick,
                         t,
-                        Pose(body.x_m, body.y_m, body.theta_rad),
+                        _pose(body.x_m, body.y_m, body.theta_rad),
                         self._twist(i),
                     )
                 )

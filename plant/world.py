@@ -230,6 +230,10 @@ class World:
             cached = self._states[index] = BodyState(x, y, theta, v, w)
         return cached
 
+    def poses(self) -> list[tuple[float, float, float]]:
+        """Every chassis' pose now, in scene order."""
+        return [(x, y, theta) for x, y, theta, _, _, _ in self._kin]
+
     def pose(self, index: int) -> tuple[float, float, float]:
         x, y, theta, _, _, _ = self._kin[index]
         return x, y, theta

@@ -36,7 +36,9 @@ import enum
 import types
 import typing
 from collections.abc import Callable
-from typing import Any
+from typing import Any, TypeVar
+
+T = TypeVar("T")
 
 
 class NotFast(Exception):
@@ -177,6 +179,35 @@ class _Writer:
             lines.append(f"{indent}{self.constant(post_init, 'post_init')}({out})")
         return lines
 
+    # ---- building ------------------------------------------------------------------------
+
+    def constructor(self, cls: type[Any]) -> str:
+        key = ("construct", cls)
+        if key in self.names:
+            return self.names[key]
+        name = self.names[key] = f"_construct{len(self.names)}_{cls.__name__}"
+        fields = dataclasses.fields(cls)
+        params = []
+        for f in fields:
+            default = _default(f)
+            params.append(
+                f.name
+                if default is dataclasses.MISSING
+                else f"{f.name}={self.constant(default, 'd')}"
+            )
+        lines = [
+            f"def {name}({', '.join(params)}):",
+            f"    o = {self.constant(_twin_of(cls), 'twin')}()",
+        ]
+        lines += [f"    o.{f.name} = {f.name}" for f in fields]
+        lines.append(f"    o.__class__ = {self.constant(cls, 'cls')}")
+        post_init = getattr(cls, "__post_init__", None)
+        if post_init is not None:
+            lines.append(f"    {self.constant(post_init, 'post_init')}(o)")
+        lines.append("    return o")
+        self.chunks.append("\n".join(lines))
+        return name
+
     # ---- encoding ------------------------------------------------------------------------
 
     def plain(self, hint: object, expr: str) -> str:
@@ -254,6 +285,15 @@ def decoder(cls: type[Any], head: tuple[tuple[str, object], ...] = ()) -> _Fn:
     return typing.cast(_Fn, _WRITER.namespace[name])
 
 
+def constructor(cls: type[T]) -> Callable[..., T]:
+    """`cls(...)` for a frozen message dataclass, same arguments and same validation (its
+    `__post_init__` runs, raising InvalidMessage), built as the fast decoders build: for
+    producers of the robot streams (the plant builds one RobotState per robot per tick)."""
+    name = _WRITER.constructor(cls)
+    _WRITER.compile()
+    return typing.cast(Callable[..., T], _WRITER.namespace[name])
+
+
 def encoder(cls: type[Any], head: tuple[tuple[str, object], ...] = ()) -> _Fn:
     """The function turning an instance of dataclass `cls` into its plain map: the `head` keys
     and values first (a message's envelope), then every field in declaration order."""
@@ -267,4 +307,4 @@ def source() -> str:
     return "\n\n".join(_WRITER.source)
 
 
-__all__ = ["NotFast", "decoder", "encoder", "source"]
+__all__ = ["NotFast", "constructor", "decoder", "encoder", "source"]
