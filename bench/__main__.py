@@ -19,6 +19,7 @@ import time
 
 # name -> (arguments after `python`, the same shortened for --quick)
 BENCHES: dict[str, tuple[list[str], list[str]]] = {
+    "codec": (["-m", "bench.codec"], ["-m", "bench.codec", "--rounds", "5", "--number", "500"]),
     "scale": (["-m", "bench.scale"], ["-m", "bench.scale", "--ticks", "200"]),
     "plant_rtf": (["-m", "bench.plant_rtf"], ["-m", "bench.plant_rtf", "--seconds", "3"]),
     "latency": (["bench/latency.py"], ["bench/latency.py", "--ticks", "500"]),

@@ -11,6 +11,12 @@ controller runs here against `ftc-plant run --lockstep` in another process, over
 (states in, commands out). Reported per run: simulated seconds, wall seconds, real-time factor
 (simulated / wall), physics steps per second (space steps, each advancing every robot) and
 control steps per second. Wall time is the best of `--repeat` runs: the machine is shared.
+
+The anchor, measured in the same run: pymunk's own `space.step` on the same world (the bodies
+and joints the run ended with), as many steps as the run made, nothing else; `vs_pymunk` is
+the run's wall time over the anchor's (1.0 would mean the plant's Python costs nothing). The
+stand-in controller builds its commands with `protocol.compiled.constructor(Command)` (the same
+validated message, without the frozen __init__), so that its own cost weighs less on the plant's.
 """
 
 from __future__ import annotations
@@ -34,10 +40,12 @@ import zenoh
 from plant.scene import Scene, default_scene, numbered_scene
 from plant.sim import Simulator
 from protocol import Keys, decode, encode
+from protocol.compiled import constructor
 from protocol.messages import Command, RobotState, Twist
 from protocol.session import Role, ZenohSettings, open_session
 
 SESSION = 0xBE7C4
+_command = constructor(Command)
 
 
 def goals(robots: Sequence[str]) -> dict[str, tuple[float, float]]:
@@ -72,8 +80,11 @@ def scene_of(count: int) -> Scene:
     return default_scene() if count == 5 else numbered_scene(count)
 
 
-def in_process(count: int, seconds: float, rate_hz: float, physics_dt_s: float) -> float:
-    """Wall seconds to simulate `seconds` of plant time in lockstep, in this process."""
+def in_process(
+    count: int, seconds: float, rate_hz: float, physics_dt_s: float
+) -> tuple[float, float]:
+    """Wall seconds to simulate `seconds` of plant time in lockstep, in this process, and wall
+    seconds of the anchor (pymunk alone, the same number of steps on the same world)."""
     sim = Simulator(
         scene_of(count), seed=0, session=1, control_period_s=1 / rate_hz, physics_dt_s=physics_dt_s
     )
@@ -83,10 +94,16 @@ def in_process(count: int, seconds: float, rate_hz: float, physics_dt_s: float) 
     for seq in range(ticks):
         for state in sim.states():
             sim.command(
-                Command(state.robot, SESSION, seq, state.tick, law(state, targets[state.robot]))
+                _command(state.robot, SESSION, seq, state.tick, law(state, targets[state.robot]))
             )
         sim.step()
-    return time.perf_counter() - start
+    wall = time.perf_counter() - start
+    space, dt = sim.world.space, sim.physics_dt_s
+    steps = ticks * sim.world.substeps
+    start = time.perf_counter()
+    for _ in range(steps):
+        space.step(dt)
+    return wall, time.perf_counter() - start
 
 
 def _scene_file(count: int, folder: Path) -> Path:
@@ -161,7 +178,7 @@ def _drive(
             start = time.perf_counter()
         for state in states:
             pubs[state.robot].put(
-                encode(Command(state.robot, SESSION, tick, tick, law(state, targets[state.robot])))
+                encode(_command(state.robot, SESSION, tick, tick, law(state, targets[state.robot])))
             )
     token.undeclare()  # type: ignore[no-untyped-call]
     return time.perf_counter() - start
@@ -195,11 +212,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     runs = []
     for count in args.robots:
-        wall = min(
+        walls = [
             in_process(count, args.seconds, args.rate, args.physics_dt) for _ in range(args.repeat)
-        )
+        ]
+        wall, anchor = min(w for w, _ in walls), min(a for _, a in walls)
         runs.append(
-            {"mode": "in_process", **report(count, args.seconds, args.rate, args.physics_dt, wall)}
+            {
+                "mode": "in_process",
+                **report(count, args.seconds, args.rate, args.physics_dt, wall),
+                "pymunk_only_wall_s": round(anchor, 4),
+                "pymunk_only_real_time_factor": round(args.seconds / anchor, 1),
+                "vs_pymunk": round(wall / anchor, 2),
+            }
         )
         if args.wire:
             wall = min(

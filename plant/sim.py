@@ -232,8 +232,7 @@ class Simulator:
         """Robot i's measured velocity this tick (shared by its state and its truth)."""
         twist = self._twists[i]
         if twist is None:
-            body = self.world.state(i)
-            twist = self._twists[i] = _twist(body.v_mps, body.w_radps)
+            twist = self._twists[i] = _twist(*self.world.velocity(i))
         return twist
 
     def states(self) -> tuple[RobotState, ...]:

@@ -223,12 +223,16 @@ class World:
         """
         cached = self._states[index]
         if cached is None:
-            x, y, theta, ux, uy, w = self._kin[index]
-            half = 0.5 * w * self.period_s
-            heading = theta + half
-            v = (ux * math.cos(heading) + uy * math.sin(heading)) / sinc(half)
-            cached = self._states[index] = BodyState(x, y, theta, v, w)
+            x, y, theta, _, _, w = self._kin[index]
+            cached = self._states[index] = BodyState(x, y, theta, self.velocity(index)[0], w)
         return cached
+
+    def velocity(self, index: int) -> tuple[float, float]:
+        """(v, w) of `state(index)`, without building the state (once per robot and tick)."""
+        _, _, theta, ux, uy, w = self._kin[index]
+        half = 0.5 * w * self.period_s
+        heading = theta + half
+        return (ux * math.cos(heading) + uy * math.sin(heading)) / sinc(half), w
 
     def poses(self) -> list[tuple[float, float, float]]:
         """Every chassis' pose now, in scene order."""

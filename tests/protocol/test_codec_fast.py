@@ -14,7 +14,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from protocol import DecodeError, RejectReason, codec, compiled, decode, decode_any, encode
+from protocol import (
+    DecodeError,
+    InvalidMessage,
+    RejectReason,
+    codec,
+    compiled,
+    decode,
+    decode_any,
+    encode,
+)
 from protocol.codec import to_wire
 from protocol.messages import Command, Message, Pose, RobotState, RobotTruth, TickDone, Twist
 from tests import strategies as s
@@ -235,3 +244,19 @@ def test_generated_source_is_readable_python() -> None:
     source = compiled.source()
     assert "def _decode" in source and "def _encode" in source
     compile(source, "<generated>", "exec")
+
+
+def test_constructor_builds_and_validates_as_the_class_does() -> None:
+    make_state, make_pose = compiled.constructor(RobotState), compiled.constructor(Pose)
+    built = make_state("F1", 7, 3, 3, 0.03, make_pose(1.0, 2.0, 0.5), Twist(0.2, 0.1), 2, 1)
+    assert built == STATE and type(built) is RobotState and type(built.pose) is Pose
+    assert make_state("F1", 7, 3, 3, 0.03, STATE.pose, STATE.twist, 2).flags == 0  # the default
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        built.tick = 0  # type: ignore[misc]
+    for bad, field in [((math.nan, 0.0, 0.0), "x"), ((0.0, 2e6, 0.0), "y")]:
+        with pytest.raises(InvalidMessage) as info:
+            make_pose(*bad)
+        with pytest.raises(InvalidMessage) as same:
+            Pose(*bad)
+        assert (info.value.field, info.value.reason) == (same.value.field, same.value.reason)
+        assert info.value.field == field
