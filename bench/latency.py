@@ -8,6 +8,11 @@ plant, the time until the commands answering tick k have arrived from an `ftc-co
 --lockstep` subprocess (lockstep, so the controller ticks on arrival instead of on its own clock).
 Then, in the same run, a raw zenoh-python ping-pong between this process and an echo subprocess
 with the same payload size. Prints JSON with p50/p99 of both and their ratio (goal: <= 1.5).
+
+Where the round trip goes: the controller's own Status gives the compute time of its ticks
+(`core.step` and the publishing of the commands, p50/p99 over the run), and this process times
+encoding and publishing a tick's states and decoding its commands; what is left of the round
+trip beyond raw Zenoh's is the hand-off between threads and processes (`breakdown`).
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ import zenoh
 
 from protocol.codec import decode, encode
 from protocol.keys import Keys
-from protocol.messages import Command, Pose, RobotState, TickDone, Twist
+from protocol.messages import Command, Pose, RobotState, Status, TickDone, Twist
 from protocol.session import Role, ZenohSettings, open_session
 
 BIN = Path(sys.executable).parent
@@ -61,8 +66,9 @@ def summary(samples_s: list[float]) -> dict[str, float]:
 
 
 def ftc_round_trips(
-    z: zenoh.Session, keys: Keys, robots: tuple[str, ...], ticks: int
+    z: zenoh.Session, keys: Keys, robots: tuple[str, ...], ticks: int, local: dict[str, list[float]]
 ) -> list[float]:
+    """Round trips, s; `local` collects this side's own work per tick (publish, decode), s."""
     pubs = {r: z.declare_publisher(keys.state(r)) for r in robots}
     # A lockstep controller answers a tick once the plant says all its states are out.
     done_pub = z.declare_publisher(keys.plant_tick)
@@ -79,6 +85,8 @@ def ftc_round_trips(
             )
             pubs[r].put(encode(state))
         done_pub.put(encode(TickDone(session, k, t, robots)))
+        published = time.perf_counter()
+        decoding = 0.0
         answered: set[str] = set()
         deadline = sent + 1.0
         while len(answered) < len(robots) and time.perf_counter() < deadline:
@@ -86,12 +94,16 @@ def ftc_round_trips(
             if sample is None:
                 time.sleep(0.00005)
                 continue
+            before = time.perf_counter()
             cmd = decode(sample.payload.to_bytes(), Command)
+            decoding += time.perf_counter() - before
             if cmd.tick >= k:
                 answered.add(cmd.robot)
                 last_cmd[cmd.robot] = cmd.seq
         if len(answered) == len(robots) and k >= 50:  # skip the warm-up
             rtts.append(time.perf_counter() - sent)
+            local["publish"].append(published - sent)
+            local["decode"].append(decoding)
     return rtts
 
 
@@ -138,7 +150,12 @@ def main() -> None:
             while not list(z.liveliness().get(keys.alive_controller, timeout=0.5)):
                 if time.monotonic() > deadline:
                     raise SystemExit("controller did not come up")
-            ftc = ftc_round_trips(z, keys, robots, args.ticks)
+            status = z.declare_subscriber(keys.controller_status, zenoh.handlers.RingChannel(1))
+            local: dict[str, list[float]] = {"publish": [], "decode": []}
+            ftc = ftc_round_trips(z, keys, robots, args.ticks, local)
+            time.sleep(0.3)  # the controller's next Status covers the run's ticks
+            last = status.try_recv()
+            loop = None if last is None else decode(last.payload.to_bytes(), Status).loop
             payload = len(
                 encode(
                     RobotState(
@@ -165,6 +182,15 @@ def main() -> None:
                 "ratio_p50": ftc_s["p50_us"] / raw_s["p50_us"],
                 "ratio_p99": ftc_s["p99_us"] / raw_s["p99_us"],
                 "goal_ratio": 1.5,
+                "breakdown": {
+                    "controller_compute_p50_us": None if loop is None else loop.compute_p50_us,
+                    "controller_compute_p99_us": None if loop is None else loop.compute_p99_us,
+                    "bench_publish_p50_us": summary(local["publish"])["p50_us"],
+                    "bench_decode_p50_us": summary(local["decode"])["p50_us"],
+                    "rest_p50_us": ftc_s["p50_us"]
+                    - raw_s["p50_us"]
+                    - (0.0 if loop is None else loop.compute_p50_us),
+                },
             },
             indent=2,
         )

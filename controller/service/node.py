@@ -110,15 +110,11 @@ class ControllerNode:
         self._options = options
         self._sink = sink
         self.counters = RejectCounters()
-        # Lockstep wakes on arrival instead of polling; the callback only sets a flag.
+        # Lockstep wakes when the plant's TickDone arrives (the callback only sets a flag), not
+        # on each state: the states of a tick arrive before its TickDone (same link and
+        # priority), and a wake-up per state would cost a thread switch each for nothing.
         self._arrived = threading.Event()
-        self._inbox = StateInbox(
-            session,
-            keys,
-            core.robots,
-            self.counters,
-            on_arrival=self._arrived.set if options.lockstep else None,
-        )
+        self._inbox = StateInbox(session, keys, core.robots, self.counters)
         self._goals = GoalDesk(session, keys, self.counters)
         self._takeover = TakeoverDesk(session, keys, session_id, self.counters)
         self._cmd_pubs = {
