@@ -1,0 +1,316 @@
+"""N fleets of 5 robots through one Zenoh router on this machine. Prints JSON.
+
+    .venv/bin/python -m bench.fleets [--fleets 8] [--seconds 20] [--rate 100]
+
+Starts `deploy/router.py`, then per fleet `fN` an `ftc-plant run` and an `ftc-controller run`,
+every one a client of the router (`--mode client -e ROUTER --fleet fN`, docs/DEPLOY.md), sends
+each fleet's leader a goal so that every formation drives, and measures for `--seconds`:
+
+- per fleet: ticks and overruns of its controller over the window (from its Status at the start
+  and the end of the window), its period error and compute time p99 (last Status);
+- a fault (`loe`, gamma 0.4, on F1 of fleet f0) injected two seconds into the window, through the
+  plant's queryable: the time from the plant's reply (plus the wait for the next control step)
+  to the controller's first DETECTED event for F1, as seen here (wall clock);
+- the router's CPU over the window (from /proc), and the plants' and controllers' together;
+- that no fleet received another's commands: every Command seen on `ftc/fN/robot/*/cmd` carries
+  fleet fN's controller session, and every plant follows its own fleet's controller, with no
+  other controller session seen and no `session_conflict` counted.
+
+Goal (issue 18): 8 fleets at 100 Hz with 0 overruns on 2 cores, or the measured limit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from lab.fleet import BIN, Program, free_port, launch, reap
+from protocol.codec import decode
+from protocol.errors import DecodeError, RejectReason
+from protocol.keys import Keys
+from protocol.messages import (
+    Command,
+    Event,
+    FaultKind,
+    FaultOp,
+    FaultReply,
+    FaultRequest,
+    FaultSpec,
+    Mode,
+    PlantStatus,
+    Status,
+)
+from protocol.query import ask
+from protocol.session import Role, ZenohSettings, open_session
+
+REPO = Path(__file__).resolve().parent.parent
+FAULTY_ROBOT = "F1"
+FAULT_AFTER_S = 2.0
+
+
+def cpu_s(pid: int) -> float:
+    """User + system CPU seconds of process `pid` so far (0.0 once it is gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+class Watch:
+    """What this client sees of every fleet: newest Status and PlantStatus, the events, and the
+    sessions of the commands on each fleet's keys. Callbacks only note (under a lock)."""
+
+    def __init__(self, z: zenoh.Session) -> None:
+        self.lock = threading.Lock()
+        self.status: dict[str, Status] = {}
+        self.plant: dict[str, PlantStatus] = {}
+        self.events: list[tuple[float, str, Event]] = []
+        self.cmd_sessions: dict[str, Counter[int]] = {}
+        self.undecodable = 0
+        self._subs = [
+            z.declare_subscriber("ftc/*/controller/status", self._on_status),
+            z.declare_subscriber("ftc/*/plant/status", self._on_plant),
+            z.declare_subscriber("ftc/*/controller/event", self._on_event),
+            z.declare_subscriber("ftc/*/robot/*/cmd", self._on_cmd),
+        ]
+
+    @staticmethod
+    def _fleet(sample: zenoh.Sample) -> str:
+        return str(sample.key_expr).split("/")[1]
+
+    def _on_status(self, sample: zenoh.Sample) -> None:
+        self._note(sample, Status, self.status)
+
+    def _on_plant(self, sample: zenoh.Sample) -> None:
+        self._note(sample, PlantStatus, self.plant)
+
+    def _note(self, sample: zenoh.Sample, cls: type[Any], into: dict[str, Any]) -> None:
+        try:
+            msg = decode(sample.payload.to_bytes(), cls)
+        except DecodeError:
+            with self.lock:
+                self.undecodable += 1
+            return
+        with self.lock:
+            into[self._fleet(sample)] = msg
+
+    def _on_event(self, sample: zenoh.Sample) -> None:
+        now = time.monotonic()
+        try:
+            event = decode(sample.payload.to_bytes(), Event)
+        except DecodeError:
+            with self.lock:
+                self.undecodable += 1
+            return
+        with self.lock:
+            self.events.append((now, self._fleet(sample), event))
+
+    def _on_cmd(self, sample: zenoh.Sample) -> None:
+        try:
+            cmd = decode(sample.payload.to_bytes(), Command)
+        except DecodeError:
+            with self.lock:
+                self.undecodable += 1
+            return
+        with self.lock:
+            self.cmd_sessions.setdefault(self._fleet(sample), Counter())[cmd.session] += 1
+
+
+def zflags(endpoint: str, fleet: str) -> list[str]:
+    return ["--mode", "client", "-e", endpoint, "--fleet", fleet]
+
+
+def wait_until(check: object, timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not check():  # type: ignore[operator]
+        if time.monotonic() > deadline:
+            raise SystemExit(f"timed out waiting for {what}")
+        time.sleep(0.1)
+
+
+def inject_fault(z: zenoh.Session, fleet: str) -> tuple[float, float]:
+    """Set the fault through the plant's queryable; (monotonic time of the reply, plant seconds
+    from the reply until the fault takes effect: at most one control step)."""
+    spec = FaultSpec(robot=FAULTY_ROBOT, kind=FaultKind.LOE, gamma=0.4)
+    reply = ask(z, Keys(fleet).plant_fault, FaultRequest(FaultOp.SET, spec), FaultReply, 10.0)
+    replied = time.monotonic()
+    if reply is None or not reply.ok or reply.fault is None:
+        raise SystemExit(f"fault set failed: {reply}")
+    return replied, max(0.0, reply.fault.start_t - reply.t)
+
+
+def measure(fleets: int, seconds: float, rate_hz: float, workdir: Path) -> dict[str, object]:
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    names = [f"f{i}" for i in range(fleets)]
+    programs: list[Program] = []
+    router = launch(
+        "router", [sys.executable, str(REPO / "deploy" / "router.py"), "-l", endpoint],
+        workdir / "router.log",
+    )  # fmt: skip
+    programs.append(router)
+    try:
+        wait_until(lambda: "ftc router:" in router.tail(), 20.0, "the router")
+        for name in names:
+            programs.append(
+                launch(
+                    f"plant-{name}",
+                    [str(BIN / "ftc-plant"), "run", *zflags(endpoint, name)],
+                    workdir / f"plant-{name}.log",
+                )
+            )
+            programs.append(
+                launch(
+                    f"controller-{name}",
+                    [
+                        str(BIN / "ftc-controller"),
+                        "run",
+                        "--rate",
+                        str(rate_hz),
+                        *zflags(endpoint, name),
+                    ],
+                    workdir / f"controller-{name}.log",
+                )  # fmt: skip
+            )
+        with open_session(ZenohSettings(mode="client", connect=(endpoint,)), Role.CONNECTOR) as z:
+            watch = Watch(z)
+
+            def all_controlling() -> bool:
+                with watch.lock:
+                    return all(
+                        (s := watch.status.get(n)) is not None and s.plant_session is not None
+                        for n in names
+                    )
+
+            wait_until(all_controlling, 60.0 + 5.0 * fleets, "every controller driving its plant")
+            goals = [
+                subprocess.Popen(
+                    [str(BIN / "ftc-controller"), "goal", "6", "0", *zflags(endpoint, n)],
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                )
+                for n in names
+            ]
+            goal_failures = sum(1 for proc in goals if proc.wait(timeout=60) != 0)
+            time.sleep(1.0)
+            with watch.lock:
+                before = {n: watch.status[n].loop for n in names}
+            cpu_before = {p.name: cpu_s(p.pid) for p in programs}
+            start = time.monotonic()
+            time.sleep(FAULT_AFTER_S)
+            replied, pending_s = inject_fault(z, names[0])
+            time.sleep(max(0.0, seconds - (time.monotonic() - start)))
+            time.sleep(0.3)  # one more Status per controller (10 Hz)
+            wall = time.monotonic() - start
+            cpu_after = {p.name: cpu_s(p.pid) for p in programs}
+            with watch.lock:
+                after = {n: watch.status[n] for n in names}
+                plants = dict(watch.plant)
+                events = list(watch.events)
+                cmd_sessions = {k: Counter(v) for k, v in watch.cmd_sessions.items()}
+                undecodable = watch.undecodable
+    finally:
+        reap(programs)
+
+    per_fleet = {}
+    for n in names:
+        loop = after[n].loop
+        per_fleet[n] = {
+            "ticks": loop.ticks - before[n].ticks,
+            "overruns": loop.overruns - before[n].overruns,
+            "period_err_p99_us": loop.period_err_p99_us,
+            "period_err_max_us": loop.period_err_max_us,
+            "compute_p99_us": loop.compute_p99_us,
+        }
+    detected = [
+        at
+        for at, fleet, e in events
+        if fleet == names[0] and e.robot == FAULTY_ROBOT and e.to_mode is Mode.DETECTED
+        and at >= replied
+    ]  # fmt: skip
+    false_alarms = [
+        f"{fleet}/{e.robot}"
+        for _, fleet, e in events
+        if e.to_mode is Mode.DETECTED and not (fleet == names[0] and e.robot == FAULTY_ROBOT)
+    ]
+    foreign_cmds = sum(
+        count
+        for fleet, sessions in cmd_sessions.items()
+        for session, count in sessions.items()
+        if fleet in after and session != after[fleet].session
+    )
+    foreign_plants = [
+        n
+        for n in names
+        if (p := plants.get(n)) is None
+        or p.controller_session != after[n].session
+        or p.other_controller_session is not None
+        or any(r.reason is RejectReason.SESSION_CONFLICT and r.count for r in p.rejected)
+    ]
+    share = {name: (cpu_after[name] - cpu_before[name]) / wall for name in cpu_before}
+    overruns = [f["overruns"] for f in per_fleet.values()]
+    return {
+        "fleets": fleets,
+        "robots_per_fleet": 5,
+        "rate_hz": rate_hz,
+        "window_s": round(wall, 2),
+        "per_fleet": per_fleet,
+        "overruns_total": sum(overruns),
+        "fleets_with_overruns": sum(1 for o in overruns if o),
+        "period_err_p99_us_worst": max(f["period_err_p99_us"] for f in per_fleet.values()),
+        "fault_detection": {
+            "fleet": names[0],
+            "robot": FAULTY_ROBOT,
+            "detected": bool(detected),
+            "latency_ms": round((min(detected) - replied - pending_s) * 1e3, 1)
+            if detected
+            else None,
+        },
+        "false_alarms_elsewhere": false_alarms,
+        "goals_refused": goal_failures,
+        "events_of_the_faulty_fleet": [
+            f"{e.robot} {e.from_mode.value}->{e.to_mode.value} ({e.reason})"
+            for _, fleet, e in events
+            if fleet == names[0]
+        ][:20],
+        "cpu_cores": {
+            "router": round(share["router"], 3),
+            "plants": round(sum(v for k, v in share.items() if k.startswith("plant-")), 3),
+            "controllers": round(
+                sum(v for k, v in share.items() if k.startswith("controller-")), 3
+            ),
+        },
+        "isolation": {
+            "commands_with_a_foreign_session": foreign_cmds,
+            "plants_not_following_their_own_controller": foreign_plants,
+            "undecodable_messages": undecodable,
+        },
+        "machine_cpus": os.cpu_count(),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--fleets", type=int, default=8)
+    parser.add_argument("--seconds", type=float, default=20.0)
+    parser.add_argument("--rate", type=float, default=100.0)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        result = measure(args.fleets, args.seconds, args.rate, Path(tmp))
+    result["goal"] = {"fleets": 8, "rate_hz": 100.0, "overruns_total": 0}
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()
