@@ -31,6 +31,7 @@ BENCHES: dict[str, tuple[list[str], list[str]]] = {
         ["-m", "bench.false_alarms"],
         ["-m", "bench.false_alarms", "--seeds", "2", "--fault-seeds", "2", "--minutes", "1"],
     ),
+    "fleets": (["-m", "bench.fleets"], ["-m", "bench.fleets", "--fleets", "2", "--seconds", "5"]),
     "motion": (["-m", "bench.motion"], ["-m", "bench.motion", "--seeds", "1"]),
     "promise": (["-m", "bench.promise"], ["-m", "bench.promise"]),
 }
