@@ -123,6 +123,17 @@ class StreamGate:
 
     def admit(self, robot: str, session: int, seq: int, now_s: float) -> Verdict:
         """Decide on one message: None (accept), HELD, or the reason it is refused (counted)."""
+        if session == self.followed:
+            # The common case, every message of a healthy stream: the next seq within the window
+            # and nothing held. The same outcome as the general path below, without its calls.
+            track = self._robots.get(robot)
+            if track is not None and track.held is None and 0 < seq - track.seq <= self._window:
+                track.seq = seq
+                self._last_t = now_s
+                self._gone = False
+                if seq > self._max_seq:
+                    self._max_seq = seq
+                return None
         if self.followed is None:
             self._follow(session, now_s)
         elif session != self.followed:
