@@ -5,11 +5,11 @@
 For each robot-stream type (RobotState, Command, RobotTruth, TickDone) and for a Status of five
 robots: `protocol.decode` of its bytes against `msgpack.unpackb` of the same bytes, and
 `protocol.encode` against `msgpack.packb` of the same plain map, in the same process. The two
-of a pair are timed in alternation, `--number` calls per round, so that load from other work on
-the machine falls on both alike; reported: the median over rounds of each (µs per call) and of
-their ratio. Also the reference decoder (the one that names refusal reasons, taken only by
-payloads the fast path does not accept) on a valid message, for scale. Goal: decoding a
-RobotState <= 2x `unpackb`.
+of a pair are timed in alternation, `--number` calls per round, in this thread's CPU time (so
+that time preempted by other work on the shared machine counts for neither); reported: the
+median over rounds of each (µs per call) and of their ratio. Also the reference decoder (the
+one that names refusal reasons, taken only by payloads the fast path does not accept) on a
+valid message, for scale. Goal: decoding a RobotState <= 2x `unpackb`.
 """
 
 from __future__ import annotations
@@ -60,10 +60,12 @@ def samples() -> dict[str, Message]:
 
 
 def per_call_us(fn: Callable[[], object], number: int) -> float:
-    start = time.perf_counter()
+    """CPU time of this thread per call, µs: time spent preempted by other work on the machine
+    (it is shared) does not count, for either side of a pair."""
+    start = time.thread_time_ns()
     for _ in range(number):
         fn()
-    return (time.perf_counter() - start) / number * 1e6
+    return (time.thread_time_ns() - start) / number / 1e3
 
 
 def compare(

@@ -342,7 +342,7 @@ def decode_any(
     msg: Message | None = None
     if data and data[0] in _MAP_MARKERS and len(data) <= MAX_PAYLOAD_BYTES:
         try:  # the fast path (see the module docstring); arrays as tuples, for protocol.compiled
-            obj = _unpackb(data, raw=False, strict_map_key=False, use_list=False)
+            obj = _unpackb(data, strict_map_key=False, use_list=False)
             msg = _FAST_BY_NAME[obj["type"]](obj)
         except Exception:  # any doubt at all: the reference decoder names the reason
             msg = None
@@ -367,7 +367,7 @@ def decode(
     msg: M | None = None
     if data and data[0] in _MAP_MARKERS and len(data) <= limit:
         try:  # as in decode_any; the fast decoder of `expect` checks the envelope itself
-            msg = fast(_unpackb(data, raw=False, strict_map_key=False, use_list=False))
+            msg = fast(_unpackb(data, strict_map_key=False, use_list=False))
         except Exception:
             msg = None
     if msg is None:

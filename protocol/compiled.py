@@ -129,29 +129,38 @@ class _Writer:
         if key in self.names:
             return self.names[key]
         name = self.names[key] = f"_decode{len(self.names)}_{cls.__name__}"
-        lines = [f"def {name}(m):"]
-        for k, value in head:  # the envelope: exact type and value
-            want, want_type = self.constant(value, "head"), self.constant(type(value), "type")
-            lines.append(f"    h = m[{k!r}]")
-            lines.append(f"    if type(h) is not {want_type} or h != {want}: raise NotFast")
-        lines += self.build(cls, "m", "o", "    ", "", len(head))
+        lines = [f"def {name}(m):", *self.build(cls, "m", "o", "    ", "", head)]
         lines.append("    return o")
         self.chunks.append("\n".join(lines))
         return name
 
     def build(
-        self, cls: type[Any], src: str, out: str, indent: str, tag: str, extra: int = 0
+        self,
+        cls: type[Any],
+        src: str,
+        out: str,
+        indent: str,
+        tag: str,
+        head: tuple[tuple[str, object], ...] = (),
     ) -> list[str]:
         """Lines that decode the map in local `src` into an instance of `cls` in local `out`.
 
         Nested dataclasses are written inline (no call per nested map); `tag` keeps their
-        locals apart. `extra` is the number of envelope keys the map also holds."""
+        locals apart. `head` are keys the map must also hold with exactly these values."""
         hints = typing.get_type_hints(cls)
         fields = dataclasses.fields(cls)
         seen = f"{tag}seen"
         lines = [f"{indent}if type({src}) is not _dict: raise NotFast"]
+        for k, value in head:  # the envelope: exact type and value
+            want = self.constant(value, "head")
+            if type(value) is str:  # only a str equals a str
+                lines.append(f"{indent}if {src}[{k!r}] != {want}: raise NotFast")
+            else:  # 1 == True == 1.0: the type too
+                want_type = self.constant(type(value), "type")
+                lines.append(f"{indent}h = {src}[{k!r}]")
+                lines.append(f"{indent}if type(h) is not {want_type} or h != {want}: raise NotFast")
         required = sum(1 for f in fields if _default(f) is dataclasses.MISSING)
-        lines.append(f"{indent}{seen} = {required + extra}")
+        lines.append(f"{indent}{seen} = {required + len(head)}")
         names = [f"{tag}f{i}" for i in range(len(fields))]
         for f, var in zip(fields, names, strict=True):
             default = _default(f)

@@ -188,14 +188,17 @@ class TickDone:
     robots: tuple[str, ...]  # the robots whose state of this tick was published
 
     def __post_init__(self) -> None:
-        if (
-            0 <= self.session <= UINT64_MAX
-            and 0 <= self.tick <= INT64_MAX
-            and 0.0 <= self.t <= TIME_LIMIT_S
-            and all(type(r) is str and str_name_problem(r) is None for r in self.robots)
-            and len(set(self.robots)) == len(self.robots)
-        ):
-            return
+        for robot in self.robots:
+            if type(robot) is not str or str_name_problem(robot) is not None:
+                break
+        else:  # every name valid, so hashable
+            if (
+                0 <= self.session <= UINT64_MAX
+                and 0 <= self.tick <= INT64_MAX
+                and 0.0 <= self.t <= TIME_LIMIT_S
+                and len(set(self.robots)) == len(self.robots)
+            ):
+                return
         check.integer("session", self.session, 0, check.UINT64_MAX)
         check.integer("tick", self.tick, 0, check.INT64_MAX)
         check.finite("t", self.t, 0.0, check.TIME_LIMIT_S)
