@@ -5,9 +5,10 @@ reason and field of every refusal). Walking that tree costs ~10 µs per RobotSta
 ~1.5 µs for `msgpack.unpackb` of the same bytes, and every message of the robot streams takes it,
 100 Hz per robot. This module writes, from each dataclass's annotations, one flat Python
 function per type, compiled once (as `dataclasses` writes `__init__`): every field is read by
-name, its type checked with `type(x) is T`, floats checked finite, nested maps decoded by the
-nested type's function, and the instance built without calling `__init__` (below). Then the
+name, its type checked with `type(x) is T`, floats checked finite, nested maps decoded inline
+(no call per nested map), and each instance built without calling `__init__` (below). Then each
 type's own `__post_init__` runs: the value rules stay in the message classes, in one place.
+`source()` returns the generated text, for reading.
 
 A fast decoder only says yes or "not me": on any doubt (a missing key, another type, a value
 rule, a key that is not a string) it raises, and the codec asks the reference decoder, which
@@ -23,8 +24,11 @@ class, which Python allows exactly for identical layouts (checked once, when gen
 result is an ordinary frozen instance: same type, equality, hash, repr, and assignment raises.
 
 Arrays: the caller unpacks with `use_list=False` (and `strict_map_key=False`: the decoders check
-keys themselves), so a `tuple[...]` field arrives as the
-tuple the dataclass holds and is checked, not copied.
+keys themselves), so a `tuple[...]` field arrives as the tuple the dataclass holds, and is
+checked, not copied.
+
+A new optional field (a default, `X | None`, a nested dataclass or enum) needs nothing here: the
+functions are written from the annotations when `protocol.codec` is imported.
 
 This module does not know Zenoh, the payload limits, protocol versions or rejection reasons.
 """
@@ -246,7 +250,10 @@ class _Writer:
         name = self.names[key] = f"_encode{len(self.names)}_{cls.__name__}"
         hints = typing.get_type_hints(cls)
         items = [f"{k!r}: {self.constant(v, 'head')}" for k, v in head]
-        items += [f"{f.name!r}: {self.plain(hints[f.name], 'o.' + f.name)}" for f in _fields(cls)]
+        items += [
+            f"{f.name!r}: {self.plain(hints[f.name], 'o.' + f.name)}"
+            for f in dataclasses.fields(cls)
+        ]
         self.chunks.append(f"def {name}(o):\n    return {{{', '.join(items)}}}")
         return name
 
@@ -255,10 +262,6 @@ class _Writer:
         exec(text, self.namespace)  # our own source, written above from the annotations
         self.source.append(text)
         self.chunks = []
-
-
-def _fields(cls: type[Any]) -> tuple[dataclasses.Field[Any], ...]:
-    return dataclasses.fields(cls)
 
 
 def _default(f: dataclasses.Field[Any]) -> object:
@@ -271,14 +274,21 @@ def _keys_are_str(m: dict[object, object]) -> bool:
     return all(type(k) is str for k in m)
 
 
+_TWINS: dict[type, type] = {}
+
+
 def _twin_of(cls: type[Any]) -> type:
     """A plain class with `cls`'s slots; its instances may become instances of `cls`."""
+    cached = _TWINS.get(cls)
+    if cached is not None:
+        return cached
     slots = cls.__dict__.get("__slots__")
     if slots is None:  # pragma: no cover - every message dataclass has slots=True
         raise TypeError(f"{cls.__name__} needs slots=True for the fast decoder")
     twin = type(f"_{cls.__name__}Twin", (), {"__slots__": tuple(slots)})
     probe = twin()
     probe.__class__ = cls  # raises TypeError now, at import, if the layouts ever differ
+    _TWINS[cls] = twin
     return twin
 
 
