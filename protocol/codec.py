@@ -279,9 +279,11 @@ def max_bytes(cls: type[Message] | None) -> int:
     return STREAM_MAX_BYTES if cls is not None and cls.TYPE in _STREAM_TYPES else MAX_PAYLOAD_BYTES
 
 
-# Per expected type: its size limit and fast decoder, looked up once per payload.
-_FAST_PLANS: dict[type[Any], tuple[int, Callable[[Any], Any]]] = {
-    cls: (max_bytes(cls), _FAST_DECODERS[cls]) for cls in MESSAGE_TYPES
+# Per expected type: its fast decoder from the payload itself, gated by the type's size limit
+# and the first byte of a map.
+_FAST_FROM_BYTES: dict[type[Any], Callable[[Any], Any]] = {
+    cls: compiled.decoder(cls, _envelope(cls), compiled.Gate(max_bytes(cls), _MAP_MARKERS))
+    for cls in MESSAGE_TYPES
 }
 
 
@@ -363,14 +365,10 @@ def decode(
 
     A payload over `max_bytes(expect)` is refused unread, and one of another type before its
     fields are decoded."""
-    limit, fast = _FAST_PLANS[expect]
-    msg: M | None = None
-    if data and data[0] in _MAP_MARKERS and len(data) <= limit:
-        try:  # as in decode_any; the fast decoder of `expect` checks the envelope itself
-            msg = fast(_unpackb(data, strict_map_key=False, use_list=False))
-        except Exception:
-            msg = None
-    if msg is None:
+    msg: M
+    try:  # as in decode_any; this fast decoder also checks the size, the map and the envelope
+        msg = _FAST_FROM_BYTES[expect](data)
+    except Exception:
         msg = cast(M, _reference(data, cast(type[Message], expect)))
     if robots is not None:
         _check_robot(msg, robots)

@@ -23,8 +23,8 @@ class (same `__slots__`, so the same memory layout), then sets its `__class__` t
 class, which Python allows exactly for identical layouts (checked once, when generated). The
 result is an ordinary frozen instance: same type, equality, hash, repr, and assignment raises.
 
-Arrays: the caller unpacks with `use_list=False` (and `strict_map_key=False`: the decoders check
-keys themselves), so a `tuple[...]` field arrives as the tuple the dataclass holds, and is
+Arrays: payloads are unpacked with `use_list=False` (and `strict_map_key=False`: the decoders
+check keys themselves), so a `tuple[...]` field arrives as the tuple the dataclass holds, and is
 checked, not copied.
 
 A new optional field (a default, `X | None`, a nested dataclass or enum) needs nothing here: the
@@ -40,7 +40,13 @@ import enum
 import types
 import typing
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, TypeVar
+
+import msgpack
+
+from protocol.ids import VALID_NAMES, str_name_problem
+from protocol.messages import _checks as checks
 
 T = TypeVar("T")
 
@@ -50,6 +56,7 @@ class NotFast(Exception):
 
 
 _Fn = Callable[[Any], Any]
+_GATED = "g_"  # the locals' tag of a top-level map that passed a Gate
 
 
 class _Writer:
@@ -66,6 +73,9 @@ class _Writer:
             "_dict": dict,
             "_none": type(None),
             "_keys_are_str": _keys_are_str,
+            "_name_problem": str_name_problem,
+            "_valid_names": VALID_NAMES,
+            "_unpackb": msgpack.unpackb,
         }
         self.names: dict[object, str] = {}
         self.chunks: list[str] = []
@@ -80,8 +90,25 @@ class _Writer:
 
     # ---- decoding ------------------------------------------------------------------------
 
-    def check(self, hint: object, var: str, indent: str) -> list[str]:
-        """Lines that check (and convert, for int -> float) the value in local `var`."""
+    def check(
+        self, hint: object, var: str, indent: str, rule: checks.Rule | None = None
+    ) -> list[str]:
+        """Lines that check (and convert, for int -> float) the value in local `var`, and that
+        it keeps its field's value `rule`, if any."""
+        if rule is not None:
+            if hint not in (float, int, str):  # pragma: no cover - a declaration mistake
+                raise TypeError(f"rule {rule!r} on a field of type {hint!r}")
+            lines = self.check(hint, var, indent)
+            if hint is float:
+                lines.pop()  # the finiteness test: the rule's own comparisons decide it
+            if isinstance(rule, checks.Name):  # the type is checked: the name itself
+                return [
+                    *lines,
+                    f"{indent}if {var} not in _valid_names and _name_problem({var}) is not None:",
+                    f"{indent}    raise NotFast",
+                ]
+            test = checks.passes(rule, var, lambda value: self.constant(value, "bound"))
+            return [*lines, f"{indent}if not {test}: raise NotFast"]
         args = typing.get_args(hint)
         if hint is bool:
             return [f"{indent}if type({var}) is not _bool: raise NotFast"]
@@ -128,12 +155,26 @@ class _Writer:
         self.chunks.append("\n".join(lines))
         return name
 
-    def decoder(self, cls: type[Any], head: tuple[tuple[str, object], ...] = ()) -> str:
-        key = ("decode", cls, head)
+    def decoder(
+        self, cls: type[Any], head: tuple[tuple[str, object], ...], gate: Gate | None
+    ) -> str:
+        key = ("decode", cls, head, gate)
         if key in self.names:
             return self.names[key]
         name = self.names[key] = f"_decode{len(self.names)}_{cls.__name__}"
-        lines = [f"def {name}(m):", *self.build(cls, "m", "o", "    ", "", head)]
+        if gate is None:
+            lines = [f"def {name}(m):"]
+        else:  # from the bytes: the gate, then msgpack, in the same function
+            limit, first = (
+                self.constant(gate.max_bytes, "limit"),
+                self.constant(gate.first, "first"),
+            )
+            lines = [
+                f"def {name}(data):",
+                f"    if len(data) > {limit} or data[0] not in {first}: raise NotFast",
+                "    m = _unpackb(data, strict_map_key=False, use_list=False)",
+            ]
+        lines += [*self.build(cls, "m", "o", "    ", "" if gate is None else _GATED, head)]
         lines.append("    return o")
         self.chunks.append("\n".join(lines))
         return name
@@ -153,8 +194,10 @@ class _Writer:
         locals apart. `head` are keys the map must also hold with exactly these values."""
         hints = typing.get_type_hints(cls)
         fields = dataclasses.fields(cls)
+        rules = _rules_of(cls)
         seen = f"{tag}seen"
-        lines = [f"{indent}if type({src}) is not _dict: raise NotFast"]
+        # A gated payload starts like a map, so msgpack made a dict of it: no need to ask.
+        lines = [] if tag == _GATED else [f"{indent}if type({src}) is not _dict: raise NotFast"]
         for k, value in head:  # the envelope: exact type and value
             want = self.constant(value, "head")
             if type(value) is str:  # only a str equals a str
@@ -163,14 +206,18 @@ class _Writer:
                 want_type = self.constant(type(value), "type")
                 lines.append(f"{indent}h = {src}[{k!r}]")
                 lines.append(f"{indent}if type(h) is not {want_type} or h != {want}: raise NotFast")
-        required = sum(1 for f in fields if _default(f) is dataclasses.MISSING)
-        lines.append(f"{indent}{seen} = {required + len(head)}")
+        required = sum(1 for f in fields if _default(f) is dataclasses.MISSING) + len(head)
+        optional = required < len(fields) + len(head)
+        if optional:  # counted as they are found; else every key is known in advance
+            lines.append(f"{indent}{seen} = {required}")
+        else:
+            seen = str(required)
         names = [f"{tag}f{i}" for i in range(len(fields))]
         for f, var in zip(fields, names, strict=True):
             default = _default(f)
             if default is dataclasses.MISSING:  # KeyError when missing: ask the reference
                 lines.append(f"{indent}{var} = {src}[{f.name!r}]")
-                lines += self.check(hints[f.name], var, indent)
+                lines += self.check(hints[f.name], var, indent, rules.get(f.name))
             else:
                 absent = self.constant(object(), "absent")
                 lines += [
@@ -179,7 +226,7 @@ class _Writer:
                     f"{indent}    {var} = {self.constant(default, 'default')}",
                     f"{indent}else:",
                     f"{indent}    {seen} += 1",
-                    *self.check(hints[f.name], var, indent + "    "),
+                    *self.check(hints[f.name], var, indent + "    ", rules.get(f.name)),
                 ]
         # Keys other than the fields are ignored (forward compatibility), but must be strings
         # like every key; when every key is a field's, no scan is needed.
@@ -188,7 +235,7 @@ class _Writer:
         lines += [f"{indent}{out}.{f.name} = {var}" for f, var in zip(fields, names, strict=True)]
         lines.append(f"{indent}{out}.__class__ = {self.constant(cls, 'cls')}")
         post_init = getattr(cls, "__post_init__", None)
-        if post_init is not None:
+        if post_init is not None and not rules:  # rules as data were tested inline above
             lines.append(f"{indent}{self.constant(post_init, 'post_init')}({out})")
         return lines
 
@@ -270,6 +317,17 @@ def _default(f: dataclasses.Field[Any]) -> object:
     return f.default
 
 
+def _rules_of(cls: type[Any]) -> dict[str, checks.Rule]:
+    """The value rules `cls` declares as data (`RULES`), by field. A class that declares them
+    validates nothing else (its `__post_init__` is `_checks.validator(RULES)`), so a decoder
+    that tests them inline need not call it."""
+    declared: tuple[checks.Rule, ...] = cls.__dict__.get("RULES", ())
+    by_field = {rule.field: rule for rule in declared}
+    if len(by_field) != len(declared):  # pragma: no cover - a declaration mistake
+        raise TypeError(f"{cls.__name__}.RULES: one rule per field")
+    return by_field
+
+
 def _keys_are_str(m: dict[object, object]) -> bool:
     return all(type(k) is str for k in m)
 
@@ -295,11 +353,24 @@ def _twin_of(cls: type[Any]) -> type:
 _WRITER = _Writer()
 
 
-def decoder(cls: type[Any], head: tuple[tuple[str, object], ...] = ()) -> _Fn:
+@dataclass(frozen=True)
+class Gate:
+    """What a payload must be before a fast decoder unpacks it: at most `max_bytes` long, and
+    starting with one of the bytes `first` (the caller's limits; this module knows none)."""
+
+    max_bytes: int
+    first: frozenset[int]
+
+
+def decoder(
+    cls: type[Any], head: tuple[tuple[str, object], ...] = (), gate: Gate | None = None
+) -> _Fn:
     """The fast decoder of dataclass `cls`: `f(unpacked)` returns an instance or raises (NotFast,
-    KeyError, InvalidMessage, ...), and then the caller asks the reference decoder. `head` are
-    keys that must hold exactly these values (a message's envelope)."""
-    name = _WRITER.decoder(cls, head)
+    KeyError, InvalidMessage, IndexError, ...), and then the caller asks the reference decoder.
+    `head` are keys that must hold exactly these values (a message's envelope). With a `gate`,
+    `f` takes the payload itself, checks it against the gate and unpacks it (one call per
+    message instead of two, on the hot path)."""
+    name = _WRITER.decoder(cls, head, gate)
     _WRITER.compile()
     return typing.cast(_Fn, _WRITER.namespace[name])
 

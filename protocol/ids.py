@@ -35,9 +35,18 @@ def _str_problem(name: str) -> str | None:
     return None
 
 
-# For callers that already know they hold a str (the messages' fast checks): no type test, and
-# a cache hit is one C call.
-str_name_problem = _str_problem
+# Names found valid, for the messages' fast checks: `name in VALID_NAMES` is cheaper than any
+# call. Bounded, so that a peer sending made-up names cannot grow it.
+VALID_NAMES: set[str] = set()
+_VALID_NAMES_MAX = 4096
+
+
+def str_name_problem(name: str) -> str | None:
+    """`name_problem` for a caller that knows it holds a str; a valid name joins VALID_NAMES."""
+    problem = _str_problem(name)
+    if problem is None and len(VALID_NAMES) < _VALID_NAMES_MAX:
+        VALID_NAMES.add(name)
+    return problem
 
 
 def check_name(name: str, what: str = "name") -> str:

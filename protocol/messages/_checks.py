@@ -6,10 +6,12 @@ Types are the codec's business; these functions check values only.
 from __future__ import annotations
 
 import math
-from collections.abc import Collection
+from collections.abc import Callable, Collection, Sequence
+from dataclasses import dataclass
+from typing import Any, cast
 
 from protocol.errors import InvalidMessage, RejectReason
-from protocol.ids import name_problem
+from protocol.ids import VALID_NAMES, name_problem, str_name_problem
 
 UINT64_MAX = 2**64 - 1
 INT64_MAX = 2**63 - 1
@@ -66,3 +68,89 @@ def unique(field: str, values: Collection[str]) -> None:
 def require(field: str, condition: bool, detail: str) -> None:
     if not condition:
         raise InvalidMessage(field, RejectReason.OUT_OF_RANGE, detail)
+
+
+# ---- rules as data: the robot streams' messages declare theirs, and both their __post_init__
+# and the codec's fast decoders (protocol.compiled) are written from the same declaration.
+
+
+@dataclass(frozen=True, slots=True)
+class Finite:
+    """A float field: finite and within [lo, hi] (NON_FINITE, else OUT_OF_RANGE)."""
+
+    field: str
+    lo: float = -math.inf
+    hi: float = math.inf
+
+
+@dataclass(frozen=True, slots=True)
+class Between:
+    """An int field within [lo, hi] (OUT_OF_RANGE)."""
+
+    field: str
+    lo: int
+    hi: int
+
+
+@dataclass(frozen=True, slots=True)
+class Name:
+    """A str field that is a valid robot id (protocol.ids; OUT_OF_RANGE)."""
+
+    field: str
+
+
+Rule = Finite | Between | Name
+
+
+def enforce(obj: object, rules: Sequence[Rule]) -> None:
+    """Raise InvalidMessage for the first of `rules` that `obj` breaks, in their order."""
+    for rule in rules:
+        value = getattr(obj, rule.field)
+        if isinstance(rule, Finite):
+            finite(rule.field, value, rule.lo, rule.hi)
+        elif isinstance(rule, Between):
+            integer(rule.field, value, rule.lo, rule.hi)
+        else:
+            name(rule.field, value)
+
+
+def passes(rule: Rule, expr: str, constant: Callable[[object], str]) -> str:
+    """A Python expression that is true exactly when the value of `expr` keeps `rule`;
+    `constant(value)` names a value in the namespace the expression will run in (the names
+    `_str`, `_valid_names` and `_name_problem` for str, protocol.ids.VALID_NAMES and
+    protocol.ids.str_name_problem must be there)."""
+    if isinstance(rule, Name):
+        return (
+            f"(type({expr}) is _str and ({expr} in _valid_names or _name_problem({expr}) is None))"
+        )
+    test = f"({constant(rule.lo)} <= {expr} <= {constant(rule.hi)})"
+    if isinstance(rule, Finite) and not (math.isfinite(rule.lo) and math.isfinite(rule.hi)):
+        test = f"({test} and {expr} - {expr} == 0.0)"  # inf passes an infinite bound
+    return test
+
+
+def validator(rules: Sequence[Rule]) -> Callable[[Any], None]:
+    """A `__post_init__` for a class whose value rules are `rules`: all of them tested in one
+    expression (comparisons are False for nan), and `enforce` for the field and reason only when
+    that fails. Its `__rules__` attribute holds `rules` (the fast decoders inline them)."""
+    namespace: dict[str, object] = {
+        "_rules": tuple(rules),
+        "_enforce": enforce,
+        "_str": str,
+        "_name_problem": str_name_problem,
+        "_valid_names": VALID_NAMES,
+    }
+
+    def constant(value: object) -> str:
+        key = f"_c{len(namespace)}"
+        namespace[key] = value
+        return key
+
+    test = " and ".join(passes(rule, f"self.{rule.field}", constant) for rule in rules) or "True"
+    exec(
+        f"def __post_init__(self):\n    if {test}:\n        return\n    _enforce(self, _rules)\n",
+        namespace,
+    )
+    check = cast(Callable[[Any], None], namespace["__post_init__"])
+    check.__rules__ = tuple(rules)  # type: ignore[attr-defined]
+    return check

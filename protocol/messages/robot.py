@@ -2,11 +2,11 @@
 
 Pure data: no I/O, no encoding. Every instance is valid, because construction validates.
 
-The types here carry the robot streams (100 Hz per robot, decoded and built on every tick), so
-each `__post_init__` first tests all its rules in one expression and calls the `_checks`
-functions, which name the field and reason, only when that test fails: the same rules, with
-one function call in the common case instead of one per field. Keep the two halves in step
-(tests/protocol/test_codec_fast.py refuses every field out of range, one at a time).
+The types of the robot streams (100 Hz per robot, built and decoded on every tick) declare
+their value rules as data, `RULES`: their `__post_init__` is written from it (`_checks.validator`:
+one expression for all rules, the field and reason named only when it fails), and so are the
+codec's fast decoders (protocol.compiled), which test the rules inline. One declaration, two
+uses: tests/protocol/test_codec_fast.py breaks every rule, one at a time.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import enum
 from dataclasses import dataclass
 from typing import ClassVar
 
-from protocol.ids import str_name_problem
+from protocol.ids import VALID_NAMES, str_name_problem
 from protocol.messages import _checks as check
 from protocol.messages._checks import (
     ANGLE_LIMIT_RAD,
@@ -25,6 +25,10 @@ from protocol.messages._checks import (
     TIME_LIMIT_S,
     TURN_RATE_LIMIT_RADPS,
     UINT64_MAX,
+    Between,
+    Finite,
+    Name,
+    validator,
 )
 
 
@@ -43,17 +47,17 @@ class Pose:
     y: float
     theta: float
 
+    RULES = (
+        Finite("x", -POSITION_LIMIT_M, POSITION_LIMIT_M),
+        Finite("y", -POSITION_LIMIT_M, POSITION_LIMIT_M),
+        Finite("theta", -ANGLE_LIMIT_RAD, ANGLE_LIMIT_RAD),
+    )
+
     def __post_init__(self) -> None:
-        # Chained comparisons are False for nan, so nan and +-inf take the slow path.
-        if (
-            -POSITION_LIMIT_M <= self.x <= POSITION_LIMIT_M
-            and -POSITION_LIMIT_M <= self.y <= POSITION_LIMIT_M
-            and -ANGLE_LIMIT_RAD <= self.theta <= ANGLE_LIMIT_RAD
-        ):
-            return
-        check.finite("x", self.x, -check.POSITION_LIMIT_M, check.POSITION_LIMIT_M)
-        check.finite("y", self.y, -check.POSITION_LIMIT_M, check.POSITION_LIMIT_M)
-        check.finite("theta", self.theta, -check.ANGLE_LIMIT_RAD, check.ANGLE_LIMIT_RAD)
+        _check_pose(self)
+
+
+_check_pose = validator(Pose.RULES)
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,14 +67,16 @@ class Twist:
     v: float
     w: float
 
+    RULES = (
+        Finite("v", -SPEED_LIMIT_MPS, SPEED_LIMIT_MPS),
+        Finite("w", -TURN_RATE_LIMIT_RADPS, TURN_RATE_LIMIT_RADPS),
+    )
+
     def __post_init__(self) -> None:
-        if (
-            -SPEED_LIMIT_MPS <= self.v <= SPEED_LIMIT_MPS
-            and -TURN_RATE_LIMIT_RADPS <= self.w <= TURN_RATE_LIMIT_RADPS
-        ):
-            return
-        check.finite("v", self.v, -check.SPEED_LIMIT_MPS, check.SPEED_LIMIT_MPS)
-        check.finite("w", self.w, -check.TURN_RATE_LIMIT_RADPS, check.TURN_RATE_LIMIT_RADPS)
+        _check_twist(self)
+
+
+_check_twist = validator(Twist.RULES)
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,30 +95,26 @@ class RobotState:
     cmd_seq: int  # seq of the Command in effect during the last step; -1 if none
     flags: int = 0  # StateFlag bits
 
+    RULES = (
+        Name("robot"),
+        Between("session", 0, UINT64_MAX),
+        Between("seq", 0, INT64_MAX),
+        Between("tick", 0, INT64_MAX),
+        Finite("t", 0.0, TIME_LIMIT_S),
+        Between("cmd_seq", -1, INT64_MAX),
+        Between("flags", 0, UINT64_MAX),
+    )
+
     def __post_init__(self) -> None:
-        if (
-            type(self.robot) is str
-            and str_name_problem(self.robot) is None
-            and 0 <= self.session <= UINT64_MAX
-            and 0 <= self.seq <= INT64_MAX
-            and 0 <= self.tick <= INT64_MAX
-            and 0.0 <= self.t <= TIME_LIMIT_S
-            and -1 <= self.cmd_seq <= INT64_MAX
-            and 0 <= self.flags <= UINT64_MAX
-        ):
-            return
-        check.name("robot", self.robot)
-        check.integer("session", self.session, 0, check.UINT64_MAX)
-        check.integer("seq", self.seq, 0, check.INT64_MAX)
-        check.integer("tick", self.tick, 0, check.INT64_MAX)
-        check.finite("t", self.t, 0.0, check.TIME_LIMIT_S)
-        check.integer("cmd_seq", self.cmd_seq, -1, check.INT64_MAX)
-        check.integer("flags", self.flags, 0, check.UINT64_MAX)
+        _check_robot_state(self)
 
     @property
     def state_flags(self) -> StateFlag:
         """The known flag bits; reserved bits are dropped here, as the versioning rule says."""
         return StateFlag(self.flags & int(StateFlag.CMD_TIMEOUT))
+
+
+_check_robot_state = validator(RobotState.RULES)
 
 
 @dataclass(frozen=True, slots=True)
@@ -128,19 +130,18 @@ class Command:
     # Nested, like RobotState.twist: a top-level `v` would collide with the protocol version.
     twist: Twist
 
+    RULES = (
+        Name("robot"),
+        Between("session", 0, UINT64_MAX),
+        Between("seq", 0, INT64_MAX),
+        Between("tick", -1, INT64_MAX),
+    )
+
     def __post_init__(self) -> None:
-        if (
-            type(self.robot) is str
-            and str_name_problem(self.robot) is None
-            and 0 <= self.session <= UINT64_MAX
-            and 0 <= self.seq <= INT64_MAX
-            and -1 <= self.tick <= INT64_MAX
-        ):
-            return
-        check.name("robot", self.robot)
-        check.integer("session", self.session, 0, check.UINT64_MAX)
-        check.integer("seq", self.seq, 0, check.INT64_MAX)
-        check.integer("tick", self.tick, -1, check.INT64_MAX)
+        _check_command(self)
+
+
+_check_command = validator(Command.RULES)
 
 
 @dataclass(frozen=True, slots=True)
@@ -156,19 +157,18 @@ class RobotTruth:
     pose: Pose
     twist: Twist
 
+    RULES = (
+        Name("robot"),
+        Between("session", 0, UINT64_MAX),
+        Between("tick", 0, INT64_MAX),
+        Finite("t", 0.0, TIME_LIMIT_S),
+    )
+
     def __post_init__(self) -> None:
-        if (
-            type(self.robot) is str
-            and str_name_problem(self.robot) is None
-            and 0 <= self.session <= UINT64_MAX
-            and 0 <= self.tick <= INT64_MAX
-            and 0.0 <= self.t <= TIME_LIMIT_S
-        ):
-            return
-        check.name("robot", self.robot)
-        check.integer("session", self.session, 0, check.UINT64_MAX)
-        check.integer("tick", self.tick, 0, check.INT64_MAX)
-        check.finite("t", self.t, 0.0, check.TIME_LIMIT_S)
+        _check_robot_truth(self)
+
+
+_check_robot_truth = validator(RobotTruth.RULES)
 
 
 @dataclass(frozen=True, slots=True)
@@ -189,7 +189,9 @@ class TickDone:
 
     def __post_init__(self) -> None:
         for robot in self.robots:
-            if type(robot) is not str or str_name_problem(robot) is not None:
+            if type(robot) is not str or (
+                robot not in VALID_NAMES and str_name_problem(robot) is not None
+            ):
                 break
         else:  # every name valid, so hashable
             if (

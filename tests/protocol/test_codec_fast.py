@@ -23,9 +23,11 @@ from protocol import (
     decode,
     decode_any,
     encode,
+    ids,
 )
 from protocol.codec import to_wire
 from protocol.messages import Command, Message, Pose, RobotState, RobotTruth, TickDone, Twist
+from protocol.messages import _checks as checks
 from tests import strategies as s
 from tests.protocol.test_decoder_fuzz import objects
 
@@ -260,3 +262,43 @@ def test_constructor_builds_and_validates_as_the_class_does() -> None:
             Pose(*bad)
         assert (info.value.field, info.value.reason) == (same.value.field, same.value.reason)
         assert info.value.field == field
+
+
+VALID = {
+    Pose: STATE.pose,
+    Twist: STATE.twist,
+    RobotState: STATE,
+    Command: COMMAND,
+    RobotTruth: TRUTH,
+}
+
+
+def broken(rule: checks.Rule) -> list[tuple[object, RejectReason]]:
+    """Values that break `rule`, with the reason each is refused for."""
+    if isinstance(rule, checks.Name):
+        return [("a/b", RejectReason.OUT_OF_RANGE), ("", RejectReason.OUT_OF_RANGE)]
+    if isinstance(rule, checks.Finite):
+        return [
+            (math.nan, RejectReason.NON_FINITE),
+            (math.inf, RejectReason.NON_FINITE),
+            (rule.hi * 2 + 1, RejectReason.OUT_OF_RANGE),
+        ]
+    return [(rule.lo - 1, RejectReason.OUT_OF_RANGE), (rule.hi + 1, RejectReason.OUT_OF_RANGE)]
+
+
+@pytest.mark.parametrize("cls", list(VALID), ids=lambda c: c.__name__)
+def test_rules_as_data_refuse_from_code_with_field_and_reason(cls: type) -> None:
+    rules = cls.RULES  # type: ignore[attr-defined]
+    assert {r.field for r in rules} <= {f.name for f in dataclasses.fields(cls)}
+    for rule in rules:
+        for value, reason in broken(rule):
+            with pytest.raises(InvalidMessage) as info:
+                dataclasses.replace(VALID[cls], **{rule.field: value})
+            assert (info.value.field, info.value.reason) == (rule.field, reason)
+
+
+def test_the_cache_of_valid_names_is_bounded() -> None:
+    for i in range(5000):
+        assert ids.str_name_problem(f"robot-{i}") is None
+    assert len(ids.VALID_NAMES) <= 4096
+    assert ids.str_name_problem("a b") is not None and "a b" not in ids.VALID_NAMES
