@@ -90,42 +90,35 @@ class Watch:
     def _fleet(sample: zenoh.Sample) -> str:
         return str(sample.key_expr).split("/")[1]
 
-    def _on_status(self, sample: zenoh.Sample) -> None:
-        self._note(sample, Status, self.status)
-
-    def _on_plant(self, sample: zenoh.Sample) -> None:
-        self._note(sample, PlantStatus, self.plant)
-
-    def _note(self, sample: zenoh.Sample, cls: type[Any], into: dict[str, Any]) -> None:
+    def _decoded(self, sample: zenoh.Sample, cls: type[Any]) -> Any:
+        """The sample's message, or None (counted) when it does not decode."""
         try:
-            msg = decode(sample.payload.to_bytes(), cls)
+            return decode(sample.payload.to_bytes(), cls)
         except DecodeError:
             with self.lock:
                 self.undecodable += 1
-            return
-        with self.lock:
-            into[self._fleet(sample)] = msg
+            return None
+
+    def _on_status(self, sample: zenoh.Sample) -> None:
+        if (status := self._decoded(sample, Status)) is not None:
+            with self.lock:
+                self.status[self._fleet(sample)] = status
+
+    def _on_plant(self, sample: zenoh.Sample) -> None:
+        if (plant := self._decoded(sample, PlantStatus)) is not None:
+            with self.lock:
+                self.plant[self._fleet(sample)] = plant
 
     def _on_event(self, sample: zenoh.Sample) -> None:
         now = time.monotonic()
-        try:
-            event = decode(sample.payload.to_bytes(), Event)
-        except DecodeError:
+        if (event := self._decoded(sample, Event)) is not None:
             with self.lock:
-                self.undecodable += 1
-            return
-        with self.lock:
-            self.events.append((now, self._fleet(sample), event))
+                self.events.append((now, self._fleet(sample), event))
 
     def _on_cmd(self, sample: zenoh.Sample) -> None:
-        try:
-            cmd = decode(sample.payload.to_bytes(), Command)
-        except DecodeError:
+        if (cmd := self._decoded(sample, Command)) is not None:
             with self.lock:
-                self.undecodable += 1
-            return
-        with self.lock:
-            self.cmd_sessions.setdefault(self._fleet(sample), Counter())[cmd.session] += 1
+                self.cmd_sessions.setdefault(self._fleet(sample), Counter())[cmd.session] += 1
 
 
 def zflags(endpoint: str, fleet: str) -> list[str]:
