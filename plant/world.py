@@ -174,7 +174,9 @@ class World:
         The first physics step goes through `pymunk.Space.step`, which also settles what Python
         changed in the space since the last one (bodies added, queued removals, callbacks); the
         other N - 1 call `cpSpaceStep` directly: between them nothing but velocities changes,
-        and the wrapper would do nothing else.
+        and the wrapper would do nothing else. (That holds while the world registers no
+        collision callbacks, which could queue work for the wrapper: add one, and every step
+        must go through `Space.step`.)
         """
         dt = self.physics_dt_s
         period = self.period_s
