@@ -108,6 +108,8 @@ class _Writer:
                     f"{indent}    raise NotFast",
                 ]
             test = checks.passes(rule, var, lambda value: self.constant(value, "bound"))
+            if hint is int:  # one test for the type and the range
+                return [f"{indent}if type({var}) is not _int or not {test}: raise NotFast"]
             return [*lines, f"{indent}if not {test}: raise NotFast"]
         args = typing.get_args(hint)
         if hint is bool:
