@@ -7,7 +7,9 @@ processes on a free loopback port, sends the leader a goal so the formation move
 controller's last Status: period error |tick start − deadline| and compute time per tick
 (p50/p99/max over the last 10 000 ticks: all of them at 100 Hz, the last 10 s at 1 kHz), and
 overruns over the whole run. Prints JSON. Goals: 100 Hz p99 period error ≤ 200 µs with 0
-overruns; 1 kHz p99 ≤ 150 µs with overruns ≤ 0.1 %.
+overruns; 1 kHz p99 ≤ 150 µs with overruns ≤ 0.1 %. `--rt-priority N` and `--cpu C` are passed
+on to the controller (SCHED_FIFO and pinning), to measure the loop as a real-time deployment
+would run it.
 """
 
 from __future__ import annotations
@@ -30,7 +32,9 @@ from protocol.session import Role, ZenohSettings, open_session
 FLEET = "bench"
 
 
-def measure(rate_hz: float, seconds: float, workdir: Path) -> dict[str, object]:
+def measure(
+    rate_hz: float, seconds: float, workdir: Path, rt: tuple[str, ...] = ()
+) -> dict[str, object]:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     zflags = ["--fleet", FLEET]
     plant = launch(
@@ -41,7 +45,7 @@ def measure(rate_hz: float, seconds: float, workdir: Path) -> dict[str, object]:
     with open_session(ZenohSettings(connect=(endpoint,), fleet=FLEET), Role.CONNECTOR) as z:
         sub = z.declare_subscriber(keys.controller_status, zenoh.handlers.RingChannel(1))
         argv = [str(BIN / "ftc-controller"), "run", "--rate", str(rate_hz)]
-        argv += ["--duration", str(seconds), "--connect", endpoint, *zflags]
+        argv += ["--duration", str(seconds), "--connect", endpoint, *zflags, *rt]
         controller = launch("controller", argv, workdir / f"c{rate_hz:g}.log")
         time.sleep(2.0)
         subprocess.run(
@@ -70,16 +74,35 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--rates", default="100,1000")
+    parser.add_argument(
+        "--rt-priority", type=int, default=None, help="the controller's SCHED_FIFO priority"
+    )
+    parser.add_argument("--cpu", type=int, default=None, help="pin the controller to this CPU")
     args = parser.parse_args()
+    rt: tuple[str, ...] = ()
+    if args.rt_priority is not None:
+        rt += ("--rt-priority", str(args.rt_priority))
+    if args.cpu is not None:
+        rt += ("--cpu", str(args.cpu))
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         for rate in (float(r) for r in args.rates.split(",")):
-            results[f"{rate:g}_hz"] = measure(rate, args.seconds, Path(tmp))
+            results[f"{rate:g}_hz"] = measure(rate, args.seconds, Path(tmp), rt)
     goals = {
         "100_hz": {"period_err_p99_us": 200.0, "overrun_fraction": 0.0},
         "1000_hz": {"period_err_p99_us": 150.0, "overrun_fraction": 0.001},
     }
-    print(json.dumps({"seconds": args.seconds, "results": results, "goals": goals}, indent=2))
+    print(
+        json.dumps(
+            {
+                "seconds": args.seconds,
+                "controller_flags": list(rt),
+                "results": results,
+                "goals": goals,
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":
