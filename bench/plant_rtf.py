@@ -31,7 +31,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import pymunk
@@ -109,8 +109,17 @@ def in_process(
 def _scene_file(count: int, folder: Path) -> Path:
     path = folder / f"bench-{count}.toml"
     scene = scene_of(count)
-    lines = [f"[spawn]\nhalf_size_m = {scene.spawn.half_size_m}\n"]
-    lines += [f'[[robot]]\nid = "{r}"\n' for r in scene.ids]
+    spawn = scene.spawn
+    lines = [
+        f"[spawn]\nhalf_size_m = {spawn.half_size_m!r}\nmin_gap_m = {spawn.min_gap_m!r}\n"
+        f"heading_rad = {spawn.heading_rad!r}\nheading_spread_rad = {spawn.heading_spread_rad!r}\n"
+    ]
+    # Each robot's spawn centre too: the default scene staggers them (a V), and one box of
+    # half_size 0.3 m around the origin has no room for five robots.
+    lines += [
+        f'[[robot]]\nid = "{r.id}"\nspawn_x_m = {r.spawn_x_m!r}\nspawn_y_m = {r.spawn_y_m!r}\n'
+        for r in scene.robots
+    ]
     path.write_text("\n".join(lines))
     return path
 
@@ -135,7 +144,9 @@ def over_zenoh(count: int, seconds: float, rate_hz: float, physics_dt_s: float) 
         try:
             time.sleep(1.0)  # let it open its session before ours (no fork after Zenoh)
             with open_session(ZenohSettings(connect=(endpoint,)), Role.CONNECTOR) as z:
-                return _drive(z, keys, robots, targets, round(seconds * rate_hz))
+                return _drive(
+                    z, keys, robots, targets, round(seconds * rate_hz), lambda: plant.poll() is None
+                )
         finally:
             plant.terminate()
             plant.wait(timeout=10)
@@ -147,6 +158,7 @@ def _drive(
     robots: Sequence[str],
     targets: dict[str, tuple[float, float]],
     ticks: int,
+    plant_alive: Callable[[], bool],
 ) -> float:
     lock = threading.Lock()
     newest: dict[str, RobotState] = {}
@@ -172,7 +184,10 @@ def _drive(
                 states = list(newest.values())
             if ready:
                 break
-            arrived.wait(1.0)
+            if not arrived.wait(1.0) and not plant_alive():
+                raise SystemExit(
+                    "ftc-plant exited before the run ended (run it by hand to see why)"
+                )
             arrived.clear()
         if tick == 0:
             start = time.perf_counter()
