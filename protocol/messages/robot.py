@@ -6,7 +6,9 @@ The types of the robot streams (100 Hz per robot, built and decoded on every tic
 their value rules as data, `RULES`: their `__post_init__` is written from it (`_checks.validator`:
 one expression for all rules, the field and reason named only when it fails), and so are the
 codec's fast decoders (protocol.compiled), which test the rules inline. One declaration, two
-uses: tests/protocol/test_codec_fast.py breaks every rule, one at a time.
+uses: tests/protocol/test_codec_fast.py breaks every rule, one at a time. TickDone's rules (a
+tuple of distinct names) are not of those kinds: its `__post_init__` is written out in the
+same shape, one test for all and the precise checks when it fails.
 """
 
 from __future__ import annotations
