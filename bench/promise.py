@@ -5,11 +5,14 @@
 Each run is the calibration's own experiment (lab.calibration: a healthy V at rest, then a goal
 `goal_ahead_m` ahead with a `loe` γ appearing at the same tick), except that the fault is on one
 robot only and the controller detects, estimates and compensates it at runtime (strategy `table`,
-the shipped table of the law). `predicted_s` is the promise in force (RobotStatus.
-predicted_settling_s), `achieved_s` that robot's settling time by the same rule the table was
-fitted with (the 2 % band of its error at the goal step, floored at ε). The goal: achieved within
-±20 % of predicted, or the robot SATURATED (the promise is then a floor it cannot meet).
-`not_slower` counts the runs within the promise's upper bound alone (achieved ≤ 1.2 × predicted).
+the shipped table of the law, whose curves are per formation tier). `predicted_s` is the promise
+in force (RobotStatus.predicted_settling_s), `achieved_s` what the controller itself reported
+when the robot came to rest in its place (the `settled` event's achieved_settling_s, measured
+from its compensation), `arrival_s` the same robot's arrival measured on the plant's ground truth
+by the rule the table was fitted with (2 % of the 1 m step, from the goal step). The goal:
+achieved within ±20 % of predicted, or the robot SATURATED (the promise is then a floor it cannot
+meet). `not_slower` counts the runs within the promise's upper bound alone (achieved ≤ 1.2 ×
+predicted).
 """
 
 from __future__ import annotations
@@ -49,7 +52,8 @@ def main() -> None:
             result = run_compensation(setup, CompensationTrial(gamma, args.seed, arm, (robot,)))
             leg = result.leg
             i = leg.robots.index(robot)
-            predicted, achieved = leg.predicted_s[i], leg.settling_s[i]
+            predicted, reported = leg.predicted_s[i], leg.achieved_s[i]
+            achieved = math.nan if reported is None else reported
             saturated = Mode.SATURATED in leg.modes[i]
             ratio = (
                 achieved / predicted
@@ -64,6 +68,9 @@ def main() -> None:
                     "saturated": saturated,
                     "predicted_s": None if predicted is None else round(predicted, 3),
                     "achieved_s": round(achieved, 3) if math.isfinite(achieved) else None,
+                    "arrival_s": round(leg.arrival_s[i], 3)
+                    if math.isfinite(leg.arrival_s[i])
+                    else None,
                     "ratio": None if ratio is None else round(ratio, 3),
                     "kept": saturated or (ratio is not None and abs(ratio - 1.0) <= BAND),
                     "not_slower": saturated or (ratio is not None and ratio <= 1.0 + BAND),

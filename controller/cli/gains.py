@@ -36,6 +36,15 @@ def gains(
     ] = _DEFAULTS.out_of_range,
     x_nom: Annotated[float, typer.Option("--x-nom", help="Nominal gain.")] = _DEFAULTS.x_nom,
     x_max: Annotated[float, typer.Option("--x-max", help="Largest gain.")] = _DEFAULTS.x_max,
+    tier: Annotated[
+        int,
+        typer.Option(
+            "--tier",
+            min=0,
+            help="The robot's formation tier (0: the leader; 1: its followers; ...): a table "
+            "with per-tier curves answers for that tier.",
+        ),
+    ] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
     """Interpolate (a, b, c) for γ̂ and solve for the gain that meets the target settling time."""
@@ -52,6 +61,7 @@ def gains(
         x_max,
         policy,
         plateau_eps_s=_DEFAULTS.plateau_eps_s,
+        tier=tier,
     )
     if json_out:
         fields = plain(result)

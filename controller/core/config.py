@@ -112,12 +112,13 @@ class CoreConfig:
         "cancelled within the robot's limits); `off`: gain stays x_nom",
     )
     target_settling_s: float = _f(
-        6.0,
+        7.0,
         "s",
         "y_target: the settling time compensation aims for, after a goal step with the fault; "
-        "6 s is feasible in the shipped tracking table at every level up to γ = 0.6 (floor "
-        "c = 5.27 s, gain 3.3) and shorter than what x_nom achieves at every level (6.4 s at "
-        "γ = 0.2); at γ = 0.8 (c = 9.68 s) a robot is SATURATED and says so (docs/CALIBRATION.md)",
+        "7 s is the shortest round figure the shipped tracking table meets for a robot of "
+        "every tier at every level up to γ = 0.6 (the deepest tier's floor is c = 6.52 s "
+        "there, gain 2.8); at γ = 0.8 the leader still meets it (gain 3.9) and the followers "
+        "(c = 8.26 and 9.29 s) are SATURATED and say so (docs/CALIBRATION.md)",
     )
     out_of_range: OutOfRangePolicy = _f(
         OutOfRangePolicy.CLAMP,

@@ -26,6 +26,7 @@ from controller.core.modes import Evidence
 from controller.core.placement import Placement
 from controller.core.policy import RESOLVED, ModePolicy, Robot
 from controller.core.probe import Probe, ProbePhase
+from controller.core.promise import healthy_settling_s, promises
 from controller.core.screen import Exclusion, nearest_neighbours
 from controller.core.settling import SettleTracker
 from controller.core.steering import Steering, clamp_t
@@ -62,6 +63,7 @@ class Controller:
         self.formation = formation
         self.table = table
         self.session = session
+        tiers = {rid: len(formation.ancestors(rid)) for rid in formation.robots}
         self._robots = {
             rid: Robot(
                 rid,
@@ -69,12 +71,18 @@ class Controller:
                 Probe(
                     config.probe_interval_s, config.probe_interval_max_s, config.probe_duration_s
                 ),
-                SettleTracker(config.settle_fraction, config.settle_floor_m),
+                # A place k references below the goal holder is known only to within the
+                # k + 1 bands of the chain above it: the band widens by one per tier.
+                SettleTracker(config.settle_fraction, config.settle_floor_m * (1 + tiers[rid])),
                 gain=config.x_nom,
             )
             for rid in formation.robots
         }
         self._order = formation.robots
+        self._healthy_s = {
+            rid: healthy_settling_s(table, tier, config.x_nom, config.out_of_range)
+            for rid, tier in tiers.items()
+        }
         self._place = Placement(
             formation=formation,
             waypoint_tol_m=config.waypoint_tol_m,
@@ -161,6 +169,7 @@ class Controller:
         answers = self._command_tick()
         pace = self._steer.pace()
         self._steer.announce_pace(pace)
+        self._promise()
         wanted = {rid: self._steer.shape(self._robots[rid], pace) for rid in self._order}
         safe, min_sep = self._steer.keep_apart(wanted)
         commands = tuple(self._send(self._robots[rid], *safe[rid], answers) for rid in self._order)
@@ -285,12 +294,20 @@ class Controller:
             settled=robot.settle.settled,
             v=track.cmd_v,
             w=track.cmd_w,
-            predicted_settling_s=(
-                robot.resolution.predicted_settling_s
-                if robot.resolution is not None and robot.mode in RESOLVED
-                else None
-            ),
+            predicted_settling_s=robot.promised_s,
         )
+
+    def _promise(self) -> None:
+        """Every compensated robot's promise this tick (controller.core.promise)."""
+        own = {
+            rid: robot.resolution.predicted_settling_s
+            for rid, robot in self._robots.items()
+            if robot.resolution is not None and robot.mode in RESOLVED
+        }
+        place = self._place
+        out = promises(place.order, lambda rid: _anchor(place, rid), own, self._healthy_s)
+        for rid, robot in self._robots.items():
+            robot.promised_s = out.get(rid)
 
     # --- helpers -----------------------------------------------------------------------------
     def _pose_of(self, rid: str) -> Pose2 | None:
@@ -316,3 +333,8 @@ class Controller:
         if self._plant_t_at is None:
             return clamp_t(self._t - (self._t0 or 0.0))
         return clamp_t(self._plant_t + max(0.0, self._t - self._plant_t_at))
+
+
+def _anchor(place: Placement, rid: str) -> str | None:
+    ref = place.ref(rid)
+    return None if ref is None else ref.ref

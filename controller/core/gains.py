@@ -46,10 +46,13 @@ class GainResolution:
     plateau_gain: float  # x* = (1/b)·ln(a/ε_y): beyond it y(x) is within ε_y of its floor c
     plateau_eps_s: float  # ε_y, s
     efficiency: float  # E(x) = x / y(x), 1/s
+    tier: int | None = None  # the formation tier whose curves were read (None: untiered)
 
     def describe(self) -> str:
         """A few human-readable lines (what `ftc-controller gains` prints)."""
         where = "in range" if self.in_range else f"out of range, policy {self.policy.value}"
+        if self.tier is not None:
+            where += f", tier {self.tier}"
         if not self.feasible:
             verdict = f"INFEASIBLE (y_target {self.target_settling_s:g} s <= c {self.c:.4f} s)"
         elif self.saturated:
@@ -80,13 +83,15 @@ def resolve_gain(
     policy: OutOfRangePolicy = OutOfRangePolicy.CLAMP,
     *,
     plateau_eps_s: float = DEFAULT_PLATEAU_EPS_S,
+    tier: int | None = None,
 ) -> GainResolution:
-    """Resolve the gain for loss `gamma` and target settling time `target_settling_s` (s).
+    """Resolve the gain for loss `gamma` and target settling time `target_settling_s` (s), from
+    the curves of formation tier `tier` (None: the table's first; table.CoefficientTable.of_tier).
 
     Never raises for finite arguments with 0 < x_nom <= x_max, target > 0, eps > 0: an
     infeasible target is reported (`feasible` False, x = x_max), not refused.
     """
-    co = table.coefficients(gamma, policy)
+    co = table.coefficients(gamma, policy, tier)
     a, b, c = co.a, co.b, co.c
     feasible = target_settling_s > c
     if feasible:
@@ -118,4 +123,5 @@ def resolve_gain(
         plateau_gain=math.log(a / plateau_eps_s) / b,
         plateau_eps_s=plateau_eps_s,
         efficiency=x / y,
+        tier=table.of_tier(tier)[0].tier,
     )

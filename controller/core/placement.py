@@ -32,6 +32,7 @@ class Placement:
         "_refs",
         "_order",
         "_memo",
+        "_finals",
         "_pose_of",
         "reach_m",
     )
@@ -45,6 +46,7 @@ class Placement:
         self._refs: dict[str, Reference] = formation.references(self._failed)
         self._order = _reference_order(self._refs)
         self._memo: dict[str, Pose2 | None] = {}
+        self._finals: dict[str, Pose2 | None] = {}
         self._pose_of: PoseOf = lambda _rid: None
         # The farthest any place is from the root's: how fast a turn of the root moves it.
         places = (formation.placement(rid) for rid in formation.robots)
@@ -59,6 +61,11 @@ class Placement:
     def route(self) -> tuple[Waypoint, ...]:
         """The goal holder's remaining waypoints (the first is the current goal)."""
         return self._route.waypoints
+
+    @property
+    def order(self) -> tuple[str, ...]:
+        """The robots with a reference, each after the robot it references."""
+        return self._order
 
     @property
     def anyone_left(self) -> bool:
@@ -78,6 +85,7 @@ class Placement:
 
     def replace_route(self, waypoints: Sequence[Waypoint]) -> None:
         self._route.replace(waypoints)
+        self._finals.clear()
 
     def set_failed(self, failed: Iterable[str]) -> list[str]:
         """Re-reference around the FAILED robots; the robots whose reference changed."""
@@ -88,6 +96,7 @@ class Placement:
         self._failed = frozen
         self._refs = self.formation.references(frozen)
         self._order = _reference_order(self._refs)
+        self._finals.clear()
         return [rid for rid, ref in self._refs.items() if old.get(rid) != ref]
 
     def advance_route(self, pose_of: PoseOf, pass_by: bool = False) -> bool:
@@ -100,6 +109,7 @@ class Placement:
         """Desired poses are computed afresh each tick from these measured poses, each robot's
         after its reference's (so a chain of any depth costs no recursion)."""
         self._memo.clear()
+        self._finals.clear()  # the route may have advanced, or its hold been set
         self._pose_of = pose_of
         for rid in self._order:
             self.desired(rid)
@@ -120,6 +130,31 @@ class Placement:
             desired = None if anchor is None else compose(anchor, ref.offset)
         self._memo[rid] = desired
         return desired
+
+    def final(self, rid: str) -> Pose2 | None:
+        """Where `rid` ends when the route is driven: the last waypoint, carried through the
+        references' offsets (None without a route or a reference). What settling is measured
+        to: a follower that keeps up with its moving place has not arrived. Memoised, and
+        walked up the chain without recursion (a chain may be a thousand robots deep)."""
+        memo = self._finals
+        path: list[str] = []
+        cur = rid
+        while cur not in memo:
+            ref = self._refs.get(cur)
+            route = self._route.waypoints
+            if ref is None or not route:
+                memo[cur] = None
+            elif ref.ref is None:
+                memo[cur] = Pose2(route[-1].x, route[-1].y, route[-1].theta)
+            else:
+                path.append(cur)
+                cur = ref.ref
+        for node in reversed(path):
+            ref = self._refs[node]
+            assert ref.ref is not None
+            anchor = memo[ref.ref]
+            memo[node] = None if anchor is None else compose(anchor, ref.offset)
+        return memo[rid]
 
     def placed_in(self, rid: str) -> tuple[str, Pose2, Pose2] | None:
         """(reference robot, the frame `rid`'s place is in, the offset) this tick; None for the

@@ -43,6 +43,7 @@ class Robot:
     error_m: float = 0.0
     disturbed_t: float = 0.0  # plant time of the last disturbance (settling is measured from it)
     announced: bool = False  # its settling since that disturbance has been reported
+    promised_s: float | None = None  # this tick's promise (controller.core.promise), if any
 
     @property
     def mode(self) -> Mode:
@@ -188,6 +189,9 @@ class ModePolicy:
             cfg.x_nom if inverse else cfg.x_max,
             cfg.out_of_range,
             plateau_eps_s=cfg.plateau_eps_s,
+            # The robot's nominal depth: a follower that re-references past a FAILED parent
+            # keeps its tier's curves, which are the slower ones (an upper bound).
+            tier=len(self.formation.ancestors(robot.id)),
         )
         robot.resolution = res
         robot.gamma_used = est.gamma

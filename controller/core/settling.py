@@ -54,9 +54,11 @@ class SettleTracker:
         self._pending = True
         self.settled = False
 
-    def update(self, error: float) -> bool:
+    def update(self, error: float, held: bool = False) -> bool:
+        """Settled: `error` within the band, and not `held` back (a follower whose reference
+        has not settled yet has not either)."""
         if self._pending:
             self._band = max(self._fraction * abs(error), self._floor)
             self._pending = False
-        self.settled = abs(error) <= self._band
+        self.settled = not held and abs(error) <= self._band
         return self.settled

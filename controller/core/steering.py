@@ -125,7 +125,17 @@ class Steering:
             if not self.shaper.tracks(v_ref):
                 out = self.shaper.law(pose, desired, robot.gain, v_ref, w_ref)
             robot.error_m = out.distance_m
-            if robot.settle.update(out.distance_m):
+            # Settled means arrived: within its band of where the route ends for it, and not
+            # before the robot its place hangs on (docs/CONTROLLER.md, "Settling"). A follower
+            # that keeps up with its moving place (error_m within a centimetre all the way)
+            # has not arrived yet.
+            final = self.place.final(robot.id)
+            away_m = (
+                out.distance_m if final is None else math.hypot(pose.x - final.x, pose.y - final.y)
+            )
+            placed = self.place.placed_in(robot.id)
+            held = placed is not None and not self.robots[placed[0]].settle.settled
+            if robot.settle.update(away_m, held):
                 self._announce_settled(robot)
             holder = self.place.is_holder(robot.id)
             pursuit = self._pursuit(robot, pose, pace) if holder else None
@@ -184,7 +194,7 @@ class Steering:
         robot.announced = True
         now = self.clock()
         took = max(0.0, now - robot.disturbed_t)
-        promised = robot.resolution.predicted_settling_s if robot.resolution else math.nan
+        promised = math.nan if robot.promised_s is None else robot.promised_s
         why = f"settled {took:.2f} s after the last change; promised {promised:.2f} s"
         self.policy.notice(robot, Trigger.SETTLED, why, now, achieved_settling_s=took)
 

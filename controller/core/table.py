@@ -1,11 +1,17 @@
 """The coefficient table of the paper's settling-time model y(x) = a·e^(−b·x) + c (§9.2, Table 4).
 
 One row per fault level γ; between levels each coefficient is interpolated linearly in γ (§9.4);
-outside the table an explicit `OutOfRangePolicy` decides. Tables load from and dump to TOML:
+outside the table an explicit `OutOfRangePolicy` decides. A table may hold one curve family per
+*tier* of the formation (the root 0, its children 1, theirs 2, ...): a robot's settling time
+depends on where it sits, because a follower cannot arrive before the robots it follows. A robot
+reads the levels of its own tier, the deepest tier the table has when it sits deeper, and the
+untiered levels of a table that has no tiers (the paper's Table 4). Tables load from and dump to
+TOML:
 
     source = "where the numbers come from"
     law = "tracking"  # optional: the control law it was calibrated with
     [[level]]
+    tier = 1          # optional: the formation tier the row describes (absent: every robot)
     gamma = 0.2
     a = 16.0635
     b = 1.1144
@@ -60,9 +66,14 @@ class Level:
     sse: float | None = None  # s², sum of squared errors of the fit
     rmse: float | None = None  # s
     points: int | None = None  # number of (x, y) points fitted
+    tier: int | None = None  # formation tier (0: the root); None: every robot
 
     def __post_init__(self) -> None:
-        where = f"level gamma={self.gamma!r}"
+        where = f"level gamma={self.gamma!r}" + ("" if self.tier is None else f" tier={self.tier}")
+        if self.tier is not None and (
+            isinstance(self.tier, bool) or not isinstance(self.tier, int) or not 0 <= self.tier
+        ):
+            raise ConfigError(f"{where}: tier must be an integer >= 0, got {self.tier!r}")
         _number(self.gamma, f"{where}: gamma", 0.0, 1.0)
         # Bounds no fit of a real plant comes near; beyond them the model's arithmetic
         # overflows or underflows (a = 1e308, b = 5e-324) and gains become inf or NaN.
@@ -100,7 +111,10 @@ class Coefficients:
 
 @dataclass(frozen=True, slots=True)
 class CoefficientTable:
-    """Fault levels sorted by γ (construction sorts them and refuses duplicates)."""
+    """Fault levels sorted by tier, then γ (construction sorts them and refuses duplicates).
+
+    Either every level has a tier or none has: a table that mixed them would leave it unsaid
+    which curve a robot of a tier without rows reads."""
 
     levels: tuple[Level, ...]
     source: str = ""
@@ -111,15 +125,34 @@ class CoefficientTable:
     def __post_init__(self) -> None:
         if not self.levels:
             raise ConfigError("coefficient table: needs at least one [[level]]")
-        ordered = tuple(sorted(self.levels, key=lambda lv: lv.gamma))
+        if len({lv.tier is None for lv in self.levels}) > 1:
+            raise ConfigError("coefficient table: either every level has a tier or none has")
+        ordered = tuple(sorted(self.levels, key=lambda lv: (lv.tier or 0, lv.gamma)))
         for lo, hi in zip(ordered, ordered[1:], strict=False):
-            if lo.gamma == hi.gamma:
-                raise ConfigError(f"coefficient table: two levels with gamma = {lo.gamma!r}")
+            if lo.gamma == hi.gamma and lo.tier == hi.tier:
+                tier = "" if lo.tier is None else f" in tier {lo.tier}"
+                raise ConfigError(f"coefficient table: two levels with gamma = {lo.gamma!r}{tier}")
         object.__setattr__(self, "levels", ordered)
 
     @property
+    def tiers(self) -> tuple[int, ...]:
+        """The tiers the table has rows for; () for a table without tiers."""
+        return tuple(sorted({lv.tier for lv in self.levels if lv.tier is not None}))
+
+    def of_tier(self, tier: int | None) -> tuple[Level, ...]:
+        """The levels a robot of `tier` reads (module docstring); every level for None or a
+        table without tiers."""
+        tiers = self.tiers
+        if not tiers:
+            return self.levels
+        wanted = tiers[0] if tier is None else tier
+        chosen = max((t for t in tiers if t <= wanted), default=tiers[0])
+        return tuple(lv for lv in self.levels if lv.tier == chosen)
+
+    @property
     def gammas(self) -> tuple[float, ...]:
-        return tuple(lv.gamma for lv in self.levels)
+        """The fault levels, each once (over every tier)."""
+        return tuple(sorted({lv.gamma for lv in self.levels}))
 
     def fits(self, law: Law) -> bool:
         """Whether the table may be used with `law`."""
@@ -148,17 +181,22 @@ class CoefficientTable:
         return min(lv.c for lv in self.levels)
 
     def coefficients(
-        self, gamma: float, policy: OutOfRangePolicy = OutOfRangePolicy.CLAMP
+        self,
+        gamma: float,
+        policy: OutOfRangePolicy = OutOfRangePolicy.CLAMP,
+        tier: int | None = None,
     ) -> Coefficients:
-        """(a, b, c) at `gamma`: linear interpolation of each coefficient between levels."""
-        levels = self.levels
+        """(a, b, c) at `gamma` for a robot of `tier`: linear interpolation of each coefficient
+        between the levels of its tier."""
+        levels = self.of_tier(tier)
         lo_g, hi_g = levels[0].gamma, levels[-1].gamma
         in_range = lo_g <= gamma <= hi_g
         if len(levels) == 1:
             lv = levels[0]
             return Coefficients(gamma, lv.a, lv.b, lv.c, in_range, policy)
         if in_range:
-            i = min(max(bisect.bisect_right(self.gammas, gamma) - 1, 0), len(levels) - 2)
+            gammas = [lv.gamma for lv in levels]
+            i = min(max(bisect.bisect_right(gammas, gamma) - 1, 0), len(levels) - 2)
             p, q = levels[i], levels[i + 1]
             f = (gamma - p.gamma) / (q.gamma - p.gamma)
             return Coefficients(
@@ -221,7 +259,7 @@ def table_from_mapping(data: Mapping[str, object], where: str = "table") -> Coef
     if not isinstance(raw_levels, list) or not raw_levels:
         raise ConfigError(f"{where}: needs at least one [[level]] table")
     levels = []
-    fields = {"gamma", "a", "b", "c", "sse", "rmse", "points"}
+    fields = {"tier", "gamma", "a", "b", "c", "sse", "rmse", "points"}
     for n, entry in enumerate(raw_levels, start=1):
         if not isinstance(entry, dict):
             raise ConfigError(f"{where}: level {n} is not a table")
@@ -241,6 +279,7 @@ def table_from_mapping(data: Mapping[str, object], where: str = "table") -> Coef
                     sse=_opt_float(entry.get("sse"), f"{where}: level {n}: sse"),
                     rmse=_opt_float(entry.get("rmse"), f"{where}: level {n}: rmse"),
                     points=entry.get("points"),  # checked by Level
+                    tier=entry.get("tier"),  # checked by Level
                 )
             )
         except ConfigError as exc:
@@ -258,6 +297,8 @@ def dump_table(table: CoefficientTable) -> str:
         lines.append(f"law = {json.dumps(table.law.value)}")
     for lv in table.levels:
         lines += ["", "[[level]]"]
+        if lv.tier is not None:
+            lines.append(f"tier = {lv.tier}")
         lines += [f"{k} = {_toml_float(getattr(lv, k))}" for k in ("gamma", "a", "b", "c")]
         for k in ("sse", "rmse"):
             value = getattr(lv, k)

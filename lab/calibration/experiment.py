@@ -12,15 +12,25 @@ the leader drives to a goal `goal_ahead_m` straight ahead of its pose, keeping i
 the leg starts is the setup's `start`: SCATTERED (the paper's) from the scene's seeded poses,
 with the fault from t = 0; SETTLED from a formation that first drove, healthy, to such a goal and
 came to rest, the fault appearing with the measured leg's goal. SETTLED is the leg a fault at
-runtime disturbs, so its table is what the controller's promise (predicted_settling_s) speaks
-of. A compensation trial (`run_compensation`) starts the same way, with the strategy under test
-instead of a held gain and the fault on the chosen robots.
+runtime disturbs. A *per-robot* trial (`Setup.robot`, what `calibrate --per-tier` runs for one
+robot of each formation tier) is that leg as the controller lives it at runtime: the fault on
+that robot alone, detected, estimated and compensated by the running core (strategy `table`)
+with the gain held at x, the other robots healthy at x_nom; what is fitted is that robot's
+*arrival*: its settling time to its final place. Those tables are what the controller's promise
+(predicted_settling_s) speaks of. A compensation trial (`run_compensation`) starts the same way,
+with the strategy under test instead of a held gain and the fault on the chosen robots.
 
 Settling time (paper §11): the time after which a robot's error stays within `settle_fraction` of
 its value at the start of the leg (the first tick, with the goal already set), never narrower
 than `settle_floor_m` (default: the law's precision ε, see docs/CALIBRATION.md); NaN when the
-error is still outside at the end of the leg. A leg ends at its horizon, or earlier once every
-robot has been inside its band and at rest for `REST_S`: nothing can then move it out again.
+error is still outside at the end of the leg. A robot's *arrival* is the same rule applied to
+its ground-truth distance from its final place (the leg's goal composed with its place in the
+formation), with the band's floor widened by one floor per tier (a place k references below the
+leader is known only to within the k + 1 bands of the chain above it), and never before the
+robot's parent has arrived; the controller's `settled` is the same rule online. For the leader
+the two agree; a follower's error is to its moving place, small all the way, while its arrival
+is when the formation has brought it where it ends. A leg ends at its horizon, or earlier once
+every robot has been inside its band and at rest for `REST_S`: nothing can then move it out.
 
 This module does not know Zenoh, the wall clock, processes, the command line or the fitting.
 """
@@ -39,7 +49,7 @@ from controller.core.controller import Controller
 from controller.core.formation import Formation
 from controller.core.kinematics import Pose2, compose, wrap
 from controller.core.settling import settling_time
-from controller.core.table import CoefficientTable, builtin_table
+from controller.core.table import CoefficientTable, Level, builtin_table
 from plant.scene import Scene
 from plant.sim import Simulator
 from protocol.errors import ConfigError
@@ -82,6 +92,7 @@ class Setup:
     settle_floor_m: float | None = None  # narrowest band; None: base.epsilon_m; 0: paper exactly
     physics_dt_s: float = 0.001
     start: Start = Start.SCATTERED  # calibration trials only (the studies choose their own)
+    robot: str | None = None  # per-robot trials: the robot faulted and measured (docstring)
 
     def __post_init__(self) -> None:
         if set(self.scene.ids) != set(self.formation.robots):
@@ -94,6 +105,8 @@ class Setup:
         _check(self.settle_fraction, "settle fraction", 1e-6, 1.0, "")
         if self.settle_floor_m is not None:
             _check(self.settle_floor_m, "settle floor", 0.0, 10.0, "m")
+        if self.robot is not None and self.robot not in self.formation.robots:
+            raise ConfigError(f"robot {self.robot!r} is not in the formation")
 
     @property
     def floor_m(self) -> float:
@@ -134,6 +147,11 @@ class Leg:
     # The last promise (RobotStatus.predicted_settling_s) in force during the leg, per robot;
     # None: the robot was never compensated.
     predicted_s: tuple[float | None, ...] = ()
+    # Settling time of the ground-truth distance to the robot's final place (docstring).
+    arrival_s: tuple[float, ...] = ()
+    # What the controller itself reported: the last `settled` event's achieved_settling_s
+    # during the leg, per robot; None: it reported none.
+    achieved_s: tuple[float | None, ...] = ()
 
     @property
     def failed(self) -> tuple[str, ...]:
@@ -160,6 +178,16 @@ class Leg:
 class TrialResult:
     trial: Trial
     leg: Leg
+    robot: str | None = None  # the setup's: the one robot faulted and measured, if any
+
+    @property
+    def arrival_s(self) -> float:
+        """The measured robot's arrival; without one the formation's (the slowest robot's,
+        NaN if any never arrived)."""
+        leg = self.leg
+        if self.robot is not None:
+            return leg.arrival_s[leg.robots.index(self.robot)]
+        return max(leg.arrival_s) if all(math.isfinite(s) for s in leg.arrival_s) else math.nan
 
 
 def settling_time_banded(
@@ -228,18 +256,28 @@ class Rig:
             self.sim.set_fault(spec)
         ticks = setup.ticks if max_s is None else max(1, round(max_s / self.period_s))
         rest_ticks = max(1, round(REST_S / self.period_s))
+        formation = setup.formation
+        end = Pose2(goal.x, goal.y, goal.theta)
+        finals = {r: compose(end, formation.relative(formation.root, r)) for r in formation.robots}
         out = self._step((GoalRequest(GoalOp.GOAL, (goal,)),))
         robots = tuple(r.robot for r in out.robots)
+        away = [[d] for d in self._distances(robots, finals)]
         bands = [max(setup.settle_fraction * r.error_m, setup.floor_m) for r in out.robots]
         errors = [[r.error_m] for r in out.robots]
         max_gain = [r.gain for r in out.robots]
         predicted = [r.predicted_settling_s for r in out.robots]
+        achieved: dict[str, float] = {}
         modes: list[set[Mode]] = [{r.mode} for r in out.robots]
         at_rest = 0
         for _ in range(ticks):
             if at_rest >= rest_ticks:
                 break
             out = self._step()
+            for i, d in enumerate(self._distances(robots, finals)):
+                away[i].append(d)
+            for event in out.events:
+                if event.achieved_settling_s is not None:
+                    achieved[event.robot] = event.achieved_settling_s
             for i, r in enumerate(out.robots):
                 errors[i].append(r.error_m)
                 max_gain[i] = max(max_gain[i], r.gain)
@@ -260,7 +298,37 @@ class Rig:
             duration_s=times[-1],
             at_rest=at_rest >= rest_ticks,
             predicted_s=tuple(predicted),
+            arrival_s=_arrivals(formation, robots, times, away, setup),
+            achieved_s=tuple(achieved.get(r) for r in robots),
         )
+
+    def _distances(self, robots: Sequence[str], places: dict[str, Pose2]) -> list[float]:
+        """Ground truth: how far each robot is from its place, m, in the order of `robots`."""
+        poses = {truth.robot: truth.pose for truth in self.sim.truths()}
+        return [math.hypot(poses[r].x - places[r].x, poses[r].y - places[r].y) for r in robots]
+
+
+def _arrivals(
+    formation: Formation,
+    robots: Sequence[str],
+    times: Sequence[float],
+    away: Sequence[Sequence[float]],
+    setup: Setup,
+) -> tuple[float, ...]:
+    """Each robot's arrival (module docstring): its banded settling time to its final place,
+    the floor widened by one per tier, and never before its parent's arrival."""
+    own = {
+        r: settling_time_banded(
+            times, d, setup.settle_fraction, setup.floor_m * (1 + len(formation.ancestors(r)))
+        )
+        for r, d in zip(robots, away, strict=True)
+    }
+    out: dict[str, float] = {}
+    for r in robots:
+        chain = (r, *formation.ancestors(r))
+        known = all(math.isfinite(own[a]) for a in chain)
+        out[r] = max(own[a] for a in chain) if known else math.nan
+    return tuple(out[r] for r in robots)
 
 
 def _resting(robots: Sequence[RobotStatus], bands: Sequence[float]) -> bool:
@@ -284,13 +352,36 @@ def trial_config(setup: Setup, gain: float) -> CoreConfig:
     )
 
 
+def fixed_gain_table(gain: float, target_s: float) -> CoefficientTable:
+    """A table from which gain resolution gets x = `gain` for every γ̂ at y_target `target_s`
+    (c = 0, b = 1, a = y_target·e^x): the running controller's own compensation, with the gain
+    under test instead of one the table chose."""
+    return CoefficientTable(
+        (Level(0.5, target_s * math.exp(gain), 1.0, 0.0),), source=f"gain held at {gain:g}"
+    )
+
+
 def run_trial(setup: Setup, trial: Trial) -> TrialResult:
     """One calibration run (module docstring). Deterministic: a function of its arguments."""
-    rig = Rig(setup, trial_config(setup, trial.gain), builtin_table(), trial.seed)
+    if setup.robot is None:
+        rig = Rig(setup, trial_config(setup, trial.gain), builtin_table(), trial.seed)
+        faults = loe_everywhere(setup.formation.robots, trial.gamma)
+    else:
+        base = setup.base
+        if trial.gain < base.x_nom:
+            raise ConfigError(
+                f"gain {trial.gain:g} is below x_nom {base.x_nom:g}: compensation at runtime "
+                "never lowers the gain, so a per-robot trial cannot hold it there"
+            )
+        config = dataclasses.replace(
+            base, strategy=Strategy.TABLE, x_max=max(base.x_max, trial.gain)
+        )
+        table = fixed_gain_table(trial.gain, base.target_settling_s)
+        rig = Rig(setup, config, table, trial.seed)
+        faults = loe_everywhere((setup.robot,), trial.gamma)
     if setup.start is Start.SETTLED:
         rig.leg(rig.goal_ahead())
-    leg = rig.leg(rig.goal_ahead(), loe_everywhere(setup.formation.robots, trial.gamma))
-    return TrialResult(trial, leg)
+    return TrialResult(trial, rig.leg(rig.goal_ahead(), faults), setup.robot)
 
 
 def _check(value: float, what: str, lo: float, hi: float, unit: str) -> None:

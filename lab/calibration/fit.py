@@ -7,6 +7,11 @@ profile is scanned on a logarithmic grid of b and its best bracket refined by go
 search, which needs no derivatives and cannot diverge. The basis is centred on the smallest x,
 e^(−b·(x − x₀)), so that no column underflows for large b; a = a₀·e^(b·x₀) at the end.
 
+A *flat* level is one whose settling time does not depend on the gain at all (within
+FLAT_SPREAD_S): a compensated follower that arrives when the robot it follows does, whatever its
+own gain (docs/CALIBRATION.md). `fit_flat` describes it as the model's degenerate case, the floor
+c = the mean with a vanishing a, rather than forcing a decay through noise.
+
 Fit quality is reported as MATLAB's Curve Fitting Toolbox does, the convention of the paper's
 Table 2: SSE = Σ(y − ŷ)², RMSE = √(SSE / (n − 3)) (three coefficients; Table 2's SSE/RMSE² = 17
 for every level, i.e. n = 20 points).
@@ -27,6 +32,8 @@ from protocol.errors import FtcError
 
 MIN_POINTS = 4  # three coefficients and at least one degree of freedom for the RMSE
 MIN_DISTINCT_X = 3
+FLAT_SPREAD_S = 0.05  # settling times this close over every gain (5 ticks at 100 Hz): flat
+FLAT_A_S = 1.0e-6  # a of a flat level: the coefficient table's smallest a
 _GRID = 241  # points of the log-spaced scan of b
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
@@ -48,6 +55,7 @@ class ExpFit:
     rmse: float  # √(SSE / (n − 3))
     points: int
     b_at_bound: bool  # the best b lies on the edge of the searched range: a degenerate fit
+    flat: bool = False  # the gain changes nothing here: c is the mean, a vanishes (fit_flat)
 
     def predict(self, x: float) -> float:
         return self.a * math.exp(-self.b * x) + self.c
@@ -111,6 +119,25 @@ def fit_exp_decay(
     residual = y - (a * np.exp(-b * x) + c)
     sse = float(np.dot(residual, residual))
     return ExpFit(a, b, c, sse, math.sqrt(sse / (n - 3)), n, at_bound)
+
+
+def is_flat(ys: Sequence[float]) -> bool:
+    """At least MIN_POINTS finite points within FLAT_SPREAD_S of each other."""
+    finite = [y for y in ys if math.isfinite(y)]
+    return len(finite) >= MIN_POINTS and max(finite) - min(finite) <= FLAT_SPREAD_S
+
+
+def fit_flat(ys: Sequence[float]) -> ExpFit:
+    """The flat level (module docstring): c the mean of the finite points, a = FLAT_A_S, b = 1;
+    RMSE over n − 1 degrees of freedom (one coefficient). Raises FitError if not is_flat."""
+    if not is_flat(ys):
+        raise FitError(f"not flat: need {MIN_POINTS} points within {FLAT_SPREAD_S:g} s")
+    finite = [y for y in ys if math.isfinite(y)]
+    c = math.fsum(finite) / len(finite)
+    sse = math.fsum((y - c) ** 2 for y in finite)
+    return ExpFit(
+        FLAT_A_S, 1.0, c, sse, math.sqrt(sse / (len(finite) - 1)), len(finite), False, True
+    )
 
 
 def _profile(b: float, u: Array, y: Array) -> tuple[float, float, float]:

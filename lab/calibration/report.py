@@ -48,12 +48,15 @@ def describe_setup(setup: Setup) -> dict[str, Any]:
         "x_max": setup.base.x_max,
         "target_settling_s": setup.base.target_settling_s,
         "robots": list(setup.formation.robots),
+        "start": setup.start.value,
+        "faulty_robot": setup.robot,  # per-robot trials: the one faulted and measured
     }
 
 
 def _leg(leg: Leg) -> dict[str, Any]:
     return {
         "settling_s": [num(s) for s in leg.settling_s],
+        "arrival_s": [num(s) for s in leg.arrival_s],
         "initial_error_m": list(leg.initial_error_m),
         "final_error_m": list(leg.final_error_m),
         "max_gain": list(leg.max_gain),
@@ -97,6 +100,8 @@ def table_2_notes(cal: Calibration) -> list[str]:
         g = f"γ = {lv.gamma:g}"
         if lv.fit is None:
             notes.append(f"{g}: no fit: {lv.error}")
+        elif lv.fit.flat:
+            notes.append(f"{g}: flat: the gain changes nothing here (c is the mean)")
         elif lv.fit.b_at_bound:
             notes.append(f"{g}: b is at the edge of the searched range: a degenerate fit")
         if lv.failed_runs or lv.stale_runs:
@@ -144,6 +149,7 @@ def _level_plain(lv: LevelFit, cal: Calibration) -> dict[str, Any]:
         "best_gain": num(lv.best_gain),
         "cut_gain": num(lv.cut_gain),
         "b_at_bound": f.b_at_bound if f else None,
+        "flat": f.flat if f else None,
         "failed_runs": lv.failed_runs,
         "stale_runs": lv.stale_runs,
         "error": lv.error or None,
@@ -155,7 +161,7 @@ def _level_plain(lv: LevelFit, cal: Calibration) -> dict[str, Any]:
 
 
 def calibration_plain(
-    cal: Calibration, setup: Setup, table_toml: str | None, out: str | None
+    cal: Calibration, setup: Setup, table_toml: str | None = None, out: str | None = None
 ) -> dict[str, Any]:
     return {
         "setup": describe_setup(setup),

@@ -11,6 +11,7 @@ This module does not know the command line, the terminal or plotting; progress i
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 import multiprocessing
@@ -21,8 +22,8 @@ from typing import TypeVar
 
 from controller.core.laws import Law
 from controller.core.table import CoefficientTable, Level
-from lab.calibration.experiment import Leg, Setup, Trial, TrialResult, run_trial
-from lab.calibration.fit import ExpFit, FitError, fit_exp_decay
+from lab.calibration.experiment import Setup, Trial, TrialResult, run_trial
+from lab.calibration.fit import ExpFit, FitError, fit_exp_decay, fit_flat, is_flat
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -34,9 +35,14 @@ class Metric(enum.StrEnum):
 
     FORMATION = "formation"  # the slowest robot's (NaN if any robot never settles): default
     MEAN = "mean"  # the mean over robots (NaN if any robot never settles)
+    # The measured robot's arrival in its final place (per-robot trials; the formation's
+    # without one): experiment.TrialResult.arrival_s
+    ARRIVAL = "arrival"
 
-    def of(self, leg: Leg) -> float:
-        return leg.formation_s if self is Metric.FORMATION else leg.mean_s
+    def of(self, result: TrialResult) -> float:
+        if self is Metric.ARRIVAL:
+            return result.arrival_s
+        return result.leg.formation_s if self is Metric.FORMATION else result.leg.mean_s
 
 
 class FitRange(enum.StrEnum):
@@ -132,6 +138,18 @@ class Calibration:
         return CoefficientTable(tuple(lv.level() for lv in self.levels), source, law)
 
 
+def tiered_table(
+    calibrations: Sequence[tuple[int, Calibration]], source: str, law: Law | None = None
+) -> CoefficientTable:
+    """One table of the curves of every (tier, calibration). Raises FitError as table()."""
+    levels = tuple(
+        dataclasses.replace(lv.level(), tier=tier)
+        for tier, cal in calibrations
+        for lv in cal.levels
+    )
+    return CoefficientTable(levels, source, law)
+
+
 def run_all(
     fn: Callable[[T], R], items: Sequence[T], jobs: int, progress: Progress | None = None
 ) -> list[R]:
@@ -174,14 +192,17 @@ def fit_level(
 ) -> LevelFit:
     """The level's points and their fit; a level that cannot be fitted keeps the reason."""
     gains = tuple(r.trial.gain for r in results)
-    ys = tuple(metric.of(r.leg) for r in results)
+    ys = tuple(metric.of(r) for r in results)
     best = best_gain(gains, ys)
     cut = best if fit_range is FitRange.FALLING and math.isfinite(best) else math.inf
     pts = [(x, y) for x, y in zip(gains, ys, strict=True) if math.isfinite(y) and x <= cut]
     fit: ExpFit | None = None
     error = ""
     try:
-        fit = fit_exp_decay([p[0] for p in pts], [p[1] for p in pts])
+        if is_flat(ys):  # every gain alike: the falling range would be one point
+            fit, cut = fit_flat(ys), math.inf
+        else:
+            fit = fit_exp_decay([p[0] for p in pts], [p[1] for p in pts])
     except FitError as exc:
         settled = sum(1 for y in ys if math.isfinite(y))
         error = f"{exc} ({settled} of {len(ys)} runs settled)"

@@ -16,7 +16,7 @@ from controller.core.config import Law
 from controller.files import load_table
 from controller.service.setup import make_setup
 from lab.cli._calibration import parse_gains, parse_levels
-from lab.cli.calibrate import source_argv
+from lab.cli.calibrate import setups_from_source, source_argv
 from protocol.errors import ConfigError
 
 BIN = Path(sys.executable).parent
@@ -92,6 +92,41 @@ def test_json_and_plots(tmp_path: Path) -> None:
     ]
 
 
+def test_per_tier_fits_one_curve_family_per_tier_and_the_controller_reads_its_own(
+    tmp_path: Path,
+) -> None:
+    """The fault on one robot of each tier alone, compensated at runtime with the gain held:
+    its arrival falls with the gain, the deeper tiers arrive later, and a robot of each tier
+    gets its gain from its own tier's curve."""
+    out = tmp_path / "tiered.toml"
+    args = ["--per-tier", "--levels", "0.4", "--gains", "1,2,3.5,5", "--seeds", "1"]
+    args += ["--horizon", "12", "--jobs", "2", "--json", "--out", str(out)]
+    result = runner.invoke(app, ["calibrate", *args])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.stdout)
+    assert report["ok"] and [t["robot"] for t in report["per_tier"]] == ["L", "F1", "F3"]
+    assert all(t["metric"] == "arrival" for t in report["per_tier"])
+    table = load_table(out)
+    assert table.tiers == (0, 1, 2) and table.law is Law.TRACKING
+    floors = [table.of_tier(t)[0].c for t in table.tiers]
+    assert floors == sorted(floors)  # a follower cannot arrive before the robots it follows
+    for tier in table.tiers:
+        (level,) = table.of_tier(tier)
+        assert level.settling_s(1.0) > level.settling_s(5.0) > level.c
+    argv = source_argv(table.source)
+    assert "--per-tier" in argv and argv[argv.index("--metric") + 1] == "arrival"
+    setups, metric = setups_from_source(table.source)
+    assert {t: s.robot for t, s in setups.items()} == {0: "L", 1: "F1", 2: "F3"}
+    answers = []
+    for tier in table.tiers:
+        gains = ["gains", "--gamma", "0.4", "--target", "8", "--table", str(out), "--json"]
+        result = runner.invoke(app, [*gains, "--tier", str(tier)])
+        assert result.exit_code == 0, result.output
+        answers.append(json.loads(result.stdout))
+    assert [a["tier"] for a in answers] == [0, 1, 2]
+    assert [a["c"] for a in answers] == floors
+
+
 def test_too_few_settled_points_is_a_clear_error_not_a_traceback() -> None:
     # nothing settles at γ = 0.8 in 4 s: no table, exit 1, the reason on stderr
     proc = subprocess.run(
@@ -117,6 +152,8 @@ def test_too_few_settled_points_is_a_clear_error_not_a_traceback() -> None:
         (["--jobs", "0"], "--jobs must be in"),
         (["--horizon", "-1"], "horizon must be in"),
         (["--scene", "/nonexistent.toml"], "nonexistent"),
+        (["--per-tier", "--gains", "0.5,1,2"], "0.5 is below x_nom 1"),
+        (["--per-tier", "--metric", "mean"], "--per-tier fits each robot's arrival"),
     ],
 )
 def test_bad_arguments(args: list[str], message: str) -> None:

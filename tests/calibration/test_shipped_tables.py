@@ -14,44 +14,53 @@ from controller.core.laws import Law
 from controller.files import PAPER_TABLE, choose_table
 from controller.tables import shipped_table_file
 from lab.calibration.experiment import Start, Trial, run_trial
-from lab.cli.calibrate import setup_from_source
+from lab.calibration.sweep import Metric
+from lab.cli.calibrate import setups_from_source
 
 pytestmark = pytest.mark.timeout(240)
-GAINS = (1.0, 2.0, 4.0)  # across the falling part of every curve
-BAND_RMSE = 3.0  # the fit's error band: within 3 RMSE of the curve (measured: within 2)
+LEVELS = (0.2, 0.6)  # the ends of what the default target covers
+GAINS = (1.0, 3.0)  # across the falling part of every curve
+BAND_RMSE = 3.0  # the fit's error band: within 3 RMSE of the curve
 
 
 @pytest.mark.parametrize("law", list(Law))
 def test_the_shipped_table_of_each_law_still_describes_the_plant(law: Law) -> None:
     table = choose_table(None, law)
     assert table.law is law and shipped_table_file(law).is_file()
-    setup, metric = setup_from_source(table.source)
-    assert setup.base.law is law and setup.start is Start.SETTLED
-    for level in table.levels:
-        if level.gamma > 0.6:  # 0.8 runs the whole horizon at low gains: long, and fitted
-            continue
-        assert level.rmse is not None and level.points is not None and level.points >= 20
-        for gain in GAINS:
-            measured = metric.of(run_trial(setup, Trial(level.gamma, gain, 0)).leg)
-            predicted = level.settling_s(gain)
-            assert math.isfinite(measured), (level.gamma, gain)
-            assert abs(measured - predicted) <= BAND_RMSE * level.rmse, (
-                f"γ {level.gamma}, x {gain}: measured {measured:.2f} s, the table says "
-                f"{predicted:.2f} s ± {BAND_RMSE * level.rmse:.2f}"
-            )
+    setups, metric = setups_from_source(table.source)
+    assert metric is Metric.ARRIVAL and tuple(setups) == table.tiers == (0, 1, 2)
+    for tier, setup in setups.items():
+        assert setup.base.law is law and setup.start is Start.SETTLED and setup.robot
+        for level in table.of_tier(tier):
+            assert level.rmse is not None and level.points is not None and level.points >= 20
+            if level.gamma not in LEVELS:
+                continue
+            for gain in GAINS:
+                measured = metric.of(run_trial(setup, Trial(level.gamma, gain, 0)))
+                predicted = level.settling_s(gain)
+                assert math.isfinite(measured), (tier, level.gamma, gain)
+                # an RMSE of a few hundredths is tighter than a tick's rounding
+                band = max(BAND_RMSE * level.rmse, 0.05)
+                assert abs(measured - predicted) <= band, (
+                    f"tier {tier}, γ {level.gamma}, x {gain}: measured {measured:.2f} s, the "
+                    f"table says {predicted:.2f} s ± {band:.2f}"
+                )
 
 
 def test_the_default_target_is_feasible_where_the_tracking_table_says_it_is() -> None:
     table = choose_table(None, Law.TRACKING)
-    target = CoreConfig().target_settling_s
-    x_max = CoreConfig().x_max
-    for level in table.levels:
-        if level.gamma <= 0.6:
-            assert level.c < target, level
-            # met within the gain limit, and worth compensating: x_nom alone is too slow
-            assert level.settling_s(x_max) < target < level.settling_s(CoreConfig().x_nom)
-        else:
-            assert level.c > target  # at 0.8 the robot saturates, and says so
+    config = CoreConfig()
+    target = config.target_settling_s
+    for tier in table.tiers:
+        for level in table.of_tier(tier):
+            if level.gamma <= 0.6 or tier == 0:
+                # met within the gain limit, for every tier up to 0.6 and the leader at 0.8
+                assert level.c < target and level.settling_s(config.x_max) < target, level
+            else:
+                assert level.c > target, level  # followers at 0.8 saturate, and say so
+    # the leader needs more than x_nom from 0.6 on, and the deepest tier from 0.4 on
+    assert table.of_tier(0)[2].settling_s(config.x_nom) > target
+    assert table.of_tier(2)[1].settling_s(config.x_nom) > target
     assert table.refusal(Law.TRACKING, target) is None
 
 

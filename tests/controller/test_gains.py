@@ -9,7 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from controller.core.gains import resolve_gain
-from controller.core.table import OutOfRangePolicy, builtin_table
+from controller.core.table import CoefficientTable, Level, OutOfRangePolicy, builtin_table
 
 T4 = builtin_table()
 
@@ -85,3 +85,17 @@ def test_always_within_bounds(gamma: float, target: float, policy: OutOfRangePol
     assert 1.0 <= r.x <= 5.0
     assert r.saturated == (r.x == 5.0 and (not r.feasible or r.x_raw > 5.0))
     assert math.isfinite(r.efficiency) and math.isfinite(r.plateau_gain)
+
+
+def test_each_tier_resolves_from_its_own_curves() -> None:
+    table = CoefficientTable(
+        (Level(0.4, 12.0, 1.0, 2.5, tier=0), Level(0.4, 3.0, 0.8, 5.8, tier=2)), "tiered"
+    )
+    leader = resolve_gain(table, 0.4, 6.0, 1.0, 5.0, tier=0)
+    follower = resolve_gain(table, 0.4, 6.0, 1.0, 5.0, tier=2)
+    assert leader.tier == 0 and follower.tier == 2
+    assert leader.x == pytest.approx(-math.log(3.5 / 12.0))
+    assert follower.x == pytest.approx(-math.log(0.2 / 3.0) / 0.8)
+    assert follower.predicted_settling_s == pytest.approx(6.0)
+    assert "tier 2" in follower.describe()
+    assert resolve_gain(T4, 0.4, 6.0, 1.0, 5.0, tier=2).tier is None  # untiered: every robot

@@ -108,6 +108,16 @@ def test_dump_format() -> None:
         ("[[level]]\ngamma=0.2\na=1\nb=1\nc=1\n[[level]]\ngamma=0.2\na=2\nb=1\nc=1\n", "two"),
         ("extra = 1\n[[level]]\ngamma=0.2\na=1\nb=1\nc=1\n", "unknown key"),
         ("[[level]]\ngamma=0.2\na=inf\nb=1\nc=1\n", "finite"),
+        ("[[level]]\ntier=-1\ngamma=0.2\na=1\nb=1\nc=1\n", "tier must be an integer >= 0"),
+        ("[[level]]\ntier=true\ngamma=0.2\na=1\nb=1\nc=1\n", "tier must be an integer"),
+        (
+            "[[level]]\ntier=0\ngamma=0.2\na=1\nb=1\nc=1\n[[level]]\ngamma=0.4\na=1\nb=1\nc=1\n",
+            "either every level has a tier or none has",
+        ),
+        (
+            "[[level]]\ntier=1\ngamma=0.2\na=1\nb=1\nc=1\n[[level]]\ntier=1\ngamma=0.2\na=2\nb=1\nc=1\n",
+            "two levels with gamma = 0.2 in tier 1",
+        ),
     ],
 )
 def test_load_errors_are_clear(tmp_path: Path, text: str, message: str) -> None:
@@ -121,3 +131,34 @@ def test_load_errors_are_clear(tmp_path: Path, text: str, message: str) -> None:
 def test_missing_file(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="nope.toml: no such file"):
         load_table(tmp_path / "nope.toml")
+
+
+TIERED = CoefficientTable(
+    (
+        Level(0.2, 8.0, 1.0, 2.0, tier=0),
+        Level(0.6, 20.0, 1.0, 3.0, tier=0),
+        Level(0.2, 2.0, 0.8, 4.5, tier=1),
+        Level(0.6, 4.0, 0.8, 5.5, tier=1),
+        Level(0.2, 2.5, 0.8, 5.5, tier=2),
+    ),
+    "tiered",
+)
+
+
+def test_a_robot_reads_its_own_tier_and_the_deepest_one_below_it() -> None:
+    assert TIERED.tiers == (0, 1, 2) and TIERED.gammas == (0.2, 0.6)
+    assert TIERED.coefficients(0.4, tier=0).c == pytest.approx(2.5)  # between its own levels
+    assert TIERED.coefficients(0.4, tier=1).c == pytest.approx(5.0)
+    assert TIERED.coefficients(0.4, tier=2).c == 5.5  # one level: constant
+    assert TIERED.coefficients(0.4, tier=7).c == 5.5  # deeper than the table: its deepest tier
+    assert TIERED.coefficients(0.4).c == pytest.approx(2.5)  # no tier asked: the first
+    assert T4.of_tier(3) == T4.levels  # a table without tiers answers every robot alike
+    assert TIERED.lowest_floor_s == 2.0
+
+
+def test_a_tiered_table_round_trips_through_toml(tmp_path: Path) -> None:
+    path = tmp_path / "tiered.toml"
+    text = dump_table(TIERED)
+    assert "[[level]]\ntier = 1\ngamma = 0.2" in text
+    path.write_text(text, encoding="utf-8")
+    assert load_table(path) == TIERED
