@@ -24,11 +24,9 @@ import math
 import sys
 
 from controller.core.config import CoreConfig, Law
-from controller.core.formation import default_formation
 from controller.files import choose_table
-from lab.calibration.experiment import Setup
 from lab.calibration.studies import Arm, CompensationTrial, run_compensation
-from plant.scene import default_scene
+from lab.cli.calibrate import setups_from_source
 from protocol.messages import Mode, Strategy
 
 LEVELS = (0.2, 0.4, 0.6)
@@ -43,9 +41,14 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     law = Law(args.law)
+    table = choose_table(None, law)
+    # The leg the table was calibrated on, as its source says (settle floor, horizon, goal),
+    # with the fault found and compensated at runtime instead of held.
+    setups, _ = setups_from_source(table.source)
+    calibrated = dataclasses.replace(next(iter(setups.values())), robot=None)
     base = dataclasses.replace(CoreConfig(), law=law, target_settling_s=args.target)
-    setup = Setup(default_scene(), default_formation(), base=base)
-    arm = Arm("table (shipped)", Strategy.TABLE, choose_table(None, law), law)
+    setup = dataclasses.replace(calibrated, base=base)
+    arm = Arm("table (shipped)", Strategy.TABLE, table, law)
     runs: list[dict[str, object]] = []
     for gamma in LEVELS:
         for robot in ROBOTS:

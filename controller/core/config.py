@@ -112,13 +112,13 @@ class CoreConfig:
         "cancelled within the robot's limits); `off`: gain stays x_nom",
     )
     target_settling_s: float = _f(
-        7.0,
+        7.5,
         "s",
         "y_target: the settling time compensation aims for, after a goal step with the fault; "
-        "7 s is the shortest round figure the shipped tracking table meets for a robot of "
-        "every tier at every level up to γ = 0.6 (the deepest tier's floor is c = 6.52 s "
-        "there, gain 2.8); at γ = 0.8 the leader still meets it (gain 3.9) and the followers "
-        "(c = 8.26 and 9.29 s) are SATURATED and say so (docs/CALIBRATION.md)",
+        "7.5 s is the shortest round figure the shipped tracking table meets for a robot of "
+        "every tier at every level it covers, up to γ = 0.8 (the followers arrive with the "
+        "leader there in 7.08 s whatever their gain; the leader needs gain 3.1); a shorter "
+        "target buys more gain below 0.8 and saturates at 0.8 (docs/CALIBRATION.md)",
     )
     out_of_range: OutOfRangePolicy = _f(
         OutOfRangePolicy.CLAMP,

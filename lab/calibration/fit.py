@@ -32,7 +32,10 @@ from protocol.errors import FtcError
 
 MIN_POINTS = 4  # three coefficients and at least one degree of freedom for the RMSE
 MIN_DISTINCT_X = 3
-FLAT_SPREAD_S = 0.05  # settling times this close over every gain (5 ticks at 100 Hz): flat
+# Settling times this close over every gain are flat: 5 ticks at 100 Hz, or 3 % of their mean
+# (the order of the 2 % rule's own resolution: the band is 2 % of the step).
+FLAT_SPREAD_S = 0.05
+FLAT_FRACTION = 0.03
 FLAT_A_S = 1.0e-6  # a of a flat level: the coefficient table's smallest a
 _GRID = 241  # points of the log-spaced scan of b
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
@@ -122,16 +125,19 @@ def fit_exp_decay(
 
 
 def is_flat(ys: Sequence[float]) -> bool:
-    """At least MIN_POINTS finite points within FLAT_SPREAD_S of each other."""
-    finite = [y for y in ys if math.isfinite(y)]
-    return len(finite) >= MIN_POINTS and max(finite) - min(finite) <= FLAT_SPREAD_S
+    """Every point finite, at least MIN_POINTS, within max(FLAT_SPREAD_S, FLAT_FRACTION × mean)
+    of each other."""
+    if len(ys) < MIN_POINTS or not all(math.isfinite(y) for y in ys):
+        return False
+    mean = math.fsum(ys) / len(ys)
+    return max(ys) - min(ys) <= max(FLAT_SPREAD_S, FLAT_FRACTION * mean)
 
 
 def fit_flat(ys: Sequence[float]) -> ExpFit:
     """The flat level (module docstring): c the mean of the finite points, a = FLAT_A_S, b = 1;
     RMSE over n − 1 degrees of freedom (one coefficient). Raises FitError if not is_flat."""
     if not is_flat(ys):
-        raise FitError(f"not flat: need {MIN_POINTS} points within {FLAT_SPREAD_S:g} s")
+        raise FitError(f"not flat: need {MIN_POINTS} finite points, all close (is_flat)")
     finite = [y for y in ys if math.isfinite(y)]
     c = math.fsum(finite) / len(finite)
     sse = math.fsum((y - c) ** 2 for y in finite)

@@ -23,7 +23,14 @@ from typing import TypeVar
 from controller.core.laws import Law
 from controller.core.table import CoefficientTable, Level
 from lab.calibration.experiment import Setup, Trial, TrialResult, run_trial
-from lab.calibration.fit import ExpFit, FitError, fit_exp_decay, fit_flat, is_flat
+from lab.calibration.fit import (
+    FLAT_SPREAD_S,
+    ExpFit,
+    FitError,
+    fit_exp_decay,
+    fit_flat,
+    is_flat,
+)
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -121,6 +128,23 @@ def best_gain(gains: Sequence[float], settling_s: Sequence[float]) -> float:
     return min(finite, key=lambda x: (finite[x], x)) if finite else math.nan
 
 
+def plateau_end(gains: Sequence[float], settling_s: Sequence[float], best: float) -> float:
+    """The largest gain from `best` on whose mean settling time (every seed settled) is within
+    FLAT_SPREAD_S of the best one's: a curve that has reached its floor stays in the fit, one
+    that rises again does not."""
+    by_gain: dict[float, list[float]] = {}
+    for x, y in zip(gains, settling_s, strict=True):
+        by_gain.setdefault(x, []).append(y)
+    means = {x: math.fsum(ys) / len(ys) for x, ys in by_gain.items()}
+    floor = means[best]
+    end = best
+    for x in sorted(g for g in means if g > best):
+        if not means[x] <= floor + FLAT_SPREAD_S:  # NaN (a seed never settled) ends it too
+            break
+        end = x
+    return end
+
+
 @dataclass(frozen=True, slots=True)
 class Calibration:
     grid: Grid
@@ -194,7 +218,11 @@ def fit_level(
     gains = tuple(r.trial.gain for r in results)
     ys = tuple(metric.of(r) for r in results)
     best = best_gain(gains, ys)
-    cut = best if fit_range is FitRange.FALLING and math.isfinite(best) else math.inf
+    cut = (
+        plateau_end(gains, ys, best)
+        if fit_range is FitRange.FALLING and math.isfinite(best)
+        else math.inf
+    )
     pts = [(x, y) for x, y in zip(gains, ys, strict=True) if math.isfinite(y) and x <= cut]
     fit: ExpFit | None = None
     error = ""

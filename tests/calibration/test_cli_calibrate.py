@@ -96,8 +96,9 @@ def test_per_tier_fits_one_curve_family_per_tier_and_the_controller_reads_its_ow
     tmp_path: Path,
 ) -> None:
     """The fault on one robot of each tier alone, compensated at runtime with the gain held:
-    its arrival falls with the gain, the deeper tiers arrive later, and a robot of each tier
-    gets its gain from its own tier's curve."""
+    the leader's arrival falls with its gain; a follower under the tracking law, its place's
+    speed given back, arrives when the leader does whatever its gain (a flat level); and a
+    robot of each tier gets its gain and promise from its own tier's curve."""
     out = tmp_path / "tiered.toml"
     args = ["--per-tier", "--levels", "0.4", "--gains", "1,2,3.5,5", "--seeds", "1"]
     args += ["--horizon", "12", "--jobs", "2", "--json", "--out", str(out)]
@@ -106,13 +107,14 @@ def test_per_tier_fits_one_curve_family_per_tier_and_the_controller_reads_its_ow
     report = json.loads(result.stdout)
     assert report["ok"] and [t["robot"] for t in report["per_tier"]] == ["L", "F1", "F3"]
     assert all(t["metric"] == "arrival" for t in report["per_tier"])
+    assert [t["levels"][0]["flat"] for t in report["per_tier"]] == [False, True, True]
     table = load_table(out)
     assert table.tiers == (0, 1, 2) and table.law is Law.TRACKING
-    floors = [table.of_tier(t)[0].c for t in table.tiers]
-    assert floors == sorted(floors)  # a follower cannot arrive before the robots it follows
-    for tier in table.tiers:
-        (level,) = table.of_tier(tier)
-        assert level.settling_s(1.0) > level.settling_s(5.0) > level.c
+    (leader,) = table.of_tier(0)
+    assert leader.settling_s(1.0) > leader.settling_s(5.0) > leader.c
+    (f1,), (f3,) = table.of_tier(1), table.of_tier(2)
+    assert f1.c == pytest.approx(f3.c, abs=0.1)  # both arrive with the leader
+    assert f1.settling_s(1.0) == pytest.approx(f1.c)
     argv = source_argv(table.source)
     assert "--per-tier" in argv and argv[argv.index("--metric") + 1] == "arrival"
     setups, metric = setups_from_source(table.source)
@@ -124,7 +126,7 @@ def test_per_tier_fits_one_curve_family_per_tier_and_the_controller_reads_its_ow
         assert result.exit_code == 0, result.output
         answers.append(json.loads(result.stdout))
     assert [a["tier"] for a in answers] == [0, 1, 2]
-    assert [a["c"] for a in answers] == floors
+    assert [a["c"] for a in answers] == [leader.c, f1.c, f3.c]
 
 
 def test_too_few_settled_points_is_a_clear_error_not_a_traceback() -> None:

@@ -47,20 +47,16 @@ def test_the_shipped_table_of_each_law_still_describes_the_plant(law: Law) -> No
                 )
 
 
-def test_the_default_target_is_feasible_where_the_tracking_table_says_it_is() -> None:
+def test_the_default_target_is_feasible_at_every_level_of_the_tracking_table() -> None:
     table = choose_table(None, Law.TRACKING)
     config = CoreConfig()
     target = config.target_settling_s
     for tier in table.tiers:
         for level in table.of_tier(tier):
-            if level.gamma <= 0.6 or tier == 0:
-                # met within the gain limit, for every tier up to 0.6 and the leader at 0.8
-                assert level.c < target and level.settling_s(config.x_max) < target, level
-            else:
-                assert level.c > target, level  # followers at 0.8 saturate, and say so
-    # the leader needs more than x_nom from 0.6 on, and the deepest tier from 0.4 on
-    assert table.of_tier(0)[2].settling_s(config.x_nom) > target
-    assert table.of_tier(2)[1].settling_s(config.x_nom) > target
+            # met within the gain limit, for every tier at every level
+            assert level.c < target and level.settling_s(config.x_max) < target, level
+    # and the leader needs more than x_nom for it from 0.6 on
+    assert table.coefficients(0.6, tier=0).settling_s(config.x_nom) > target
     assert table.refusal(Law.TRACKING, target) is None
 
 

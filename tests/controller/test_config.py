@@ -17,7 +17,7 @@ def test_defaults() -> None:
     c = CoreConfig()
     assert c.rate_hz == pytest.approx(100.0)
     assert c.strategy is Strategy.TABLE and c.out_of_range is OutOfRangePolicy.CLAMP
-    assert c.gamma_fail == 0.9 and c.target_settling_s == 7.0
+    assert c.gamma_fail == 0.9 and c.target_settling_s == 7.5
     assert c.limits == RobotLimits()
 
 

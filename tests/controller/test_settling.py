@@ -47,3 +47,11 @@ def test_tracker() -> None:
     tr.reset()
     assert not tr.update(0.1)  # band max(0.002, 0.01)
     assert tr.update(0.01)
+
+
+def test_tracker_is_held_while_its_reference_has_not_settled() -> None:
+    """A follower in its band has not settled before the robot its place hangs on."""
+    tr = SettleTracker(0.02, floor_m=0.02)
+    assert not tr.update(0.01, held=True)
+    assert not tr.settled
+    assert tr.update(0.01)

@@ -52,7 +52,7 @@ def test_status_goal_target_and_clean_stop(rig: Rig) -> None:
     with _plant_session(rig) as z, FakePlant(z, rig.keys) as plant:
         rig.wait_alive("controller")
         first = _status(rig, lambda s: all(r.mode is Mode.NOMINAL for r in s.robots) and s.robots)
-        assert first.target_settling_s == 7.0  # CoreConfig's default, before the request
+        assert first.target_settling_s == 7.5  # CoreConfig's default, before the request
 
         proc = rig.controller_cli("status", "--json", "--once")
         assert proc.returncode == 0, proc.stderr

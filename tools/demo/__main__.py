@@ -29,10 +29,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--duration",
         type=float,
-        default=35.0,
-        # Long enough for the formation to settle at the route's end in both runs: measured,
-        # at 18 s with compensation and 31 s without.
-        help="seconds after the route starts (default 35)",
+        default=45.0,
+        # Long enough for the compensated formation to settle after the goal step at 22 s
+        # (measured: ... s), and for the one without to finish the route (... s); a run
+        # shorter than the step's time has no step.
+        help="seconds after the route starts (default 45)",
     )
     parser.add_argument("--seed", type=int, default=2, help="the plant's seed (initial poses)")
     parser.add_argument(

@@ -69,6 +69,19 @@ def route_start(run: DemoRun) -> float:
     return run.route_t0
 
 
+def step_start(run: DemoRun) -> float | None:
+    """The plant time of the tick that applied the goal step after the route (None: none)."""
+    route_seen = False
+    with Recording(run.recording) as recording:
+        for record in recording.ticks():
+            ops = [r["op"] for r in record.inputs["requests"]]
+            if route_seen and "goal" in ops:
+                states = record.inputs["states"]
+                return max(s["t"] for s in states) if states else None
+            route_seen = route_seen or "route" in ops
+    return None
+
+
 def _series(run: DemoRun) -> Series:
     times: list[float] = []
     cols: dict[str, dict[str, list[float]]] = {
@@ -122,8 +135,14 @@ def _settled_since(t: np.ndarray, settled: np.ndarray) -> float:
 
 
 def analyse(run: DemoRun) -> DemoResult:
+    """The table: `settled at` is when each robot came to rest on the route's end (before the
+    goal step), `promised` and `achieved` are of the goal step (the leg the promise speaks
+    of), or of the last change that disturbed the robot in a run without a step."""
     run.route_t0 = route_start(run)
+    step_t = step_start(run)
     series = _series(run)
+    cut = len(series.t) if step_t is None else int(np.searchsorted(series.t, step_t - run.route_t0))
+    since = -math.inf if step_t is None else step_t
     rows = []
     for robot in ROBOTS:
         fault = run.faults.get(robot)
@@ -150,7 +169,7 @@ def analyse(run: DemoRun) -> DemoResult:
                 gamma_est=float(series.gamma[robot][-1]),
                 gain=float(series.gain[robot][-1]),
                 final_mode=series.mode[robot][-1],
-                settled_s=_settled_since(series.t, series.settled[robot]),
+                settled_s=_settled_since(series.t[:cut], series.settled[robot][:cut]),
                 promised_s=float(series.promised[robot][-1]),
                 achieved_s=next(
                     (
@@ -159,6 +178,7 @@ def analyse(run: DemoRun) -> DemoResult:
                         if e.robot == robot
                         and e.trigger is Trigger.SETTLED
                         and e.achieved_settling_s is not None
+                        and e.t >= since
                     ),
                     math.nan,
                 ),

@@ -26,6 +26,13 @@ FLEET = "demo"
 FIGURE_2 = (("L", 0.5, 1.0), ("F1", 0.1, 2.0), ("F2", 0.2, 3.0), ("F3", 0.1, 4.0), ("F4", 0.5, 5.0))
 ROUTE = ((2.0, 0.0, 0.0), (3.5, 1.0, 0.0), (5.0, 1.0, 0.0))  # m, m, rad
 ROUTE_LEAD_S = 3.0  # at least this long to schedule the five faults before the route
+# Then the leg the promise speaks of (RobotStatus.predicted_settling_s: a goal step from a
+# formation at rest, with the faults): once the V is at rest on the route's end, a goal 1 m
+# further, whose settling every robot reports. At rest: measured at 19 s with compensation,
+# 30 s without; the step waits for it, from STEP_AT_S, at most until STEP_LATEST_S.
+STEP_AT_S = 20.0  # s after the route starts
+STEP_LATEST_S = 32.0
+STEP = (6.0, 1.0, 0.0)  # m, m, rad: 1 m beyond the last waypoint, same heading
 
 
 @dataclass(frozen=True, slots=True)
@@ -213,7 +220,7 @@ def run_demo(options: DemoOptions) -> DemoRun:
                     f"demo: fault {fault.id}: loe γ={fault.spec.gamma:g} on {robot} "
                     f"at t={start:.2f} s"
                 )
-            _follow(run, watch, programs)
+            _follow(run, watch, programs, endpoint)
             codes = [programs[1].interrupt()[0], programs[0].interrupt()[0]]
             while not watch.events.empty():
                 run.events.append(watch.events.get())
@@ -224,12 +231,13 @@ def run_demo(options: DemoOptions) -> DemoRun:
     return run
 
 
-def _follow(run: DemoRun, watch: _Watch, programs: list[Program]) -> None:
+def _follow(run: DemoRun, watch: _Watch, programs: list[Program], endpoint: str) -> None:
     """Print events as they come and a status line a second, until the scenario is over:
     duration_s of wall time from the route in real time, of plant time in lockstep (Status.t is
-    the plant's time there), however fast that runs."""
+    the plant's time there), however fast that runs. At STEP_AT_S, the goal step."""
     started = time.monotonic()
     next_line = 0.0
+    step: subprocess.Popen[str] | None = None
     while True:
         status = watch.poll()
         while not watch.events.empty():
@@ -241,7 +249,23 @@ def _follow(run: DemoRun, watch: _Watch, programs: list[Program]) -> None:
         if status is not None and time.monotonic() >= next_line:
             _print_status(status, elapsed)
             next_line = time.monotonic() + 1.0
+        at_rest = status is not None and all(r.settled for r in status.robots)
+        due = elapsed >= STEP_LATEST_S or (elapsed >= STEP_AT_S and at_rest)
+        if step is None and due and elapsed < run.options.duration_s:
+            x, y, theta = STEP
+            print(f"demo: the formation at rest; a goal step to ({x}, {y}): the promised leg")
+            argv = [str(BIN / "ftc-controller"), "goal", str(x), str(y), str(theta)]
+            step = subprocess.Popen(
+                [*argv, "--connect", endpoint, "--fleet", FLEET],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
         if elapsed >= run.options.duration_s:
+            if step is not None and step.wait(timeout=30) != 0:
+                raise SystemExit(
+                    f"demo: the goal step failed: {step.stderr.read() if step.stderr else ''}"
+                )
             return
         if not all(p.alive() for p in programs):
             raise SystemExit(
