@@ -86,7 +86,10 @@ def settled(status: Status, robots: tuple[str, ...] = ROBOTS, error_m: float = 0
     return all(status.robot(r).settled and status.robot(r).error_m < error_m for r in robots)
 
 
-def gains_cli(rig: Rig, gamma: float) -> float:
-    proc = rig.cli_local("ftc-controller", "gains", "--gamma", repr(gamma), "--json")
+def gains_cli(rig: Rig, gamma: float, tier: int = 0) -> tuple[float, float]:
+    """(gain, predicted settling time) `ftc-controller gains` gives a robot of `tier`."""
+    args = ("gains", "--gamma", repr(gamma), "--tier", str(tier), "--json")
+    proc = rig.cli_local("ftc-controller", *args)
     assert proc.returncode == 0, proc.stderr
-    return float(json.loads(proc.stdout)["x"])
+    answer = json.loads(proc.stdout)
+    return float(answer["x"]), float(answer["predicted_settling_s"])

@@ -13,7 +13,7 @@ import pytest
 from controller.core.formation import default_formation
 from controller.core.kinematics import Pose2
 from lab.motion import pairwise_error, places
-from protocol.messages import Mode, Status, Trigger
+from protocol.messages import Event, Mode, Status, Trigger
 from tests.hil.harness import Rig, assert_clean_exit
 from tests.hil.scenario import fault_events, first_event, inject, settled, start_pair, wait_status
 
@@ -24,7 +24,7 @@ FROM_ONSET_S = 3.0  # the shape is measured from this long after the fault's ons
 # on a loaded machine adds late ticks and states.
 MEAN_BOUND_M = 0.15
 MAX_BOUND_M = 0.40
-PROMISE_BAND = 1.2  # achieved ≤ 1.2 × promised (issue 14's demo bound)
+PROMISE_BAND = 0.2  # achieved within ±20 % of promised (bench.promise measures 0.96-1.01)
 
 
 def _route_done(status: Status) -> bool:
@@ -69,16 +69,35 @@ def test_a_route_with_a_runtime_fault_keeps_the_shape_and_reports_the_promise(
     assert statistics.fmean(errors) <= MEAN_BOUND_M, (statistics.fmean(errors), max(errors))
     assert max(errors) <= MAX_BOUND_M, max(errors)
 
+    # Then the leg the promise speaks of: a 1 m goal step from the V at rest, with the fault.
     f2 = final.robot("F2")
     assert f2.mode is Mode.COMPENSATED and f2.predicted_settling_s is not None
-    notices = [
-        e
-        for e in rig.observer.event_log()
-        if e.robot == "F2" and e.trigger is Trigger.SETTLED and e.t >= compensated.t
-    ]
-    assert notices, "F2 settled without a settled notice"
-    achieved = notices[-1].achieved_settling_s
-    assert achieved is not None and math.isfinite(achieved) and achieved >= 0.0
-    assert achieved <= PROMISE_BAND * f2.predicted_settling_s, (achieved, f2)
+    x, y = ROUTE[-1]
+    proc = rig.controller_cli("goal", str(x + 1.0), str(y))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    # the step disturbs every robot: the first status with F2 no longer settled is after it
+    stepped = wait_status(rig, lambda s: not s.robot("F2").settled, 5.0, "the step applied").t
+
+    def notice() -> Event | None:
+        return next(
+            (
+                e
+                for e in rig.observer.event_log()
+                if e.robot == "F2" and e.trigger is Trigger.SETTLED and e.t > stepped
+            ),
+            None,
+        )
+
+    deadline = time.monotonic() + 30.0
+    while (settled_notice := notice()) is None:
+        assert time.monotonic() < deadline, "F2 never reported settling after the step"
+        time.sleep(0.05)
+    achieved = settled_notice.achieved_settling_s
+    promised = f2.predicted_settling_s
+    assert achieved is not None and math.isfinite(achieved)
+    assert (1.0 - PROMISE_BAND) * promised <= achieved <= (1.0 + PROMISE_BAND) * promised, (
+        achieved,
+        promised,
+    )
     assert not fault_events(rig, ("L", "F1", "F3", "F4"))
     assert_clean_exit(rig.stop_all(), rig.programs)

@@ -40,8 +40,12 @@ def test_loe_on_a_follower_is_detected_estimated_and_compensated(rig: Rig) -> No
     assert detected.t - fault.start_t <= 0.1, (detected.t, fault.start_t)
     compensated = first_event(rig, "F1", Mode.COMPENSATED, fault.start_t, 5.0)
     assert abs(compensated.gamma_est - 0.3) <= 0.05
-    assert compensated.gain == pytest.approx(gains_cli(rig, compensated.gamma_est), rel=1e-9)
-    assert compensated.gain > 1.0
+    # F1 is tier 1: its gain and promise come from its tier's curve (a flat one under the
+    # tracking law: with its place's speed given back it arrives with the leader)
+    gain, promise = gains_cli(rig, compensated.gamma_est, tier=1)
+    assert compensated.gain == pytest.approx(gain, rel=1e-9)
+    status = wait_status(rig, lambda s: s.robot("F1").mode is Mode.COMPENSATED, 5.0)
+    assert status.robot("F1").predicted_settling_s == pytest.approx(promise, rel=1e-9)
     wait_status(rig, settled, 45.0, "the formation settled again")
     others = fault_events(rig, ("L", "F2", "F3", "F4"))
     assert not others, others
@@ -86,17 +90,18 @@ def test_several_faults_at_different_times_including_the_leader(rig: Rig) -> Non
 def test_fault_clear_returns_the_robot_to_nominal_and_x_nom(rig: Rig) -> None:
     start_pair(rig)
     goal(rig, 6.0, 0.0)
-    wait_status(rig, lambda s: s.robot("F2").v > 0.3, 10.0, "F2 moving")
-    fault = inject(rig, "F2", "loe", "--gamma", "0.3")
-    first_event(rig, "F2", Mode.COMPENSATED, fault.start_t, 5.0)
-    status = wait_status(rig, lambda s: s.robot("F2").mode is Mode.COMPENSATED, 5.0)
-    assert status.robot("F2").gain > 1.0
-    proc = rig.plant_cli("fault", "clear", "--robot", "F2")
+    wait_status(rig, lambda s: s.robot("L").v > 0.3, 10.0, "the leader moving")
+    # A loss the leader's curve asks more than x_nom for at the default target
+    fault = inject(rig, "L", "loe", "--gamma", "0.7")
+    first_event(rig, "L", Mode.COMPENSATED, fault.start_t, 5.0)
+    status = wait_status(rig, lambda s: s.robot("L").mode is Mode.COMPENSATED, 5.0)
+    assert status.robot("L").gain > 1.0 and status.robot("L").predicted_settling_s is not None
+    proc = rig.plant_cli("fault", "clear", "--robot", "L")
     assert proc.returncode == 0, proc.stderr
-    back = first_event(rig, "F2", Mode.NOMINAL, fault.start_t, 10.0)
+    back = first_event(rig, "L", Mode.NOMINAL, fault.start_t, 10.0)
     assert back.gain == 1.0 and back.gamma_est < 0.025
-    status = wait_status(rig, lambda s: s.robot("F2").mode is Mode.NOMINAL, 5.0)
-    assert status.robot("F2").gain == 1.0
+    status = wait_status(rig, lambda s: s.robot("L").mode is Mode.NOMINAL, 5.0)
+    assert status.robot("L").gain == 1.0 and status.robot("L").predicted_settling_s is None
     assert_clean_exit(rig.stop_all(), rig.programs)
 
 
