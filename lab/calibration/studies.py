@@ -7,9 +7,10 @@ Loss study: calibration trials (experiment.run_trial) at x = x_nom for each loss
 Compensation study: a healthy formation drives to a goal straight ahead and settles (first leg,
 ended once every robot is in its band and at rest, at most one horizon); then, at the same tick,
 the fault (loss of effectiveness γ on the chosen robots) appears and the leader gets a second
-goal the same distance ahead. The second leg is measured: per robot, the time until its error
-stays within the band of its value at the fault (for a follower that sat in its place, the floor:
-the law's precision ε). `off` keeps x_nom; `table` detects, estimates γ and raises the gain.
+goal the same distance ahead. The second leg is measured: per robot, its arrival (the time until
+it stays within its band of its final place, never before its parent: experiment.Leg.arrival_s,
+the controller's own `settled` rule). `off` keeps x_nom; `table` detects, estimates γ and raises
+the gain.
 
 This module does not know processes, the command line or plotting.
 """
@@ -166,18 +167,24 @@ class CompensationCell:
 
     @property
     def median_s(self) -> tuple[float, ...]:
+        """Per robot, the median over seeds of its arrival (experiment.Leg.arrival_s)."""
         n = len(self.results[0].leg.robots)
-        return tuple(median_settling([r.leg.settling_s[i] for r in self.results]) for i in range(n))
+        return tuple(median_settling([r.leg.arrival_s[i] for r in self.results]) for i in range(n))
 
     @property
     def formation_s(self) -> float:
-        """Median over seeds of the slowest robot's settling time (NaN as in median_s)."""
-        return median_settling([r.leg.formation_s for r in self.results])
+        """Median over seeds of the last robot's arrival (NaN as in median_s)."""
+        return median_settling([_last_arrival(r.leg) for r in self.results])
 
     @property
     def max_gain(self) -> tuple[float, ...]:
         n = len(self.results[0].leg.robots)
         return tuple(max(r.leg.max_gain[i] for r in self.results) for i in range(n))
+
+
+def _last_arrival(leg: Leg) -> float:
+    arrivals = leg.arrival_s
+    return max(arrivals) if all(math.isfinite(a) for a in arrivals) else math.nan
 
 
 def compensation_study(

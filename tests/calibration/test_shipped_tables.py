@@ -18,8 +18,9 @@ from lab.calibration.sweep import Metric
 from lab.cli.calibrate import setups_from_source
 
 pytestmark = pytest.mark.timeout(240)
-LEVELS = (0.2, 0.6)  # the ends of what the default target covers
-GAINS = (1.0, 3.0)  # across the falling part of every curve
+# (γ, gain) per tier: a small loss at x_nom and a larger one at a raised gain, the two ends of
+# the falling part of every curve (each trial is two legs of a few seconds: the suite's time)
+POINTS = ((0.2, 1.0), (0.6, 3.0))
 BAND_RMSE = 3.0  # the fit's error band: within 3 RMSE of the curve
 
 
@@ -33,9 +34,7 @@ def test_the_shipped_table_of_each_law_still_describes_the_plant(law: Law) -> No
         assert setup.base.law is law and setup.start is Start.SETTLED and setup.robot
         for level in table.of_tier(tier):
             assert level.rmse is not None and level.points is not None and level.points >= 20
-            if level.gamma not in LEVELS:
-                continue
-            for gain in GAINS:
+            for gain in (x for g, x in POINTS if g == level.gamma):
                 measured = metric.of(run_trial(setup, Trial(level.gamma, gain, 0)))
                 predicted = level.settling_s(gain)
                 assert math.isfinite(measured), (tier, level.gamma, gain)

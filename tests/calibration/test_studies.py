@@ -98,8 +98,9 @@ def test_loss_study_is_table_5_shaped() -> None:
 def test_study_commands_json(tmp_path: Path) -> None:
     result = runner.invoke(
         app,
+        # y_target 5 s: at the default 7.5 s a 0.4 loss on F1 needs no more than x_nom
         ["study", "compensation", "--levels", "0.4", "--seeds", "1", "--robots", "F1",
-         "--jobs", "1", "--json", "--plot", str(tmp_path), "--laws", "paper"],
+         "--jobs", "1", "--json", "--plot", str(tmp_path), "--laws", "paper", "--target", "5"],
     )  # fmt: skip
     assert result.exit_code == 0, result.output
     out = json.loads(result.stdout)
