@@ -73,10 +73,11 @@ def test_a_route_with_a_runtime_fault_keeps_the_shape_and_reports_the_promise(
     f2 = final.robot("F2")
     assert f2.mode is Mode.COMPENSATED and f2.predicted_settling_s is not None
     x, y = ROUTE[-1]
+    # Events are stamped on the plant's clock (Status.t in real time is the controller's):
+    # the route's own `settled` notices all came before this plant time, the step's after it.
+    stepped = max(t.t for t in rig.observer.truths().values())
     proc = rig.controller_cli("goal", str(x + 1.0), str(y))
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    # the step disturbs every robot: the first status with F2 no longer settled is after it
-    stepped = wait_status(rig, lambda s: not s.robot("F2").settled, 5.0, "the step applied").t
 
     def notice() -> Event | None:
         return next(

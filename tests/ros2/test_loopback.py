@@ -83,7 +83,9 @@ def _loe(rig: Ros2Rig, robot: str, x: float, y: float) -> None:
     assert detected.t - fault.start_t <= 20 * rig.period_s, (detected.t, fault.start_t)
     compensated = first_event(rig, robot, Mode.COMPENSATED, fault.start_t, 10.0)
     assert abs(compensated.gamma_est - 0.3) <= GAMMA_TOL, compensated
-    assert compensated.gain > 1.0
+    # compensated with a promise (a follower's gain stays x_nom: its tier's curve is flat)
+    status = wait_status(rig, lambda s: s.robot(robot).mode is Mode.COMPENSATED, 5.0, "promise")
+    assert compensated.gain >= 1.0 and status.robot(robot).predicted_settling_s is not None
     others = tuple(r for r in ROBOTS if r != robot)
     assert not fault_events(rig, others), fault_events(rig, others)
     proc = rig.plant_cli("fault", "clear", "--robot", robot)
