@@ -4,11 +4,13 @@ Actuator faults map the limited motion (v, w) of a control step to the delivered
 the order they were set; `elapsed_s` is the plant time from the fault's start to the start of
 the step, which is when ramp and intermittent faults are evaluated:
 
-- loe:           v' = (1 - g) v, w' = w
+- loe:           v' = (1 - g) v, w' = w (axis v, the default); v' = v, w' = (1 - g) w (axis w);
+                 both scaled by (1 - g) (axis both)
 - wheel:         the wheel on `side` turns at (1 - g) of its speed; (v', w') from the wheels
 - stuck:         (v', w') = the stage's input on the last step before the fault took effect
-- ramp:          loe with g(t) = gamma * min(1, elapsed / ramp_s)
-- intermittent:  loe with g = gamma while (elapsed mod period_s) < duty * period_s, else 0
+- ramp:          loe (on its axis) with g(t) = gamma * min(1, elapsed / ramp_s)
+- intermittent:  loe (on its axis) with g = gamma while (elapsed mod period_s) < duty * period_s,
+                 else 0
 
 Measurement faults change what is published for one tick, in the order they were set:
 noise adds N(0, sigma_pos^2) to x and y and N(0, sigma_theta^2) to theta (three standard
@@ -29,14 +31,15 @@ import numpy as np
 
 from plant.actuator import DriveLimits, Motion, Wheels
 from plant.faults import HeldFault
-from protocol.messages import FaultKind, FaultSpec, WheelSide
+from protocol.messages import FaultKind, FaultSpec, LossAxis, WheelSide
 
 # Phase comparisons of intermittent faults tolerate float round-off of whole control steps.
 _PHASE_EPS_S = 1e-9
 
 
-def translation_loss(spec: FaultSpec, elapsed_s: float) -> float:
-    """The loss g acting on v for a loe, ramp or intermittent fault `elapsed_s` after its start."""
+def loss_at(spec: FaultSpec, elapsed_s: float) -> float:
+    """The loss g of a loe, ramp or intermittent fault `elapsed_s` after its start (acting on
+    the fault's `axis`)."""
     if spec.kind is FaultKind.RAMP:
         return spec.gamma * min(1.0, elapsed_s / spec.ramp_s)
     if spec.kind is FaultKind.INTERMITTENT:
@@ -54,6 +57,14 @@ def weaken_wheel(motion: Motion, side: WheelSide, gamma: float, limits: DriveLim
     else:
         wheels = Wheels(keep * wheels.right_radps, wheels.left_radps)
     return limits.motion(wheels)
+
+
+def lose(motion: Motion, axis: LossAxis, loss: float) -> Motion:
+    """The motion with (1 - loss) of it delivered on `axis`."""
+    keep = 1.0 - loss
+    v = keep * motion.v_mps if axis is not LossAxis.W else motion.v_mps
+    w = keep * motion.w_radps if axis is not LossAxis.V else motion.w_radps
+    return Motion(v, w)
 
 
 class FaultedDrive:
@@ -103,9 +114,9 @@ class FaultedDrive:
                 motion = weaken_wheel(motion, spec.side, spec.gamma, self.limits)
             elif kind in (FaultKind.LOE, FaultKind.RAMP, FaultKind.INTERMITTENT):
                 elapsed_s = (tick - held.start_tick) * self.period_s
-                loss = translation_loss(spec, elapsed_s)
+                loss = loss_at(spec, elapsed_s)
                 if loss:
-                    motion = Motion((1.0 - loss) * motion.v_mps, motion.w_radps)
+                    motion = lose(motion, spec.axis, loss)
         if self._last_input and self._last_input.keys() != set(stuck_ids):
             # A stuck fault was cleared or expired: forget it.
             keep = set(stuck_ids)

@@ -23,11 +23,13 @@ from pathlib import Path
 from typing import Any
 
 from protocol.errors import ConfigError, InvalidMessage
-from protocol.messages import FaultKind, FaultSpec, WheelSide
+from protocol.messages import FaultKind, FaultSpec, LossAxis, WheelSide
 from protocol.tomlfile import read_toml
 
-_FLOAT_KEYS = tuple(f.name for f in fields(FaultSpec) if f.name not in ("robot", "kind", "side"))
-_KEYS = ("robot", "kind", "side", *_FLOAT_KEYS)
+_FLOAT_KEYS = tuple(
+    f.name for f in fields(FaultSpec) if f.name not in ("robot", "kind", "side", "axis")
+)
+_KEYS = ("robot", "kind", "side", "axis", *_FLOAT_KEYS)
 
 
 def _spec(index: int, table: object) -> FaultSpec:
@@ -55,6 +57,11 @@ def _spec(index: int, table: object) -> FaultSpec:
         except ValueError:
             raise ConfigError(f"{where}: side must be left or right") from None
     values: dict[str, Any] = {}
+    if "axis" in table:
+        try:
+            values["axis"] = LossAxis(table["axis"])
+        except ValueError:
+            raise ConfigError(f"{where}: axis must be v, w or both") from None
     for key in _FLOAT_KEYS:
         if key in table:
             value = table[key]

@@ -19,6 +19,7 @@ from protocol.messages import (
     GoalRequest,
     LinkQuality,
     LoopStats,
+    LossAxis,
     Message,
     Mode,
     PlantStatus,
@@ -75,6 +76,8 @@ def fault_specs(draw: st.DrawFn) -> FaultSpec:
     gamma = draw(floats(0.01, 1.0))
     if kind in (FaultKind.LOE, FaultKind.WHEEL, FaultKind.RAMP, FaultKind.INTERMITTENT):
         kw["gamma"] = gamma
+    if kind in (FaultKind.LOE, FaultKind.RAMP, FaultKind.INTERMITTENT):
+        kw["axis"] = draw(st.sampled_from(LossAxis))
     if kind is FaultKind.WHEEL:
         kw["side"] = draw(st.sampled_from(WheelSide))
     if kind is FaultKind.RAMP:

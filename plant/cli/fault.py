@@ -29,6 +29,7 @@ from protocol.messages import (
     FaultReply,
     FaultRequest,
     FaultSpec,
+    LossAxis,
     WheelSide,
 )
 from protocol.session import ZenohSettings
@@ -96,6 +97,12 @@ def set_(
         float | None, typer.Option(metavar="S", help="Remove it after S seconds.")
     ] = None,
     side: Annotated[str | None, typer.Option(help="wheel: left or right.")] = None,
+    axis: Annotated[
+        str,
+        typer.Option(
+            help="loe, ramp, intermittent: the loss acts on v (translation), w (rotation) or both."
+        ),
+    ] = LossAxis.V.value,
     ramp_s: Annotated[float, typer.Option(help="ramp: seconds to reach gamma.")] = 0.0,
     period_s: Annotated[float, typer.Option(help="intermittent: period, s.")] = 0.0,
     duty: Annotated[float, typer.Option(help="intermittent: on fraction, (0, 1).")] = 0.0,
@@ -120,6 +127,10 @@ def set_(
         except ValueError:
             raise ConfigError(f"refused: side must be left or right, got {side!r}") from None
     try:
+        loss_axis = LossAxis(axis)
+    except ValueError:
+        raise ConfigError(f"refused: axis must be v, w or both, got {axis!r}") from None
+    try:
         spec = FaultSpec(
             robot=robot,
             kind=fault_kind,
@@ -137,6 +148,7 @@ def set_(
             at_s=at,
             after_s=after,
             duration_s=duration,
+            axis=loss_axis,
         )
     except InvalidMessage as exc:
         raise ConfigError(f"refused: {exc}") from None

@@ -7,6 +7,7 @@ from protocol.messages.fault import (
     FaultReply,
     FaultRequest,
     FaultSpec,
+    LossAxis,
     WheelSide,
 )
 from protocol.messages.goal import GoalOp, GoalReply, GoalRequest, Waypoint
@@ -79,6 +80,7 @@ __all__ = [
     "GoalReply",
     "GoalRequest",
     "LinkQuality",
+    "LossAxis",
     "LoopStats",
     "Message",
     "Mode",

@@ -16,7 +16,7 @@ MAX_DURATION_S = 1.0e6
 
 
 class FaultKind(enum.StrEnum):
-    LOE = "loe"  # translation loss of effectiveness: v_act = (1 - gamma) v
+    LOE = "loe"  # loss of effectiveness: v_act = (1 - gamma) v (or w, or both: `axis`)
     WHEEL = "wheel"  # one wheel loses effectiveness gamma: bends the path toward it
     STUCK = "stuck"  # actuator output frozen at its value when the fault starts
     RAMP = "ramp"  # loe whose gamma rises linearly from 0 to `gamma` over `ramp_s`
@@ -31,6 +31,14 @@ class WheelSide(enum.StrEnum):
     RIGHT = "right"
 
 
+class LossAxis(enum.StrEnum):
+    """Which part of the motion a loss of effectiveness (loe, ramp, intermittent) takes."""
+
+    V = "v"  # translation only: v_act = (1 - gamma) v (the paper's fault; the default)
+    W = "w"  # rotation only: w_act = (1 - gamma) w
+    BOTH = "both"  # both: the same as both wheels losing gamma
+
+
 class FaultOp(enum.StrEnum):
     SET = "set"
     CLEAR = "clear"
@@ -38,6 +46,7 @@ class FaultOp(enum.StrEnum):
 
 
 _GAMMA_KINDS = {FaultKind.LOE, FaultKind.WHEEL, FaultKind.RAMP, FaultKind.INTERMITTENT}
+_LOSS_KINDS = {FaultKind.LOE, FaultKind.RAMP, FaultKind.INTERMITTENT}
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,6 +69,8 @@ class FaultSpec:
     at_s: float | None = None  # start at this plant time (exclusive with after_s)
     after_s: float | None = None  # start this long after the plant receives the request
     duration_s: float | None = None  # active for this long, then removed; None = until cleared
+    # Added in v1 (absent: v): the axis a loe, ramp or intermittent loss acts on.
+    axis: LossAxis = LossAxis.V
 
     def __post_init__(self) -> None:
         check.name("robot", self.robot)
@@ -88,6 +99,11 @@ class FaultSpec:
             check.require("gamma", self.gamma > 0.0, f"a {k.value} fault needs gamma in (0, 1]")
         else:
             check.require("gamma", self.gamma == 0.0, f"a {k.value} fault takes no gamma")
+        check.require(
+            "axis",
+            self.axis is LossAxis.V or k in _LOSS_KINDS,
+            "axis is for loe, ramp and intermittent only",
+        )
         check.require(
             "side",
             (self.side is not None) == (k is FaultKind.WHEEL),

@@ -9,7 +9,7 @@ import pytest
 
 from plant.actuator import Motion
 from plant.sim import Simulator
-from protocol.messages import FaultKind, FaultSpec, WheelSide
+from protocol.messages import FaultKind, FaultSpec, LossAxis, WheelSide
 from tests.plant.helpers import Driver, T, spaced_scene
 
 pytestmark = pytest.mark.timeout(60)
@@ -38,6 +38,31 @@ def test_loe_scales_translation_only() -> None:
     assert sim.truths()[0].pose.theta - before.theta == pytest.approx(0.4 * T)
     state = sim.states()[0]
     assert state.twist.v == pytest.approx(0.35) and state.twist.w == pytest.approx(0.4)
+
+
+@pytest.mark.parametrize(
+    ("axis", "v_keep", "w_keep"), [(LossAxis.W, 1.0, 0.7), (LossAxis.BOTH, 0.7, 0.7)]
+)
+def test_loe_on_an_axis_scales_that_axis(axis: LossAxis, v_keep: float, w_keep: float) -> None:
+    sim, driver = moving(0.5, 0.4)
+    sim.set_fault(FaultSpec(robot="R0", kind=FaultKind.LOE, gamma=0.3, axis=axis))
+    before = sim.truths()[0].pose
+    driver.run(0.5, 0.4, 1)
+    assert sim.motions()[0] == Motion(pytest.approx(0.5 * v_keep), pytest.approx(0.4 * w_keep))
+    assert speed_over_last_step(sim, (before.x, before.y)) == pytest.approx(0.5 * v_keep, rel=1e-4)
+    assert sim.truths()[0].pose.theta - before.theta == pytest.approx(0.4 * w_keep * T)
+
+
+def test_ramp_on_rotation_rises_on_w_alone() -> None:
+    sim, driver = moving(0.5, 0.4)
+    sim.set_fault(
+        FaultSpec(robot="R0", kind=FaultKind.RAMP, gamma=0.6, ramp_s=0.5, axis=LossAxis.W)
+    )
+    for k in range(60):
+        driver.run(0.5, 0.4, 1)
+        m = sim.motions()[0]
+        assert m.v_mps == pytest.approx(0.5)
+        assert m.w_radps == pytest.approx(0.4 * (1 - 0.6 * min(1.0, k * T / 0.5)))
 
 
 @pytest.mark.parametrize(("side", "sign"), [(WheelSide.LEFT, 1.0), (WheelSide.RIGHT, -1.0)])

@@ -17,6 +17,7 @@ from protocol.messages import (
     FaultKind,
     FaultRequest,
     FaultSpec,
+    LossAxis,
     Message,
     Pose,
     RobotState,
@@ -112,6 +113,14 @@ def test_unexpected_type_is_refused() -> None:
 
 def test_unknown_keys_are_ignored_for_forward_compatibility() -> None:
     assert decode(pack(state(extra_field=[1, 2])), RobotState).seq == 3
+
+
+def test_a_fault_spec_without_an_axis_is_a_translation_loss() -> None:
+    spec = cast(dict[str, object], plain(FaultSpec(robot="F1", kind=FaultKind.LOE, gamma=0.5)))
+    del spec["axis"]  # what a sender older than the field sends
+    wire = {"v": 1, "type": "fault_request", "op": "set", "spec": spec}
+    got = decode(pack(wire), FaultRequest)
+    assert got.spec is not None and got.spec.axis is LossAxis.V
 
 
 def test_integers_are_accepted_for_floats() -> None:
