@@ -9,9 +9,11 @@ from protocol.messages import (
     ActiveFault,
     Command,
     Event,
+    FaultClass,
     FaultKind,
     FaultOp,
     FaultReply,
+    FaultReport,
     FaultRequest,
     FaultSpec,
     GoalOp,
@@ -149,6 +151,21 @@ goal_replies = st.builds(
     GoalReply, st.booleans(), text, i63, st.lists(waypoints, max_size=4).map(tuple), floats(0, 100)
 )
 links = st.builds(LinkQuality, floats(0, 1e3), i63, st.none() | floats(0, 1e3), st.booleans())
+unit = st.none() | floats(0, 1)
+fault_reports = st.builds(
+    FaultReport,
+    st.sampled_from(FaultClass),
+    unit,
+    unit,
+    unit,
+    unit,
+    st.none() | floats(0, 10),
+    st.none() | floats(-100, 100),
+    st.none() | floats(-100, 100),
+    st.none() | floats(-3, 3),
+    st.none() | floats(0, 1),
+    unit,
+)
 robot_statuses = st.builds(
     RobotStatus,
     names,
@@ -163,6 +180,7 @@ robot_statuses = st.builds(
     floats(-10, 10),
     st.none() | floats(0, 100),
     st.none() | links,
+    st.none() | fault_reports,
 )
 loop_stats = st.builds(LoopStats, floats(0, 1e4), i63, i63, *[floats(0, 1e6)] * 6)
 rejected = st.lists(
@@ -199,6 +217,7 @@ events = st.builds(
     floats(0, 100),
     st.none() | st.sampled_from(Trigger),
     st.none() | floats(0, 100),
+    st.none() | fault_reports,
 )
 plant_statuses = st.builds(PlantStatus, u64, i63, times, st.booleans(), i63, i63, i63, rejected)
 tick_dones = st.builds(

@@ -1,5 +1,6 @@
 """One robot's evidence: its stream (tracking), which samples are evidence (screen), the loss
-estimator, the frozen-actuator test, and the counters the mode guards read.
+estimators (translation and rotation), the isolation window, the frozen-actuator test, and the
+counters the mode guards read.
 
 `RobotChannel.observe` takes the robot's newest state and returns an `Observation`: how the
 state relates to what was held, whether a contact began, whether the robot came back after
@@ -13,8 +14,10 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
+from controller.core.classify import Rules, classify
 from controller.core.config import CoreConfig
 from controller.core.estimator import LossEstimator
+from controller.core.isolation import IsolationWindow
 from controller.core.screen import Exclusion, SampleScreen
 from controller.core.stuck import StuckTest
 from controller.core.tracking import (
@@ -23,7 +26,7 @@ from controller.core.tracking import (
     Arrival,
     RobotTrack,
 )
-from protocol.messages import RobotState, StateFlag
+from protocol.messages import FaultClass, FaultReport, RobotState, StateFlag
 
 
 class Watch(enum.Enum):
@@ -43,6 +46,7 @@ class Observation:
     resumed: bool = False  # the robot was STALE and a fresh state arrived
     stuck_drive: tuple[float, float] | None = None  # the stuck test held: the drive's (v, w)
     sampled: bool = False  # an admitted, excited sample reached the estimator
+    turned: bool = False  # an admitted sample turning at ≥ w_min reached the rotation estimator
 
 
 def make_estimator(config: CoreConfig) -> LossEstimator:
@@ -72,6 +76,11 @@ class RobotChannel:
         "residual",
         "clear_run",
         "fail_run",
+        "rot",
+        "rot_ticks",
+        "iso",
+        "since_tick",
+        "rules",
     )
 
     def __init__(self, config: CoreConfig) -> None:
@@ -106,6 +115,13 @@ class RobotChannel:
         self.residual = 0.0  # normalised residual of the last excited sample
         self.clear_run = 0  # consecutive excited samples with γ̂ < clear_threshold
         self.fail_run = 0  # consecutive excited samples with a converged γ̂ ≥ γ_fail
+        # The rotation channel: the same estimator and detector on the heading residual, as
+        # wheel arc (θ·L/2, m), fed with the samples that turn at ≥ w_min.
+        self.rot = make_estimator(config)
+        self.rot_ticks: list[int] = []  # plant tick at each of its window samples' start
+        self.iso = IsolationWindow(config.window_ticks)
+        self.since_tick = 0  # the isolation fits use the samples from this plant tick on
+        self.rules = Rules(z=config.detect_z)
 
     def excluded(self) -> Exclusion | None:
         """Why the newest sample was not evidence (contact, push, transient), or None."""
@@ -116,16 +132,44 @@ class RobotChannel:
         """Forget every estimate: the robot is tested again from nothing."""
         self.est.reset()
         self.stuck.reset()
+        self._forget()
+
+    def _forget(self) -> None:
         self.sample_ticks.clear()
         self.clear_run = self.fail_run = 0
         self.residual = 0.0
+        self.rot.reset()
+        self.rot_ticks.clear()
+        self.iso.reset()
+        self.since_tick = 0
 
     def onset_tick(self, index: int) -> int:
         """The plant tick at which the estimator's sample `index` began (-1 if unknown)."""
-        ticks = self.sample_ticks
-        first = self.est.count - len(ticks)
-        i = min(max(index - first, 0), len(ticks) - 1)
-        return ticks[i] if ticks else -1
+        return _tick_of(self.sample_ticks, self.est.count, index)
+
+    def rotation_onset_tick(self, index: int) -> int:
+        """The plant tick at which the rotation estimator's sample `index` began."""
+        return _tick_of(self.rot_ticks, self.rot.count, index)
+
+    def restart(self, onset: int, *, rotation: bool = False) -> None:
+        """A fault declared at sample `onset` of the translation estimator (of the rotation
+        estimator if `rotation`): every estimate and the isolation fits from its plant tick."""
+        if rotation:
+            tick = self.rotation_onset_tick(onset)
+            self.est.restart(_index_at(self.sample_ticks, self.est.count, tick))
+            self.rot.restart(onset)
+        else:
+            tick = self.onset_tick(onset)
+            self.est.restart(onset)
+            self.rot.restart(_index_at(self.rot_ticks, self.rot.count, tick))
+        self.since_tick = tick
+
+    def isolate(self) -> FaultReport:
+        """The class of the fault declared, from the samples since its onset (isolation)."""
+        fits = self.iso.fit(self.since_tick)
+        if fits is None:
+            return FaultReport(FaultClass.UNKNOWN)
+        return classify(fits, self.est.noise_floor_m, self.rules)
 
     def observe(
         self,
@@ -146,9 +190,7 @@ class RobotChannel:
         screen = self.screen
         if step.arrival is Arrival.NEW_SESSION:
             self.est.reset()
-            self.sample_ticks.clear()
-            self.clear_run = self.fail_run = 0
-            self.residual = 0.0
+            self._forget()
             screen.reset()
             screen.transient(state.tick)
             return Observation(step.arrival, quiet)
@@ -156,7 +198,7 @@ class RobotChannel:
         if state.flags & StateFlag.CMD_TIMEOUT:
             screen.transient(state.tick)
         if watch is Watch.RESUMING:
-            self.est.gap()
+            self._gap()
             self.stuck.gap()
             # Hysteresis: a STALE robot resumes only once fresh states have kept coming for a
             # while (a lossy link degrades visibly instead of flapping).
@@ -168,13 +210,13 @@ class RobotChannel:
             return Observation(step.arrival, steady, contact, resumed=True)
         res = step.residual
         if res is None or watch is Watch.IDLE:
-            self.est.gap()
+            self._gap()
             self.stuck.gap()
             return Observation(step.arrival, quiet, contact)
         if screen.touching is None:
             screen.lateral(state.tick, res.lateral_m)
         if screen.excluded(state.tick) is not None:
-            self.est.gap()
+            self._gap()
             self.stuck.gap()
             return Observation(step.arrival, quiet, contact)
         drive = self.track.drive
@@ -185,21 +227,73 @@ class RobotChannel:
             stuck = drive
             if watch is Watch.ESTIMATING:
                 return Observation(step.arrival, quiet, contact, stuck_drive=stuck)
-        if abs(step.v_cmd) < self.config.v_min_mps:
+        cfg = self.config
+        moved = abs(step.v_cmd) >= cfg.v_min_mps
+        w = 0.0 if drive is None else drive[1]
+        turned = abs(w) >= cfg.w_min_radps
+        if not moved:
             self.est.gap()
+        if not turned:
+            self.rot.gap()
+        if not (moved or turned):
+            self.iso.gap()
             return Observation(step.arrival, quiet, contact, stuck_drive=stuck)
-        self.residual = res.normalised
-        self.sample_ticks.append(state.tick - 1)
-        if len(self.sample_ticks) > self.config.window_ticks + 1:
-            del self.sample_ticks[0]
-        self.est.add(res.chord_m, res.along_m, res.lateral_m)
-        return Observation(step.arrival, quiet, contact, stuck_drive=stuck, sampled=True)
+        start = state.tick - 1
+        half_track = 0.5 * cfg.limits.track_m
+        if moved:
+            self.residual = res.normalised
+            _push(self.sample_ticks, start, cfg.window_ticks)
+            self.est.add(res.chord_m, res.along_m, res.lateral_m)
+        if turned:
+            _push(self.rot_ticks, start, cfg.window_ticks)
+            self.rot.add(w * step.dt_s * half_track, res.theta_rad * half_track, res.lateral_m)
+        self.iso.add(
+            start,
+            res.chord_m,
+            -res.along_m,
+            w * step.dt_s * half_track,
+            -res.theta_rad * half_track,
+        )
+        return Observation(
+            step.arrival, quiet, contact, stuck_drive=stuck, sampled=moved, turned=turned
+        )
+
+    def _gap(self) -> None:
+        self.est.gap()
+        self.rot.gap()
+        self.iso.gap()
 
     def count_runs(self) -> bool:
-        """After a sample in a fault mode: update the clear and fail runs; True if converged."""
+        """After a sample in a fault mode: update the clear and fail runs; True if converged.
+        A fault clears only when neither channel shows a loss (the rotation's estimate is held
+        from the last time the robot turned)."""
         cfg = self.config
         est = self.est
-        self.clear_run = self.clear_run + 1 if est.gamma < cfg.clear_threshold else 0
+        healthy = est.gamma < cfg.clear_threshold and self.rot.gamma < cfg.clear_threshold
+        self.clear_run = self.clear_run + 1 if healthy else 0
         converged = est.since_restart >= cfg.converge_ticks and est.se <= cfg.converge_se
         self.fail_run = self.fail_run + 1 if converged and est.gamma >= cfg.gamma_fail else 0
         return converged
+
+
+def _push(ticks: list[int], tick: int, window: int) -> None:
+    ticks.append(tick)
+    if len(ticks) > window + 1:
+        del ticks[0]
+
+
+def _tick_of(ticks: list[int], count: int, index: int) -> int:
+    """The plant tick of sample `index` of an estimator that has taken `count` samples, the
+    last len(`ticks`) of which began at `ticks` (-1 if none)."""
+    first = count - len(ticks)
+    i = min(max(index - first, 0), len(ticks) - 1)
+    return ticks[i] if ticks else -1
+
+
+def _index_at(ticks: list[int], count: int, tick: int) -> int:
+    """The index of the first sample beginning at or after plant tick `tick` (`count`: none)."""
+    first = count - len(ticks)
+    for i, t in enumerate(ticks):
+        if t >= tick:
+            return first + i
+    return count

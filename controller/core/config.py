@@ -134,6 +134,13 @@ class CoreConfig:
         "excitation: a tick counts only when |v| ≥ v_min (1 mm of motion per tick); below it "
         "the along-track residual says nothing about γ and γ̂ is held",
     )
+    w_min_radps: float = _f(
+        0.3,
+        "rad/s",
+        "excitation of the rotation channel: a tick tells γ_ω only when the drive turns at "
+        "|ω| ≥ w_min (0.45 mm of wheel arc per tick); below it the heading residual says "
+        "nothing about γ_ω, which is held",
+    )
     window_ticks: int = _f(
         100, "ticks", "estimation window: the last N excited samples (1 s at 100 Hz)"
     )
@@ -393,6 +400,7 @@ class CoreConfig:
             "target_settling_s",
             "plateau_eps_s",
             "v_min_mps",
+            "w_min_radps",
             "max_sample_dt_s",
             "detect_threshold",
             "detect_sigma",

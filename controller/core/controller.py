@@ -290,6 +290,7 @@ class Controller:
                 if robot.resolution is not None and robot.mode in RESOLVED
                 else None
             ),
+            fault=robot.fault,
         )
 
     # --- helpers -----------------------------------------------------------------------------

@@ -23,7 +23,15 @@ from controller.core.probe import Probe
 from controller.core.settling import SettleTracker
 from controller.core.table import CoefficientTable
 from controller.core.tracking import Arrival
-from protocol.messages import Event, Mode, RobotState, Strategy, Trigger
+from protocol.messages import (
+    Event,
+    FaultClass,
+    FaultReport,
+    Mode,
+    RobotState,
+    Strategy,
+    Trigger,
+)
 
 RESOLVED = (Mode.COMPENSATED, Mode.SATURATED)
 
@@ -43,6 +51,7 @@ class Robot:
     error_m: float = 0.0
     disturbed_t: float = 0.0  # plant time of the last disturbance (settling is measured from it)
     announced: bool = False  # its settling since that disturbance has been reported
+    fault: FaultReport | None = None  # the fault isolated (None: none declared)
 
     @property
     def mode(self) -> Mode:
@@ -104,10 +113,11 @@ class ModePolicy:
             assert frozen is not None
             parent = self.formation.node(robot.id).parent
             why = reasons.stuck(self.config, frozen, obs.stuck_drive, parent)
+            robot.fault = FaultReport(FaultClass.STUCK)
             self.take(robot, Evidence(stuck=True), why, t)
-        elif obs.sampled and mode is Mode.NOMINAL:
-            self.detect(robot, t)
-        elif obs.sampled and mode is not Mode.FAILED:
+        elif (obs.sampled or obs.turned) and mode is Mode.NOMINAL:
+            self.detect(robot, t, rotation=not obs.sampled)
+        elif (obs.sampled or obs.turned) and mode is not Mode.FAILED:
             self.decide(robot, t)
 
     def lose(
@@ -136,21 +146,32 @@ class ModePolicy:
             why = reasons.recover(cfg, est.slope, est.se, est.count)
             self.take(robot, Evidence(probe_healthy=True), why, t)
 
-    def detect(self, robot: Robot, t: float) -> None:
-        cfg = self.config
-        est = robot.ch.est
-        if not est.evidence_held(cfg.detect_ticks):
+    def detect(self, robot: Robot, t: float, *, rotation: bool = False) -> None:
+        """The translation channel's detector (the paper's fault); when it has nothing, or
+        the sample only turned (`rotation`), the rotation channel's, by the same rules."""
+        if not rotation and self._detect(robot, t, rotation=False):
             return
+        self._detect(robot, t, rotation=True)
+
+    def _detect(self, robot: Robot, t: float, *, rotation: bool) -> bool:
+        cfg = self.config
+        ch = robot.ch
+        est = ch.rot if rotation else ch.est
+        if not est.evidence_held(cfg.detect_ticks):
+            return False
         onset = est.locate_onset()
         fit = est.fit_since(onset)
         if fit[0] - cfg.detect_z * fit[1] < cfg.detect_threshold:
-            return  # evidence, but not yet the margin its own statistics need
-        why = reasons.detect(cfg, robot.ch.onset_tick(onset), fit, est.noise_floor_m)
-        self.take(robot, Evidence(detected=True), why, t, onset=onset)
+            return False  # evidence, but not yet the margin its own statistics need
+        tick = ch.rotation_onset_tick(onset) if rotation else ch.onset_tick(onset)
+        why = reasons.detect(cfg, tick, fit, est.noise_floor_m, rotation=rotation)
+        self.take(robot, Evidence(detected=True), why, t, onset=onset, rotation=rotation)
+        return True
 
     def decide(self, robot: Robot, t: float) -> None:
         cfg = self.config
         ch = robot.ch
+        self._isolate(robot)
         converged = ch.count_runs()
         evidence = Evidence(
             failing=ch.fail_run >= cfg.fail_ticks, clearing=ch.clear_run >= cfg.clear_ticks
@@ -173,6 +194,15 @@ class ModePolicy:
                 cfg.strategy is Strategy.TABLE and abs(gamma - robot.gamma_used) >= cfg.regain_delta
             ):
                 self.resolve(robot, t, "γ̂ moved")
+
+    def _isolate(self, robot: Robot) -> None:
+        """The class the samples since the onset support; a decided class is held while the
+        evidence cannot tell (`unknown` never overrides it), and changes only to another."""
+        report = robot.ch.isolate()
+        held = robot.fault
+        if report.fault_class is FaultClass.UNKNOWN and held is not None:
+            return
+        robot.fault = report
 
     def resolve(self, robot: Robot, t: float, why: str) -> None:
         cfg = self.config
@@ -197,7 +227,14 @@ class ModePolicy:
             robot.gain = res.x  # the same mode: a new gain, no event
 
     def take(
-        self, robot: Robot, evidence: Evidence, reason: str, t: float | None = None, onset: int = 0
+        self,
+        robot: Robot,
+        evidence: Evidence,
+        reason: str,
+        t: float | None = None,
+        onset: int = 0,
+        *,
+        rotation: bool = False,
     ) -> Transition | None:
         """Take the row the table gives for `evidence` (None: stay), with its entry actions."""
         row = decide(robot.mode, evidence, robot.machine.resume_mode)
@@ -206,19 +243,25 @@ class ModePolicy:
         before = robot.mode
         robot.machine.take(row)
         when = self._clock() if t is None else t
-        self._enter(robot, row.entry, when, onset)
+        self._enter(robot, row.entry, when, onset, rotation)
         self._emit(robot, row.trigger, before, row.target, reason, when)
+        if row.target is Mode.NOMINAL:
+            robot.fault = None  # its event said what was cleared
         robot.disturb(when)
         if Entry.RESOLVE_AGAIN in row.entry:
             self.resolve(robot, when, "resumed")
         return row
 
-    def _enter(self, robot: Robot, entry: tuple[Entry, ...], t: float, onset: int) -> None:
+    def _enter(
+        self, robot: Robot, entry: tuple[Entry, ...], t: float, onset: int, rotation: bool
+    ) -> None:
         ch = robot.ch
         for action in entry:
             if action is Entry.RESTART_AT_ONSET:
-                ch.est.restart(onset)
+                ch.restart(onset, rotation=rotation)
                 ch.clear_run = ch.fail_run = 0
+                robot.fault = None
+                self._isolate(robot)
             elif action is Entry.GAIN_NOMINAL:
                 robot.gain, robot.gamma_used = self.config.x_nom, 0.0
             elif action is Entry.GAIN_RESOLVED:
@@ -269,6 +312,7 @@ class ModePolicy:
                 gain=robot.gain,
                 trigger=trigger,
                 achieved_settling_s=achieved_settling_s,
+                fault=robot.fault,
             )
         )
         self._event_seq += 1

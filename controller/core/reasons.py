@@ -11,10 +11,18 @@ def _bypass(parent: str | None) -> str:
     return f"children re-reference to {parent}" if parent else "goal passes on"
 
 
-def detect(cfg: CoreConfig, onset_tick: int, fit: tuple[float, float, int], floor_m: float) -> str:
+def detect(
+    cfg: CoreConfig,
+    onset_tick: int,
+    fit: tuple[float, float, int],
+    floor_m: float,
+    *,
+    rotation: bool = False,
+) -> str:
     slope, se, n = fit
+    what = "rotation" if rotation else "translation"
     return (
-        f"translation loss since tick {onset_tick}: fit {slope:.3f} ± {se:.3f} over {n} samples "
+        f"{what} loss since tick {onset_tick}: fit {slope:.3f} ± {se:.3f} over {n} samples "
         f"(threshold {cfg.detect_threshold:g} + {cfg.detect_z:g} se, "
         f"noise floor {floor_m * 1e3:.3f} mm)"
     )

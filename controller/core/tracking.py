@@ -51,6 +51,7 @@ class Step:
     residual: Residual | None  # None when `skip` says why not
     skip: str  # empty when `residual` is set
     v_cmd: float  # the command the plant reported in effect, m/s (0 if unknown)
+    dt_s: float = 0.0  # the step's plant time (set with `residual`)
 
 
 class RobotTrack:
@@ -195,7 +196,7 @@ class RobotTrack:
         if self.syncing:
             return Step(arrival, None, "drive model catching up after a gap", v_cmd)
         r = residual(prev_pose(prev), self.pose, v, w, dt, before=before, delay_s=self.delay_s)
-        return Step(arrival, r, "", v_cmd)
+        return Step(arrival, r, "", v_cmd, dt)
 
     def _resync(
         self,

@@ -1,5 +1,6 @@
 """The message types of protocol v1. Every type here is a frozen dataclass that validates itself."""
 
+from protocol.messages.diagnosis import FaultClass, FaultReport
 from protocol.messages.fault import (
     ActiveFault,
     FaultKind,
@@ -71,9 +72,11 @@ __all__ = [
     "ActiveFault",
     "Command",
     "Event",
+    "FaultClass",
     "FaultKind",
     "FaultOp",
     "FaultReply",
+    "FaultReport",
     "FaultRequest",
     "FaultSpec",
     "GoalOp",

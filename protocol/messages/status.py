@@ -8,6 +8,7 @@ from typing import ClassVar
 
 from protocol.errors import RejectReason
 from protocol.messages import _checks as check
+from protocol.messages.diagnosis import FaultReport
 
 
 class Mode(enum.StrEnum):
@@ -80,6 +81,9 @@ class RobotStatus:
     predicted_settling_s: float | None = None
     # Filled by the service (the core does not see the wire); None in the core's own output.
     link: LinkQuality | None = None
+    # Additive in v1: the fault the controller isolated on this robot (nil: none, or an older
+    # controller).
+    fault: FaultReport | None = None
 
     def __post_init__(self) -> None:
         check.name("robot", self.robot)
@@ -202,6 +206,8 @@ class Event:
     # `settled` notices: how long the compensated robot took to settle, s (the promise is
     # RobotStatus.predicted_settling_s).
     achieved_settling_s: float | None = None
+    # Additive in v1: the fault isolated on the robot at the transition (nil: none known).
+    fault: FaultReport | None = None
 
     def __post_init__(self) -> None:
         check.integer("session", self.session, 0, check.UINT64_MAX)
