@@ -19,6 +19,7 @@ from controller.core.config import CoreConfig
 from controller.core.estimator import LossEstimator
 from controller.core.isolation import IsolationWindow
 from controller.core.screen import Exclusion, SampleScreen
+from controller.core.sensor import BiasTracker, LinkRate, condition
 from controller.core.stuck import StuckTest
 from controller.core.tracking import (
     RESUME_HOLD_TIMEOUTS,
@@ -47,6 +48,7 @@ class Observation:
     stuck_drive: tuple[float, float] | None = None  # the stuck test held: the drive's (v, w)
     sampled: bool = False  # an admitted, excited sample reached the estimator
     turned: bool = False  # an admitted sample turning at ≥ w_min reached the rotation estimator
+    jumped: bool = False  # the measured pose stepped by more than any motion explains
 
 
 def make_estimator(config: CoreConfig) -> LossEstimator:
@@ -81,6 +83,8 @@ class RobotChannel:
         "iso",
         "since_tick",
         "rules",
+        "bias",
+        "link",
     )
 
     def __init__(self, config: CoreConfig) -> None:
@@ -122,6 +126,13 @@ class RobotChannel:
         self.iso = IsolationWindow(config.window_ticks)
         self.since_tick = 0  # the isolation fits use the samples from this plant tick on
         self.rules = Rules(z=config.detect_z)
+        self.bias = BiasTracker(
+            jump_min_m=config.jump_min_m,
+            jump_min_rad=config.jump_min_rad,
+            jump_sigma=config.jump_sigma,
+            confirm=config.jump_confirm_ticks,
+        )
+        self.link = LinkRate(config.link_window_states)
 
     def excluded(self) -> Exclusion | None:
         """Why the newest sample was not evidence (contact, push, transient), or None."""
@@ -164,6 +175,16 @@ class RobotChannel:
             self.rot.restart(_index_at(self.rot_ticks, self.rot.count, tick))
         self.since_tick = tick
 
+    def condition(self) -> FaultReport | None:
+        """The sensor or link condition of the robot (link, sensor_noise), or None."""
+        cfg = self.config
+        return condition(
+            self.link,
+            self.bias.sigma_m,
+            link_flag=cfg.link_flag,
+            noise_flag_m=cfg.noise_flag_m,
+        )
+
     def isolate(self) -> FaultReport:
         """The class of the fault declared, from the samples since its onset (isolation)."""
         fits = self.iso.fit(self.since_tick)
@@ -183,14 +204,21 @@ class RobotChannel:
         """Take the robot's newest state (see the module docs). `start_t` is the controller
         time of the first tick, `near` the nearest robot within contact distance."""
         last = self.track.last_fresh_t
+        before = self.track.state
         step = self.track.ingest(state, now, assumed_loss)
         if step is None:
             return Observation(None)
+        if step.arrival is Arrival.FRESH and before is not None:
+            self.link.arrived(state.seq - before.seq - 1)
         quiet = now - (start_t if last is None else last)
         screen = self.screen
         if step.arrival is Arrival.NEW_SESSION:
             self.est.reset()
             self._forget()
+            # A new plant session: its sensors start from nothing known (a retest keeps them).
+            self.bias.reset()
+            self.track.set_offset(None)
+            self.link.reset()
             screen.reset()
             screen.transient(state.tick)
             return Observation(step.arrival, quiet)
@@ -209,6 +237,19 @@ class RobotChannel:
             screen.transient(state.tick)
             return Observation(step.arrival, steady, contact, resumed=True)
         res = step.residual
+        seen = None
+        if res is None or screen.touching is not None:
+            self.bias.gap()
+        else:
+            seen = self.bias.step(res.x_m, res.y_m, res.theta_rad)
+        if seen is not None:
+            # A step in the measurement (a candidate, or confirmed: held as a bias and
+            # subtracted from now on): no evidence about the drive.
+            if seen:
+                self.track.set_offset(self.bias.bias)
+            self._gap()
+            self.stuck.gap()
+            return Observation(step.arrival, quiet, contact, jumped=seen)
         if res is None or watch is Watch.IDLE:
             self._gap()
             self.stuck.gap()

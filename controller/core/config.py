@@ -270,6 +270,47 @@ class CoreConfig:
         "the motion the drive should deliver must stand apart from the measured one on this "
         "many consecutive samples: one lost or late command is not a frozen actuator",
     )
+    # --- sensor and link (controller.core.sensor) --------------------------------------------
+    jump_min_m: float = _f(
+        0.03,
+        "m",
+        "a residual larger than this in one step is a step in the measured pose (sensor_bias): "
+        "3 m/s of error at 100 Hz, beyond any drive of the model (top speed 1 m/s; a push by a "
+        "neighbour is screened as contact first)",
+    )
+    jump_min_rad: float = _f(
+        0.1,
+        "rad",
+        "the same for the heading residual: 10 rad/s of error at 100 Hz, above the robots' "
+        "top turn rate (6.7 rad/s), so a drive model rebased wrongly after a gap cannot reach it",
+    )
+    jump_sigma: float = _f(
+        10.0,
+        "—",
+        "and a candidate step must exceed this many times the residual's running RMS (σ = 5 mm "
+        "of pose noise: 7 cm), so that noise makes few candidates to confirm",
+    )
+    jump_confirm_ticks: int = _f(
+        5,
+        "ticks",
+        "a step is confirmed when the integrated residual's mean over this many samples from "
+        "it on has shifted from its mean over as many before (noise: σ·√(2/5) ≈ 0.6 σ per axis)",
+    )
+    noise_flag_m: float = _f(
+        0.002,
+        "m",
+        "pose noise σ (from the residuals' RMS) at or above this is reported as sensor_noise "
+        "(the pymunk plant's is below 1 µm)",
+    )
+    link_flag: float = _f(
+        0.1,
+        "—",
+        "a robot whose states go missing at this rate or more (over link_window_states) is "
+        "reported as link",
+    )
+    link_window_states: int = _f(
+        100, "states", "the states the drop rate of link is measured over (1 s at 100 Hz)"
+    )
     # --- keeping robots apart, and the pace of the weakest ----------------------------------
     safety: bool = _f(
         True,
@@ -436,6 +477,11 @@ class CoreConfig:
             "stale_timeout_s",
             "waypoint_tol_m",
             "settle_fraction",
+            "jump_min_m",
+            "jump_min_rad",
+            "jump_sigma",
+            "noise_flag_m",
+            "link_flag",
         )
         for name in positive:
             value = getattr(self, name)
@@ -458,6 +504,8 @@ class CoreConfig:
             "fail_ticks",
             "stuck_window_ticks",
             "stuck_confirm_ticks",
+            "link_window_states",
+            "jump_confirm_ticks",
         )
         for name in counts:
             value = getattr(self, name)

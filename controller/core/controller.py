@@ -290,7 +290,7 @@ class Controller:
                 if robot.resolution is not None and robot.mode in RESOLVED
                 else None
             ),
-            fault=robot.fault,
+            fault=robot.fault if robot.fault is not None else robot.ch.condition(),
         )
 
     # --- helpers -----------------------------------------------------------------------------

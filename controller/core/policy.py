@@ -108,6 +108,8 @@ class ModePolicy:
         if obs.resumed:
             why = f"fresh states for {obs.quiet_s:.3f} s (seq {state.seq})"
             self.take(robot, Evidence(resumed=True), why, t)
+        elif obs.jumped:
+            self._jumped(robot, t)
         elif obs.stuck_drive is not None and mode is not Mode.FAILED:
             frozen = robot.ch.stuck.frozen
             assert frozen is not None
@@ -168,9 +170,26 @@ class ModePolicy:
         self.take(robot, Evidence(detected=True), why, t, onset=onset, rotation=rotation)
         return True
 
+    def _jumped(self, robot: Robot, t: float) -> None:
+        """The measured pose stepped: a NOMINAL robot is flagged (DETECTED, sensor_bias, the
+        gain left alone) until a later step cancels the bias held (CLEAR)."""
+        report = robot.ch.bias.report()
+        flagged = _is_bias(robot.fault)
+        if report is None:
+            if flagged:
+                self.take(robot, Evidence(clearing=True), reasons.bias_gone(), t)
+        elif robot.mode is Mode.NOMINAL:
+            robot.fault = report
+            why = reasons.bias(report)
+            self.take(robot, Evidence(detected=True), why, t, onset=robot.ch.est.count)
+        elif flagged:
+            robot.fault = report
+
     def decide(self, robot: Robot, t: float) -> None:
         cfg = self.config
         ch = robot.ch
+        if _is_bias(robot.fault):
+            return  # a sensor fault: no gain change, no clear but by the bias going
         self._isolate(robot)
         converged = ch.count_runs()
         evidence = Evidence(
@@ -260,8 +279,8 @@ class ModePolicy:
             if action is Entry.RESTART_AT_ONSET:
                 ch.restart(onset, rotation=rotation)
                 ch.clear_run = ch.fail_run = 0
-                robot.fault = None
-                self._isolate(robot)
+                if robot.fault is None:  # a sensor bias is known already
+                    self._isolate(robot)
             elif action is Entry.GAIN_NOMINAL:
                 robot.gain, robot.gamma_used = self.config.x_nom, 0.0
             elif action is Entry.GAIN_RESOLVED:
@@ -316,3 +335,7 @@ class ModePolicy:
             )
         )
         self._event_seq += 1
+
+
+def _is_bias(report: FaultReport | None) -> bool:
+    return report is not None and report.fault_class is FaultClass.SENSOR_BIAS

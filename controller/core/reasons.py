@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from controller.core.config import CoreConfig
 from controller.core.gains import GainResolution
+from protocol.messages import FaultReport
 
 
 def _bypass(parent: str | None) -> str:
@@ -26,6 +27,18 @@ def detect(
         f"(threshold {cfg.detect_threshold:g} + {cfg.detect_z:g} se, "
         f"noise floor {floor_m * 1e3:.3f} mm)"
     )
+
+
+def bias(report: FaultReport) -> str:
+    return (
+        f"the measured pose stepped by ({report.bias_x_m or 0.0:+.3f} m, "
+        f"{report.bias_y_m or 0.0:+.3f} m, {report.bias_theta_rad or 0.0:+.3f} rad), which no "
+        "command explains: sensor bias, subtracted from its poses; gain unchanged"
+    )
+
+
+def bias_gone() -> str:
+    return "a later step cancelled the sensor bias held: its poses are taken as measured again"
 
 
 def fail(cfg: CoreConfig, gamma: float, run: int, parent: str | None) -> str:

@@ -30,6 +30,8 @@ class Residual:
     lateral_m: float  # r·h⊥
     theta_rad: float  # heading residual, wrapped
     normalised: float  # ‖r_xy‖ / (|v|·Δt)
+    x_m: float = 0.0  # r in the world frame
+    y_m: float = 0.0
 
 
 def residual(
@@ -76,4 +78,4 @@ def residual(
     lateral = -rx * hy + ry * hx
     scale = abs(v_mps) * dt_s
     norm = min(math.hypot(rx, ry) / scale, NORMALISED_MAX) if scale > 0.0 else 0.0
-    return Residual(chord, along, lateral, wrap(cur.theta - theta_pred), norm)
+    return Residual(chord, along, lateral, wrap(cur.theta - theta_pred), norm, rx, ry)

@@ -15,7 +15,7 @@ import math
 from collections import OrderedDict
 from dataclasses import dataclass
 
-from controller.core.kinematics import Pose2, RobotLimits
+from controller.core.kinematics import Pose2, RobotLimits, wrap
 from controller.core.residual import Residual, residual
 from protocol.messages import RobotState, StateFlag
 
@@ -78,6 +78,7 @@ class RobotTrack:
         "syncing",
         "steady_gap_s",
         "steady_since",
+        "offset",
     )
 
     def __init__(
@@ -116,6 +117,22 @@ class RobotTrack:
         # After a gap the model restarts from the measured twist and may be off while the drive
         # is acceleration-limited: its samples are not used until the model reaches the command.
         self.syncing = False
+        # A sensor bias held (controller.core.sensor): subtracted from every measured pose.
+        self.offset: tuple[float, float, float] | None = None
+
+    def measured(self, state: RobotState) -> Pose2:
+        """The state's pose, less the sensor bias held."""
+        p = prev_pose(state)
+        if self.offset is None:
+            return p
+        ox, oy, ot = self.offset
+        return Pose2(p.x - ox, p.y - oy, wrap(p.theta - ot))
+
+    def set_offset(self, offset: tuple[float, float, float] | None) -> None:
+        """Hold a new sensor bias (None: none); the pose held is corrected at once."""
+        self.offset = offset
+        if self.state is not None:
+            self.pose = self.measured(self.state)
 
     def ingest(self, state: RobotState, now: float, assumed_loss: float = 0.0) -> Step | None:
         """Take a state; None when it is old or repeated (nothing changes). `assumed_loss` is
@@ -143,7 +160,7 @@ class RobotTrack:
             arrival = Arrival.FRESH
         self.session = state.session
         self.state = state
-        self.pose = prev_pose(state)
+        self.pose = self.measured(state)
         if (
             self.steady_since is None
             or self.last_fresh_t is None
@@ -195,7 +212,7 @@ class RobotTrack:
         self.drive = (v, w)
         if self.syncing:
             return Step(arrival, None, "drive model catching up after a gap", v_cmd)
-        r = residual(prev_pose(prev), self.pose, v, w, dt, before=before, delay_s=self.delay_s)
+        r = residual(self.measured(prev), self.pose, v, w, dt, before=before, delay_s=self.delay_s)
         return Step(arrival, r, "", v_cmd, dt)
 
     def _resync(
