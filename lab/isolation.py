@@ -53,6 +53,9 @@ class Trial:
     onset_t: float
     isolated: FaultClass | None  # the first class other than unknown reported after onset
     isolated_after_s: float | None
+    # ... from the first tick after onset the robot was commanded to move (|v| ≥ 0.1 m/s; for
+    # loe_rotation to turn, |ω| ≥ 0.3 rad/s): before that no residual can show the fault
+    isolated_after_moving_s: float | None
     final: FaultClass | None  # the class reported at the end
     gamma_error: float | None  # |identified − true| for the γ classes, at the end
     false_alarms: tuple[tuple[str, str, float], ...]  # (robot, what, t) on a healthy robot
@@ -85,8 +88,8 @@ def fault_for(truth: FaultClass, robot: str, rng: np.random.Generator) -> tuple[
 
 
 def route(rng: np.random.Generator) -> tuple[Waypoint, ...]:
-    """A loop of four straights (4–6 m) and corners, in a random direction."""
-    side = float(rng.uniform(4.0, 6.0))
+    """A loop of four straights (2.5–4 m) and corners, in a random direction."""
+    side = float(rng.uniform(2.5, 4.0))
     turn = 1.0 if float(rng.random()) < 0.5 else -1.0
     points = [(side, 0.0), (side, turn * side), (0.0, turn * side), (0.0, 0.0)]
     return tuple(Waypoint(x, y) for x, y in points * 2)
@@ -106,7 +109,7 @@ def _gamma_error(truth: FaultClass, size: float, report: object) -> float | None
     return None if got is None else round(abs(float(got) - size), 4)
 
 
-def run_trial(seed: int, truth: FaultClass | None, after_s: float = 3.0) -> Trial:
+def run_trial(seed: int, truth: FaultClass | None, after_s: float = 6.0) -> Trial:
     """One trial: the route from t = 0.5 s, the fault from a random onset in [4, 7] s, run for
     `after_s` more."""
     rng = np.random.default_rng(seed)
@@ -126,6 +129,7 @@ def run_trial(seed: int, truth: FaultClass | None, after_s: float = 3.0) -> Tria
     )
     onset_t = onset_tick * PERIOD_S
     first: list[tuple[FaultClass, float]] = []
+    moving: list[float] = []
     last: dict[str, object] = {}
     false: dict[tuple[str, str], float] = {}
 
@@ -135,6 +139,9 @@ def run_trial(seed: int, truth: FaultClass | None, after_s: float = 3.0) -> Tria
             faulty = row.robot == robot and rec.t >= onset_t
             if faulty:
                 last[row.robot] = row.fault
+                turning = truth is FaultClass.LOE_ROTATION
+                if not moving and (abs(row.w) >= 0.3 if turning else abs(row.v) >= 0.1):
+                    moving.append(rec.t)
                 if cls is not None and cls is not FaultClass.UNKNOWN and not first:
                     first.append((cls, rec.t - onset_t))
             elif cls is not None:
@@ -155,6 +162,9 @@ def run_trial(seed: int, truth: FaultClass | None, after_s: float = 3.0) -> Tria
         onset_t=round(onset_t, 3),
         isolated=first[0][0] if first else None,
         isolated_after_s=round(first[0][1], 3) if first else None,
+        isolated_after_moving_s=(
+            round(first[0][1] + onset_t - max(moving[0], onset_t), 3) if first and moving else None
+        ),
         final=final_cls,
         gamma_error=None if truth is None else _gamma_error(truth, size, final),
         false_alarms=tuple((r, what, round(t, 3)) for (r, what), t in false.items()),
