@@ -12,8 +12,11 @@ class other than `unknown` the faulty robot's `RobotStatus.fault` shows after th
 
 Prints: the confusion matrix (true class → class isolated, "none" for never), per-class
 accuracy, |γ̂ − γ| at the end of the trial for the γ classes, time to isolation from the onset
-and from the first tick the robot was commanded to move (to turn, for loe_rotation), and the
-false alarms: any fault mode or fault class reported on a robot without a fault.
+and from the first tick the robot was commanded to move (to turn, for loe_rotation; to change
+its motion, for stuck), the faulty robot's mean distance to its place over the last 2 s (for
+fault-free trials: a drawn robot's) and, for the actuator losses, what the fault adds to it
+against the same trial without the fault, and the false alarms: any fault mode or fault class
+reported on a robot without a fault.
 """
 
 from __future__ import annotations
@@ -23,6 +26,11 @@ import json
 from concurrent.futures import ProcessPoolExecutor
 
 from lab.isolation import CLASSES, Trial, run_trial
+from protocol.messages import FaultClass
+
+# Classes whose accommodation must take the bend out of the path: their trials are run a
+# second time without the fault, and the path errors compared.
+PAIRED = (FaultClass.LOE_ROTATION, FaultClass.WHEEL_LEFT, FaultClass.WHEEL_RIGHT, FaultClass.LOE)
 
 
 def _name(cls: object) -> str:
@@ -53,6 +61,12 @@ def summarise(trials: list[Trial]) -> dict[str, object]:
             t.isolated_after_moving_s for t in correct if t.isolated_after_moving_s is not None
         ]
         errors = [t.gamma_error for t in mine if t.gamma_error is not None]
+        place = [t.error_end_m for t in mine]
+        extra = [
+            t.error_end_m - t.error_end_fault_free_m
+            for t in mine
+            if t.error_end_fault_free_m is not None
+        ]
         per_class[_name(truth)] = {
             "trials": len(mine),
             "accuracy": round(len(correct) / len(mine), 3),
@@ -64,7 +78,12 @@ def summarise(trials: list[Trial]) -> dict[str, object]:
             "isolated_after_moving_s_max": max(moving, default=None),
             "gamma_error_mean": round(sum(errors) / len(errors), 4) if errors else None,
             "gamma_error_max": max(errors, default=None),
+            "error_end_m_mean": round(sum(place) / len(place), 4),
+            "error_end_m_max": max(place),
         }
+        if extra:  # the same trials without the fault: what the fault adds to the path error
+            per_class[_name(truth)]["error_end_m_added_mean"] = round(sum(extra) / len(extra), 4)
+            per_class[_name(truth)]["error_end_m_added_max"] = round(max(extra), 4)
     alarms = [(t.seed, *a) for t in trials for a in t.false_alarms]
     return {
         "trials": len(trials),
@@ -84,7 +103,7 @@ def main() -> None:
     parser.add_argument("--first-seed", type=int, default=0)
     args = parser.parse_args()
     jobs = [
-        (args.first_seed + 100 * k + i, truth)
+        (args.first_seed + 100 * k + i, truth, 6.0, truth in PAIRED)
         for k, truth in enumerate(CLASSES)
         for i in range(args.trials)
     ]

@@ -9,6 +9,7 @@ This module knows nothing of processes, the command line or JSON.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -54,11 +55,16 @@ class Trial:
     isolated: FaultClass | None  # the first class other than unknown reported after onset
     isolated_after_s: float | None
     # ... from the first tick after onset the robot was commanded to move (|v| ≥ 0.1 m/s; for
-    # loe_rotation to turn, |ω| ≥ 0.3 rad/s): before that no residual can show the fault
+    # loe_rotation to turn, |ω| ≥ 0.3 rad/s; for stuck to change its motion by 0.03 m/s or
+    # 0.1 rad/s from the onset's): before that no residual can show the fault
     isolated_after_moving_s: float | None
     final: FaultClass | None  # the class reported at the end
     gamma_error: float | None  # |identified − true| for the γ classes, at the end
     false_alarms: tuple[tuple[str, str, float], ...]  # (robot, what, t) on a healthy robot
+    # the drawn robot's mean distance to its place over the last 2 s (faulty or not), m, and
+    # the same in the same trial without its fault (`paired` only; else None)
+    error_end_m: float
+    error_end_fault_free_m: float | None = None
 
 
 def fault_for(truth: FaultClass, robot: str, rng: np.random.Generator) -> tuple[FaultSpec, float]:
@@ -109,11 +115,36 @@ def _gamma_error(truth: FaultClass, size: float, report: object) -> float | None
     return None if got is None else round(abs(float(got) - size), 4)
 
 
-def run_trial(seed: int, truth: FaultClass | None, after_s: float = 6.0) -> Trial:
+def _excited(truth: FaultClass | None, v: float, w: float, onset: tuple[float, float]) -> bool:
+    """The robot is commanded so that `truth` can show in its residuals."""
+    if truth is FaultClass.LOE_ROTATION:
+        return abs(w) >= 0.3
+    if truth is FaultClass.STUCK:
+        return abs(v - onset[0]) >= 0.03 or abs(w - onset[1]) >= 0.1
+    return abs(v) >= 0.1
+
+
+def _error_end(scenario: Scenario, robot: str) -> float:
+    """`robot`'s mean distance to its place over the last 2 s of `scenario`."""
+    errors: list[float] = []
+    end_t = scenario.duration_s - 2.0
+
+    def observe(rec: TickRecord) -> None:
+        if rec.t >= end_t:
+            errors.extend(r.error_m for r in rec.output.robots if r.robot == robot)
+
+    run_closed_loop(scenario, observe)
+    return round(sum(errors) / len(errors), 4) if errors else 0.0
+
+
+def run_trial(
+    seed: int, truth: FaultClass | None, after_s: float = 6.0, paired: bool = False
+) -> Trial:
     """One trial: the route from t = 0.5 s, the fault from a random onset in [4, 7] s, run for
-    `after_s` more."""
+    `after_s` more; `paired`: the same trial without the fault too, for the path error."""
     rng = np.random.default_rng(seed)
-    robot = ROBOTS[int(rng.integers(len(ROBOTS)))] if truth is not None else None
+    drawn = ROBOTS[int(rng.integers(len(ROBOTS)))]
+    robot = drawn if truth is not None else None
     onset_tick = round(float(rng.uniform(4.0, 7.0)) / PERIOD_S)
     faults: tuple[tuple[int, FaultSpec], ...] = ()
     size = 0.0
@@ -130,17 +161,23 @@ def run_trial(seed: int, truth: FaultClass | None, after_s: float = 6.0) -> Tria
     onset_t = onset_tick * PERIOD_S
     first: list[tuple[FaultClass, float]] = []
     moving: list[float] = []
+    at_onset: list[tuple[float, float]] = []
     last: dict[str, object] = {}
     false: dict[tuple[str, str], float] = {}
+    errors: list[float] = []
+    end_t = scenario.duration_s - 2.0
 
     def observe(rec: TickRecord) -> None:
         for row in rec.output.robots:
+            if row.robot == drawn and rec.t >= end_t:
+                errors.append(row.error_m)
             cls = None if row.fault is None else row.fault.fault_class
             faulty = row.robot == robot and rec.t >= onset_t
             if faulty:
                 last[row.robot] = row.fault
-                turning = truth is FaultClass.LOE_ROTATION
-                if not moving and (abs(row.w) >= 0.3 if turning else abs(row.v) >= 0.1):
+                if not at_onset:
+                    at_onset.append((row.v, row.w))
+                if not moving and _excited(truth, row.v, row.w, at_onset[0]):
                     moving.append(rec.t)
                 if cls is not None and cls is not FaultClass.UNKNOWN and not first:
                     first.append((cls, rec.t - onset_t))
@@ -168,4 +205,8 @@ def run_trial(seed: int, truth: FaultClass | None, after_s: float = 6.0) -> Tria
         final=final_cls,
         gamma_error=None if truth is None else _gamma_error(truth, size, final),
         false_alarms=tuple((r, what, round(t, 3)) for (r, what), t in false.items()),
+        error_end_m=round(sum(errors) / len(errors), 4) if errors else 0.0,
+        error_end_fault_free_m=(
+            _error_end(dataclasses.replace(scenario, faults=()), drawn) if paired else None
+        ),
     )

@@ -11,7 +11,7 @@ from rich.console import Console, Group
 from rich.table import Table
 
 from protocol.codec import to_wire
-from protocol.messages import GoalReply, Message, Status
+from protocol.messages import FaultReport, GoalReply, Message, Status
 
 
 def as_json(msg: Message) -> str:
@@ -28,11 +28,36 @@ def describe_goal_reply(reply: GoalReply) -> str:
     )
 
 
+def describe_fault(report: FaultReport | None) -> str:
+    """A fault report in a few words: its class and what it identified ("-": none)."""
+    if report is None:
+        return "-"
+    parts = [report.fault_class.value]
+    for label, value in (
+        ("γv", report.gamma_v),
+        ("γω", report.gamma_w),
+        ("γL", report.gamma_left),
+        ("γR", report.gamma_right),
+    ):
+        if value is not None:
+            parts.append(f"{label} {value:.2f}")
+    if report.bias_x_m is not None or report.bias_y_m is not None:
+        parts.append(f"bias ({report.bias_x_m or 0.0:+.3f}, {report.bias_y_m or 0.0:+.3f}) m")
+    if report.bias_theta_rad:
+        parts.append(f"{report.bias_theta_rad:+.3f} rad")
+    if report.sigma_m is not None:
+        parts.append(f"σ {report.sigma_m * 1e3:.1f} mm")
+    if report.drop_rate is not None:
+        parts.append(f"{report.drop_rate:.0%} lost")
+    return " ".join(parts)
+
+
 def status_view(status: Status) -> Group:
     robots = Table(title=f"ftc-controller  tick {status.tick}  t={status.t:.2f} s", expand=False)
     for column in (
         "robot",
         "mode",
+        "fault",
         "ref",
         "γ̂",
         "gain x",
@@ -46,13 +71,16 @@ def status_view(status: Status) -> Group:
         "age ms",
         "obeys",
     ):
-        robots.add_column(column, justify="left" if column in ("robot", "mode", "ref") else "right")
+        robots.add_column(
+            column, justify="left" if column in ("robot", "mode", "fault", "ref") else "right"
+        )
     for r in status.robots:
         link = r.link
         age = "-" if link is None or link.age_s is None else f"{link.age_s * 1e3:.0f}"
         robots.add_row(
             r.robot,
             r.mode.value,
+            describe_fault(r.fault),
             r.ref or "goal",
             f"{r.gamma_est:.3f}",
             f"{r.gain:.3f}",

@@ -49,6 +49,14 @@ def clamp01(x: float) -> float:
     return min(max(x, 0.0), 1.0) if math.isfinite(x) else 0.0
 
 
+def held(report: FaultReport, before: FaultReport | None) -> FaultReport:
+    """The report to show after `report`: a class decided `before` is held while the evidence
+    cannot tell (`unknown` never overrides it), and changes only to another decided class."""
+    if report.fault_class is FaultClass.UNKNOWN and before is not None:
+        return before
+    return report
+
+
 def classify(fits: Fits, noise_floor_m: float, rules: Rules) -> FaultReport:
     """The actuator class the fits support (see the module docs), or `unknown`."""
     dof = max(2 * fits.points - 2 * fits.segments - 1, 1)

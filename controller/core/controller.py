@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 
+from controller.core.accommodate import invert
 from controller.core.api import TickInput, TickOutput
 from controller.core.channel import RobotChannel, Watch
 from controller.core.config import CoreConfig, Law
@@ -259,6 +260,8 @@ class Controller:
     # --- commands --------------------------------------------------------------------------
     def _send(self, robot: Robot, v: float, w: float, answers: int) -> Command:
         track = robot.ch.track
+        if robot.inverted and robot.fault is not None:
+            v, w = invert(v, w, robot.fault, self.config.limits.track_m)
         v, w = track.limited(v, w)
         seq = track.record(v, w)
         return Command(robot.id, self.session, seq, answers, Twist(v, w))

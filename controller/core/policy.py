@@ -14,12 +14,15 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from controller.core import reasons
+from controller.core.accommodate import INVERTED
 from controller.core.channel import Observation, RobotChannel
+from controller.core.classify import held
 from controller.core.config import CoreConfig
 from controller.core.formation import Formation
 from controller.core.gains import GainResolution, resolve_gain
 from controller.core.modes import Entry, Evidence, ModeMachine, Transition, decide
 from controller.core.probe import Probe
+from controller.core.sensor import is_bias
 from controller.core.settling import SettleTracker
 from controller.core.table import CoefficientTable
 from controller.core.tracking import Arrival
@@ -65,8 +68,14 @@ class Robot:
 
     @property
     def loss(self) -> float:
-        """The loss of effectiveness being compensated (γ̂ when COMPENSATED or SATURATED)."""
-        return self.ch.est.gamma if self.mode in RESOLVED else 0.0
+        """The loss of effectiveness being compensated (γ̂ when COMPENSATED or SATURATED);
+        0 when the command is inverted through the fault instead (controller.core.accommodate)."""
+        return self.ch.est.gamma if self.mode in RESOLVED and not self.inverted else 0.0
+
+    @property
+    def inverted(self) -> bool:
+        """Compensated by inverting the command through its fault (rotation loss, wheel)."""
+        return self.mode in RESOLVED and getattr(self.fault, "fault_class", None) in INVERTED
 
 
 class ModePolicy:
@@ -174,7 +183,7 @@ class ModePolicy:
         """The measured pose stepped: a NOMINAL robot is flagged (DETECTED, sensor_bias, the
         gain left alone) until a later step cancels the bias held (CLEAR)."""
         report = robot.ch.bias.report()
-        flagged = _is_bias(robot.fault)
+        flagged = is_bias(robot.fault)
         if report is None:
             if flagged:
                 self.take(robot, Evidence(clearing=True), reasons.bias_gone(), t)
@@ -188,9 +197,12 @@ class ModePolicy:
     def decide(self, robot: Robot, t: float) -> None:
         cfg = self.config
         ch = robot.ch
-        if _is_bias(robot.fault):
+        if is_bias(robot.fault):
             return  # a sensor fault: no gain change, no clear but by the bias going
+        was = robot.inverted
         self._isolate(robot)
+        if robot.mode in RESOLVED and robot.inverted != was:
+            self.resolve(robot, t, "the fault's class changed its accommodation")
         converged = ch.count_runs()
         evidence = Evidence(
             failing=ch.fail_run >= cfg.fail_ticks, clearing=ch.clear_run >= cfg.clear_ticks
@@ -215,20 +227,17 @@ class ModePolicy:
                 self.resolve(robot, t, "γ̂ moved")
 
     def _isolate(self, robot: Robot) -> None:
-        """The class the samples since the onset support; a decided class is held while the
-        evidence cannot tell (`unknown` never overrides it), and changes only to another."""
-        report = robot.ch.isolate()
-        held = robot.fault
-        if report.fault_class is FaultClass.UNKNOWN and held is not None:
-            return
-        robot.fault = report
+        robot.fault = held(robot.ch.isolate(), robot.fault)
 
     def resolve(self, robot: Robot, t: float, why: str) -> None:
         cfg = self.config
         est = robot.ch.est
         # `inverse` cancels the loss in the command and keeps the nominal gain: what it
-        # promises is the healthy robot's settling time.
-        inverse = cfg.strategy is Strategy.INVERSE
+        # promises is the healthy robot's settling time. So does the inversion through a loss
+        # on rotation or a weak wheel (controller.core.accommodate), whatever the strategy.
+        inverse = cfg.strategy is Strategy.INVERSE or (
+            getattr(robot.fault, "fault_class", None) in INVERTED
+        )
         res = resolve_gain(
             self.table,
             0.0 if inverse else est.gamma,
@@ -335,7 +344,3 @@ class ModePolicy:
             )
         )
         self._event_seq += 1
-
-
-def _is_bias(report: FaultReport | None) -> bool:
-    return report is not None and report.fault_class is FaultClass.SENSOR_BIAS

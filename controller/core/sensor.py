@@ -162,6 +162,10 @@ class LinkRate:
         return len(self._gaps) == self._gaps.maxlen
 
 
+def is_bias(report: FaultReport | None) -> bool:
+    return report is not None and report.fault_class is FaultClass.SENSOR_BIAS
+
+
 def condition(
     link: LinkRate, sigma_m: float, *, link_flag: float, noise_flag_m: float
 ) -> FaultReport | None:
