@@ -9,11 +9,12 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
+from controller.core.accommodate import invert
 from controller.core.classify import Rules, classify
 from controller.core.isolation import IsolationWindow
 from controller.core.kinematics import Pose2, arc_step
 from controller.core.residual import residual
-from protocol.messages import FaultClass
+from protocol.messages import FaultClass, FaultReport
 
 T = 0.01
 L = 0.3
@@ -141,3 +142,27 @@ def _fits(drive: Drive, commands: list[tuple[float, float]]):  # type: ignore[no
     fits = run(drive, commands).fit(0)
     assert fits is not None
     return fits
+
+
+@pytest.mark.parametrize(
+    ("report", "drive"),
+    [
+        (FaultReport(FaultClass.LOE_ROTATION, gamma_w=0.3), loe(0.3, "w")),
+        (FaultReport(FaultClass.WHEEL_LEFT, gamma_left=0.4, gamma_right=0.0), wheel(0.4, "left")),
+        (
+            FaultReport(FaultClass.WHEEL_RIGHT, gamma_left=0.0, gamma_right=0.25),
+            wheel(0.25, "right"),
+        ),
+    ],
+)
+def test_the_inverted_command_makes_the_faulty_drive_deliver_the_wanted_motion(
+    report: FaultReport, drive: Drive
+) -> None:
+    for v, w in ((0.5, 0.0), (0.3, 1.2), (-0.2, -0.7), (0.0, 2.0)):
+        assert drive(*invert(v, w, report, L)) == pytest.approx((v, w))
+
+
+def test_a_loe_is_not_inverted_and_a_loss_near_one_is_capped() -> None:
+    assert invert(0.5, 0.3, FaultReport(FaultClass.LOE, gamma_v=0.4), L) == (0.5, 0.3)
+    v, w = invert(0.0, 1.0, FaultReport(FaultClass.LOE_ROTATION, gamma_w=1.0), L)
+    assert (v, w) == (0.0, pytest.approx(10.0))  # the robot's limits apply after this
