@@ -170,7 +170,8 @@ def _faulty(m: Mode) -> tuple[Transition, ...]:
             Trigger.CLEAR,
             Mode.NOMINAL,
             lambda e: e.clearing,
-            "γ̂ < clear_threshold for clear_ticks excited ticks",
+            "γ̂ and γ̂_ω < clear_threshold for clear_ticks excited ticks; sensor_bias: a step "
+            "cancelled the bias held",
             *_CLEAR,
         ),
     ]
@@ -194,7 +195,8 @@ def _faulty(m: Mode) -> tuple[Transition, ...]:
                 Trigger.COMPENSATE,
                 Mode.COMPENSATED,
                 lambda e: e.resolved and not e.saturated,
-                f"strategy `table`, {what} the resolved gain meets the target within x_max",
+                f"strategy `table`, {what} the resolved gain meets the target within x_max "
+                "(loe_rotation, wheel faults: the command inverted through the fault, x_nom)",
                 E.GAIN_RESOLVED,
             )
         )
@@ -227,9 +229,10 @@ TRANSITIONS: tuple[Transition, ...] = (
         Trigger.DETECT,
         Mode.DETECTED,
         lambda e: e.detected,
-        "the motion missing since a candidate onset ≥ detect_threshold of the motion commanded "
-        "and above the noise floor for detect_ticks consecutive excited ticks, and the loss "
-        "fitted since the located onset ≥ detect_threshold + detect_z standard errors",
+        "the motion missing since a candidate onset (translation, or rotation while turning) ≥ "
+        "detect_threshold of the motion commanded and above the noise floor for detect_ticks "
+        "excited ticks, and the loss fitted since the located onset ≥ detect_threshold + "
+        "detect_z standard errors; or a confirmed step of the measured pose (sensor_bias)",
         E.RESTART_AT_ONSET,
         E.GAIN_NOMINAL,
     ),
