@@ -4,10 +4,20 @@ corners while one robot gets the fault."""
 
 from __future__ import annotations
 
-import pytest
+import dataclasses
 
-from lab.isolation import CLASSES, run_trial
-from protocol.messages import FaultClass
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from controller.core.config import CoreConfig
+from controller.core.modes import NOTICES, TRANSITIONS
+from lab.closedloop import Scenario, TickRecord, run_closed_loop
+from lab.isolation import CLASSES, ROBOTS, run_trial
+from protocol.messages import FaultClass, FaultSpec, GoalOp, GoalRequest, Waypoint
+from tests.strategies import fault_specs
+
+TABLE = {(t.source, t.trigger, t.target) for t in TRANSITIONS}
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -42,3 +52,32 @@ def test_a_compensated_weak_wheel_leaves_no_bend_in_the_path() -> None:
     )
     assert trial.error_end_fault_free_m is not None
     assert trial.error_end_m - trial.error_end_fault_free_m <= 0.05
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.lists(st.tuples(st.integers(0, 150), fault_specs(), st.sampled_from(ROBOTS)), max_size=4),
+    st.integers(0, 2**16),
+)
+def test_no_combination_of_plant_faults_makes_the_core_raise_or_exceed_the_limits(
+    faults: list[tuple[int, FaultSpec, str]], seed: int
+) -> None:
+    """Any faults of any kind on any robots, at once: the core never raises, every command is
+    within the robot's limits, every event is a row of the table, and every report validates."""
+    limits = CoreConfig().limits
+    request = GoalRequest(GoalOp.ROUTE, waypoints=(Waypoint(2.0, 0.0), Waypoint(2.0, 1.5)))
+    scenario = Scenario(
+        seed=seed,
+        duration_s=2.0,
+        requests=((5, request),),
+        faults=tuple((tick, dataclasses.replace(spec, robot=rid)) for tick, spec, rid in faults),
+    )
+
+    def observe(rec: TickRecord) -> None:
+        for c in rec.output.commands:
+            assert limits.within_speed(c.twist.v, c.twist.w)
+        for e in rec.output.events:
+            if e.trigger not in NOTICES:
+                assert (e.from_mode, e.trigger, e.to_mode) in TABLE
+
+    run_closed_loop(scenario, observe)
