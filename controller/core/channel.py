@@ -188,7 +188,7 @@ class RobotChannel:
     def isolate(self) -> FaultReport:
         """The class of the fault declared, from the samples since its onset (isolation)."""
         fits = self.iso.fit(self.since_tick)
-        if fits is None:
+        if fits is None or self.stuck.suspect:  # a frozen drive reads as any loss at first
             return FaultReport(FaultClass.UNKNOWN)
         return classify(fits, self.est.noise_floor_m, self.rules)
 

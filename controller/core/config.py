@@ -309,7 +309,10 @@ class CoreConfig:
         "reported as link",
     )
     link_window_states: int = _f(
-        100, "states", "the states the drop rate of link is measured over (1 s at 100 Hz)"
+        50,
+        "states",
+        "the states the drop rate of link is measured over (0.5 s at 100 Hz: a drop rate of "
+        "30 % shows within 0.2 s)",
     )
     # --- keeping robots apart, and the pace of the weakest ----------------------------------
     safety: bool = _f(

@@ -5,9 +5,10 @@ A stuck actuator keeps delivering what it delivered when it froze. While the com
 same it is indistinguishable from a healthy one (and harmless); as soon as the commands move
 away, the measured twist does not follow. A loss of effectiveness or a weak wheel scales the
 motion, so the measured twist still follows every change of the command, only by less. The
-test therefore asks, over the last `window` consecutive samples: did the predicted motion change
-by at least `min_change` while the measured twist stayed within `tolerance` of constant, and has
-the prediction stood apart from the measured twist for the last `confirm` samples? The last
+test therefore asks: has the measured twist stayed within `tolerance` of constant over the last
+`window` consecutive samples, and did the predicted motion change by at least `min_change` over
+the whole run of samples the twist has stayed constant for, and has the prediction stood apart
+from the measured twist for the last `confirm` samples? The last
 condition keeps one lost or late command from looking like a frozen actuator: a robot that
 missed the first command of a turn holds its twist for one sample and then follows (seen on
 the loopback ROS fleet, whose commands go with congestion control DROP).
@@ -23,6 +24,9 @@ from __future__ import annotations
 
 from collections import deque
 
+_Range = tuple[float, float]
+_Run = tuple[_Range, _Range, _Range, _Range]  # measured v, w; predicted v, w: (min, max)
+
 
 class StuckTest:
     """Per robot. `add` one consecutive sample; `gap` when the stream breaks or is excluded."""
@@ -36,6 +40,9 @@ class StuckTest:
         "_min_w",
         "_samples",
         "_apart",
+        "_run",
+        "_run_n",
+        "suspect",
         "frozen",
     )
 
@@ -55,11 +62,21 @@ class StuckTest:
         # (measured v, measured w, predicted v, predicted w), oldest first
         self._samples: deque[tuple[float, float, float, float]] = deque(maxlen=window)
         self._apart = 0  # consecutive newest samples whose prediction is apart from the twist
+        # ranges (min, max) of measured v, w and predicted v, w over the run of consecutive
+        # samples whose measured twist has stayed within the tolerance: None before a sample
+        self._run: _Run | None = None
+        self._run_n = 0  # samples in the run
+        # the twist has stayed put for `confirm` samples while the prediction moved away from
+        # it: a frozen drive is likely, and no loss should be named for it yet (a frozen turn
+        # rate reads as a loss on rotation until the window is full: channel.isolate)
+        self.suspect = False
         self.frozen: tuple[float, float] | None = None  # the twist it is stuck at, once found
 
     def gap(self) -> None:
         self._samples.clear()
         self._apart = 0
+        self._run = None
+        self.suspect = False
 
     def reset(self) -> None:
         self.gap()
@@ -78,16 +95,30 @@ class StuckTest:
             or abs(predicted_w - measured_w) >= self._min_w
         )
         self._apart = self._apart + 1 if apart else 0
-        if len(samples) < self._window or self._apart < self._confirm:
+        run = self._run = self._extend_run(measured_v, measured_w, predicted_v, predicted_w)
+        # The prediction must have moved while the twist stayed put over the whole run of
+        # samples the twist has stayed put for (a command that drifts slowly away from a
+        # frozen drive, 1 mm/s per tick, moves less than min_change in a window but more over
+        # the run; a scaled drive follows the drift and breaks the run at once).
+        rv, rw = run[2], run[3]
+        moved = rv[1] - rv[0] >= self._min_v or rw[1] - rw[0] >= self._min_w
+        self.suspect = apart and moved and self._run_n >= self._confirm
+        if len(samples) < self._window or self._apart < self._confirm or not moved:
             return False
         mv = [s[0] for s in samples]
         mw = [s[1] for s in samples]
         if max(mv) - min(mv) > self._tol_v or max(mw) - min(mw) > self._tol_w:
             return False
-        pv = [s[2] for s in samples]
-        pw = [s[3] for s in samples]
-        moved = max(pv) - min(pv) >= self._min_v or max(pw) - min(pw) >= self._min_w
-        if moved:
-            self.frozen = (mv[-1], mw[-1])
-            return True
-        return False
+        self.frozen = (mv[-1], mw[-1])
+        return True
+
+    def _extend_run(self, mv: float, mw: float, pv: float, pw: float) -> _Run:
+        run = self._run
+        if run is not None:
+            (v0, v1), (w0, w1), (p0, p1), (q0, q1) = run
+            v0, v1, w0, w1 = min(v0, mv), max(v1, mv), min(w0, mw), max(w1, mw)
+            if v1 - v0 <= self._tol_v and w1 - w0 <= self._tol_w:
+                self._run_n += 1
+                return (v0, v1), (w0, w1), (min(p0, pv), max(p1, pv)), (min(q0, pw), max(q1, pw))
+        self._run_n = 1
+        return (mv, mv), (mw, mw), (pv, pv), (pw, pw)
