@@ -304,13 +304,16 @@ class RobotChannel:
         self.rot.gap()
         self.iso.gap()
 
-    def count_runs(self) -> bool:
+    def count_runs(self, rotation: bool = True) -> bool:
         """After a sample in a fault mode: update the clear and fail runs; True if converged.
-        A fault clears only when neither channel shows a loss (the rotation's estimate is held
-        from the last time the robot turned)."""
+        With `rotation` (a loss on rotation, or a class not yet known) a fault clears only when
+        neither channel shows a loss (the rotation's estimate is held from the last time the
+        robot turned); otherwise the translation channel, which shows a weak wheel too, says."""
         cfg = self.config
         est = self.est
-        healthy = est.gamma < cfg.clear_threshold and self.rot.gamma < cfg.clear_threshold
+        healthy = est.gamma < cfg.clear_threshold and (
+            not rotation or self.rot.gamma < cfg.clear_threshold
+        )
         self.clear_run = self.clear_run + 1 if healthy else 0
         converged = est.since_restart >= cfg.converge_ticks and est.se <= cfg.converge_se
         self.fail_run = self.fail_run + 1 if converged and est.gamma >= cfg.gamma_fail else 0

@@ -37,6 +37,7 @@ from protocol.messages import (
 )
 
 RESOLVED = (Mode.COMPENSATED, Mode.SATURATED)
+_ROTATING = (None, FaultClass.LOE_ROTATION, FaultClass.UNKNOWN)  # clear on both channels
 
 
 @dataclass(slots=True)
@@ -203,7 +204,7 @@ class ModePolicy:
         self._isolate(robot)
         if robot.mode in RESOLVED and robot.inverted != was:
             self.resolve(robot, t, "the fault's class changed its accommodation")
-        converged = ch.count_runs()
+        converged = ch.count_runs(getattr(robot.fault, "fault_class", None) in _ROTATING)
         evidence = Evidence(
             failing=ch.fail_run >= cfg.fail_ticks, clearing=ch.clear_run >= cfg.clear_ticks
         )
