@@ -126,8 +126,9 @@ def _plant_time(rig: Rig) -> float:
 def test_a_weak_wheel_outside_the_papers_model_is_seen_as_about_half_its_loss(rig: Rig) -> None:
     """A wheel delivering (1 - γ) of its speed is not the paper's fault: it takes γ/2 of the
     translation when driving straight, and it turns the robot toward the weak side. The
-    residual sees the translation deficit, so the controller detects it as a loss of about γ/2
-    and compensates that; the heading feedback (k3) corrects the turn. See docs/HIL.md."""
+    translation residual sees the deficit, so γ̂ reads about γ/2; the heading residual tells the
+    wheel apart, and the command is inverted through it (tests/hil/test_isolation.py checks the
+    class and γ_L). See docs/HIL.md."""
     start_pair(rig)
     goal(rig, 4.0, 0.0)
     wait_status(rig, lambda s: s.robot("F2").v > 0.3, 10.0, "F2 moving")
