@@ -30,6 +30,10 @@ BENCHES: dict[str, tuple[list[str], list[str]]] = {
         ["-m", "bench.false_alarms"],
         ["-m", "bench.false_alarms", "--seeds", "2", "--fault-seeds", "2", "--minutes", "1"],
     ),
+    "isolation": (
+        ["-m", "bench.isolation", "--trials", "12"],
+        ["-m", "bench.isolation", "--trials", "1"],
+    ),
     "motion": (["-m", "bench.motion"], ["-m", "bench.motion", "--seeds", "1"]),
     "promise": (["-m", "bench.promise"], ["-m", "bench.promise"]),
 }

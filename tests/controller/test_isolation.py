@@ -11,7 +11,7 @@ import pytest
 
 from controller.core.accommodate import invert
 from controller.core.classify import Rules, classify
-from controller.core.isolation import IsolationWindow
+from controller.core.isolation import Fits, IsolationWindow
 from controller.core.kinematics import Pose2, arc_step
 from controller.core.residual import residual
 from protocol.messages import FaultClass, FaultReport
@@ -138,7 +138,7 @@ def test_fits_need_three_samples_and_respect_the_onset() -> None:
     assert win.fit(28) is None and win.fit(27) is not None
 
 
-def _fits(drive: Drive, commands: list[tuple[float, float]]):  # type: ignore[no-untyped-def]
+def _fits(drive: Drive, commands: list[tuple[float, float]]) -> Fits:
     fits = run(drive, commands).fit(0)
     assert fits is not None
     return fits
