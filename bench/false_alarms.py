@@ -1,12 +1,14 @@
 """False alarms in ordinary driving, and detection of real faults in the same driving. JSON.
 
     .venv/bin/python -m bench.false_alarms [--seeds 20] [--minutes 3] [--fault-seeds 20] [--jobs 2]
+                                           [--noise-sigma M]
 
 Each seed is an in-process lockstep run of the core on the pymunk plant (lab.closedloop) with
 randomised ordinary driving (lab.driving): reversals, goals behind and beside the formation,
 turns on the spot, new routes mid-route, contact between robots, and stalls of either program
 for 0.3–2 s. The healthy runs must raise no DETECTED, COMPENSATED, SATURATED or FAILED event;
 the fault runs add one `loe` (γ ∈ [0.1, 0.5], random robot and onset) that must be detected.
+`--noise-sigma M` puts M of pose noise on one robot of every healthy run: still no fault mode.
 
 Prints: simulated driving hours, false alarms per hour (total and by cause: the robot was in
 contact, a stall had ended within 3 s, a goal or route had been sent within 2 s, other), the
@@ -41,10 +43,21 @@ def main() -> None:
     parser.add_argument("--fault-minutes", type=float, default=1.0, help="per fault run (1)")
     parser.add_argument("--jobs", type=int, default=2, help="worker processes (2)")
     parser.add_argument("--first-seed", type=int, default=0)
+    parser.add_argument(
+        "--noise-sigma",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="pose noise σ (m) on one robot of each healthy run, from the start (0: none)",
+    )
     args = parser.parse_args()
-    jobs = [(args.first_seed + i, args.minutes, False) for i in range(args.seeds)]
+    jobs = [
+        (args.first_seed + i, args.minutes, False, None, args.noise_sigma)
+        for i in range(args.seeds)
+    ]
     jobs += [
-        (args.first_seed + 1000 + i, args.fault_minutes, True) for i in range(args.fault_seeds)
+        (args.first_seed + 1000 + i, args.fault_minutes, True, None, 0.0)
+        for i in range(args.fault_seeds)
     ]
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         results = list(pool.map(run_seed, *zip(*jobs, strict=True)))
@@ -64,6 +77,7 @@ def main() -> None:
     errors = [float(f["gamma_error"]) for f in faults if f["gamma_error"] is not None]  # type: ignore[arg-type]
     summary = {
         "seeds": {"healthy": args.seeds, "with_fault": args.fault_seeds},
+        "noise_sigma_m": args.noise_sigma,
         "driving_hours": round(hours, 3),
         "healthy_hours": round(healthy_hours, 3),
         "false_alarms": len(alarms),

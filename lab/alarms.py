@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 from controller.core.config import CoreConfig
 from lab.closedloop import TickRecord, run_closed_loop
-from lab.driving import plan_driving
-from protocol.messages import Event, Mode, Trigger
+from lab.driving import ROBOTS, plan_driving
+from protocol.messages import Event, FaultKind, FaultSpec, Mode, Trigger
 
 FAULT_MODES = (Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED, Mode.FAILED)
 PERIOD_S = 0.01
@@ -46,12 +46,22 @@ def _cause(event: Event, events: list[Event], stalls_end: list[float], sent: lis
 
 
 def run_seed(
-    seed: int, minutes: float, faulty: bool, config: CoreConfig | None = None
+    seed: int,
+    minutes: float,
+    faulty: bool,
+    config: CoreConfig | None = None,
+    noise_sigma_m: float = 0.0,
 ) -> SeedResult:
+    """One seed; `noise_sigma_m` > 0 on a healthy seed: that much pose noise (a `noise` fault
+    from the start) on one robot, which must raise no fault mode either."""
     plan = plan_driving(seed, minutes * 60.0, fault=faulty)
     scenario = plan.scenario
     if config is not None:
         scenario = dataclasses.replace(scenario, config=config)
+    if noise_sigma_m > 0.0 and not faulty:
+        noisy = ROBOTS[seed % len(ROBOTS)]
+        noise = FaultSpec(noisy, FaultKind.NOISE, sigma_pos_m=noise_sigma_m)
+        scenario = dataclasses.replace(scenario, faults=((1, noise), *scenario.faults))
     # plant tick -> the faulty robot was commanded to move and its samples were evidence
     moving: dict[int, bool] = {}
     robot = plan.fault[1].robot if plan.fault else None
