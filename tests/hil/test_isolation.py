@@ -84,3 +84,33 @@ def test_lost_states_are_named_link_and_never_an_actuator_fault(moving: Rig) -> 
     proc = moving.plant_cli("fault", "clear", "--robot", "F3")
     assert proc.returncode == 0, proc.stderr
     _row(moving, "F3", lambda r: r.fault is None, "F3's link healthy again")
+
+
+def test_sensor_noise_is_named_with_its_sigma_and_changes_nothing(moving: Rig) -> None:
+    fault = inject(moving, "F4", "noise", "--sigma-pos-m", "0.005")
+    row = _row(moving, "F4", _is(FaultClass.SENSOR_NOISE), "F4 isolated as sensor_noise")
+    row = _row(
+        moving,
+        "F4",
+        lambda r: r.fault is not None and (r.fault.sigma_m or 0.0) >= 0.004,
+        "F4's noise measured",
+    )
+    assert row.mode is Mode.NOMINAL and row.gain == 1.0
+    assert row.fault is not None and row.fault.sigma_m is not None
+    assert row.fault.sigma_m == pytest.approx(0.005, rel=0.3)
+    assert not [e for e in fault_events(moving) if e.t >= fault.start_t]
+    _clear(moving, "F4")
+
+
+def test_a_loss_on_rotation_is_named_when_the_formation_turns(moving: Rig) -> None:
+    fault = inject(moving, "F1", "loe", "--gamma", "0.3", "--axis", "w")
+    status = moving.observer.fresh_status()
+    here = status.robot("F1")
+    assert here.fault is None  # driving straight: a loss on rotation shows nothing yet
+    leader = moving.observer.truths()["L"].pose
+    goal(moving, leader.x + 2.0, leader.y + 6.0)  # a turn to the left, driving on
+    row = _row(moving, "F1", _is(FaultClass.LOE_ROTATION), "F1 isolated as loe_rotation")
+    row = _row(moving, "F1", lambda r: r.mode is Mode.COMPENSATED, "F1 compensated")
+    assert row.fault is not None and row.fault.gamma_w is not None
+    assert row.fault.gamma_w == pytest.approx(0.3, abs=0.03)
+    _only(moving, "F1", fault.start_t)
