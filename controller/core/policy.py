@@ -128,7 +128,7 @@ class ModePolicy:
             robot.fault = FaultReport(FaultClass.STUCK)
             self.take(robot, Evidence(stuck=True), why, t)
         elif (obs.sampled or obs.turned) and mode is Mode.NOMINAL:
-            self.detect(robot, t, rotation=not obs.sampled)
+            self.detect(robot, t, moved=obs.sampled, turned=obs.turned)
         elif (obs.sampled or obs.turned) and mode is not Mode.FAILED:
             self.decide(robot, t)
 
@@ -158,12 +158,13 @@ class ModePolicy:
             why = reasons.recover(cfg, est.slope, est.se, est.count)
             self.take(robot, Evidence(probe_healthy=True), why, t)
 
-    def detect(self, robot: Robot, t: float, *, rotation: bool = False) -> None:
-        """The translation channel's detector (the paper's fault); when it has nothing, or
-        the sample only turned (`rotation`), the rotation channel's, by the same rules."""
-        if not rotation and self._detect(robot, t, rotation=False):
+    def detect(self, robot: Robot, t: float, *, moved: bool = True, turned: bool = False) -> None:
+        """The detector of each channel that took the sample: translation (the paper's fault)
+        first, then rotation, by the same rules."""
+        if moved and self._detect(robot, t, rotation=False):
             return
-        self._detect(robot, t, rotation=True)
+        if turned:
+            self._detect(robot, t, rotation=True)
 
     def _detect(self, robot: Robot, t: float, *, rotation: bool) -> bool:
         cfg = self.config
