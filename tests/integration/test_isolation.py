@@ -14,7 +14,15 @@ from controller.core.config import CoreConfig
 from controller.core.modes import NOTICES, TRANSITIONS
 from lab.closedloop import Scenario, TickRecord, run_closed_loop
 from lab.isolation import CLASSES, ROBOTS, run_trial
-from protocol.messages import FaultClass, FaultSpec, GoalOp, GoalRequest, Waypoint
+from protocol.messages import (
+    FaultClass,
+    FaultKind,
+    FaultSpec,
+    GoalOp,
+    GoalRequest,
+    Mode,
+    Waypoint,
+)
 from tests.strategies import fault_specs
 
 TABLE = {(t.source, t.trigger, t.target) for t in TRANSITIONS}
@@ -81,3 +89,28 @@ def test_no_combination_of_plant_faults_makes_the_core_raise_or_exceed_the_limit
                 assert (e.from_mode, e.trigger, e.to_mode) in TABLE
 
     run_closed_loop(scenario, observe)
+
+
+def test_a_sensor_bias_is_subtracted_so_the_robot_keeps_its_true_place() -> None:
+    """Issue 15's example: a bias of -0.2 m used to leave the real robot 0.2 m out of its place
+    while the controller showed it nominal. Now the step is held and subtracted: the robot ends
+    where the same run without the bias puts it (ground truth)."""
+    request = GoalRequest(GoalOp.ROUTE, waypoints=(Waypoint(3.0, 0.0), Waypoint(3.0, 2.0)))
+    bias = FaultSpec("F2", FaultKind.BIAS, bias_x_m=-0.2)
+    ends: list[dict[str, tuple[float, float]]] = []
+    for faults in (((300, bias),), ()):
+        scenario = Scenario(seed=3, duration_s=8.0, requests=((5, request),), faults=faults)
+        last: dict[str, tuple[float, float]] = {}
+
+        def observe(rec: TickRecord, last: dict[str, tuple[float, float]] = last) -> None:
+            last.update({t.robot: (t.pose.x, t.pose.y) for t in rec.truths})
+
+        run = run_closed_loop(scenario, observe)
+        ends.append(last)
+        if faults:
+            detected = [e for e in run.events if e.robot == "F2" and e.to_mode is Mode.DETECTED]
+            assert detected and detected[0].fault is not None
+            assert detected[0].fault.fault_class is FaultClass.SENSOR_BIAS
+            assert detected[0].fault.bias_x_m == pytest.approx(-0.2, abs=1e-3)
+    (fx, fy), (hx, hy) = ends[0]["F2"], ends[1]["F2"]
+    assert abs(fx - hx) < 0.02 and abs(fy - hy) < 0.02
