@@ -55,7 +55,7 @@ class Trial:
     isolated: FaultClass | None  # the first class other than unknown reported after onset
     isolated_after_s: float | None
     # ... from the first tick after onset the robot was commanded to move (|v| ≥ 0.1 m/s; for
-    # loe_rotation to turn, |ω| ≥ 0.3 rad/s; for stuck to change its motion by 0.03 m/s or
+    # loe_rotation to turn, |ω| ≥ 0.1 rad/s; for stuck to change its motion by 0.03 m/s or
     # 0.1 rad/s from the onset's): before that no residual can show the fault
     isolated_after_moving_s: float | None
     final: FaultClass | None  # the class reported at the end
@@ -118,7 +118,7 @@ def _gamma_error(truth: FaultClass, size: float, report: object) -> float | None
 def _excited(truth: FaultClass | None, v: float, w: float, onset: tuple[float, float]) -> bool:
     """The robot is commanded so that `truth` can show in its residuals."""
     if truth is FaultClass.LOE_ROTATION:
-        return abs(w) >= 0.3
+        return abs(w) >= 0.1
     if truth is FaultClass.STUCK:
         return abs(v - onset[0]) >= 0.03 or abs(w - onset[1]) >= 0.1
     return abs(v) >= 0.1

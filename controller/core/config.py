@@ -135,11 +135,12 @@ class CoreConfig:
         "the along-track residual says nothing about γ and γ̂ is held",
     )
     w_min_radps: float = _f(
-        0.3,
+        0.1,
         "rad/s",
         "excitation of the rotation channel: a tick tells γ_ω only when the drive turns at "
-        "|ω| ≥ w_min (0.45 mm of wheel arc per tick); below it the heading residual says "
-        "nothing about γ_ω, which is held",
+        "|ω| ≥ w_min (0.15 mm of wheel arc per tick); below it the heading residual says "
+        "nothing about γ_ω, which is held. A goal holder pursuing a route turns its corners "
+        "at 0.15–0.2 rad/s",
     )
     window_ticks: int = _f(
         100, "ticks", "estimation window: the last N excited samples (1 s at 100 Hz)"
