@@ -12,14 +12,16 @@ observation. This module knows nothing of gains, formations or messages beyond `
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 
 from controller.core.classify import Rules, classify
 from controller.core.config import CoreConfig
 from controller.core.estimator import LossEstimator
 from controller.core.isolation import IsolationWindow
+from controller.core.samples import index_at, push, tick_of
 from controller.core.screen import Exclusion, SampleScreen
-from controller.core.sensor import BiasTracker, LinkRate, condition
+from controller.core.sensor import BiasTracker, HeadingNoise, LinkRate, condition
 from controller.core.stuck import StuckTest
 from controller.core.tracking import (
     RESUME_HOLD_TIMEOUTS,
@@ -85,6 +87,7 @@ class RobotChannel:
         "rules",
         "bias",
         "link",
+        "heading",
     )
 
     def __init__(self, config: CoreConfig) -> None:
@@ -133,6 +136,9 @@ class RobotChannel:
             confirm=config.jump_confirm_ticks,
         )
         self.link = LinkRate(config.link_window_states)
+        # The heading residual's own noise, for the rotation channel's floor (the lateral
+        # residual knows nothing of a noisy heading).
+        self.heading = HeadingNoise()
 
     def excluded(self) -> Exclusion | None:
         """Why the newest sample was not evidence (contact, push, transient), or None."""
@@ -156,23 +162,23 @@ class RobotChannel:
 
     def onset_tick(self, index: int) -> int:
         """The plant tick at which the estimator's sample `index` began (-1 if unknown)."""
-        return _tick_of(self.sample_ticks, self.est.count, index)
+        return tick_of(self.sample_ticks, self.est.count, index)
 
     def rotation_onset_tick(self, index: int) -> int:
         """The plant tick at which the rotation estimator's sample `index` began."""
-        return _tick_of(self.rot_ticks, self.rot.count, index)
+        return tick_of(self.rot_ticks, self.rot.count, index)
 
     def restart(self, onset: int, *, rotation: bool = False) -> None:
         """A fault declared at sample `onset` of the translation estimator (of the rotation
         estimator if `rotation`): every estimate and the isolation fits from its plant tick."""
         if rotation:
             tick = self.rotation_onset_tick(onset)
-            self.est.restart(_index_at(self.sample_ticks, self.est.count, tick))
+            self.est.restart(index_at(self.sample_ticks, self.est.count, tick))
             self.rot.restart(onset)
         else:
             tick = self.onset_tick(onset)
             self.est.restart(onset)
-            self.rot.restart(_index_at(self.rot_ticks, self.rot.count, tick))
+            self.rot.restart(index_at(self.rot_ticks, self.rot.count, tick))
         self.since_tick = tick
 
     def condition(self) -> FaultReport | None:
@@ -278,16 +284,22 @@ class RobotChannel:
             self.rot.gap()
         if not (moved or turned):
             self.iso.gap()
+            self.heading.gap()
             return Observation(step.arrival, quiet, contact, stuck_drive=stuck)
         start = state.tick - 1
         half_track = 0.5 * cfg.limits.track_m
         if moved:
             self.residual = res.normalised
-            _push(self.sample_ticks, start, cfg.window_ticks)
+            push(self.sample_ticks, start, cfg.window_ticks)
             self.est.add(res.chord_m, res.along_m, res.lateral_m)
+        jolt = self.heading.add(res.theta_rad * half_track)
+        if turned and jolt:
+            self.rot.gap()
+            turned = False
         if turned:
-            _push(self.rot_ticks, start, cfg.window_ticks)
-            self.rot.add(w * step.dt_s * half_track, res.theta_rad * half_track, res.lateral_m)
+            push(self.rot_ticks, start, cfg.window_ticks)
+            floor = math.sqrt(res.lateral_m * res.lateral_m + self.heading.power_m2)
+            self.rot.add(w * step.dt_s * half_track, res.theta_rad * half_track, floor)
         self.iso.add(
             start,
             res.chord_m,
@@ -303,6 +315,7 @@ class RobotChannel:
         self.est.gap()
         self.rot.gap()
         self.iso.gap()
+        self.heading.gap()
 
     def count_runs(self, rotation: bool = True) -> bool:
         """After a sample in a fault mode: update the clear and fail runs; True if converged.
@@ -318,26 +331,3 @@ class RobotChannel:
         converged = est.since_restart >= cfg.converge_ticks and est.se <= cfg.converge_se
         self.fail_run = self.fail_run + 1 if converged and est.gamma >= cfg.gamma_fail else 0
         return converged
-
-
-def _push(ticks: list[int], tick: int, window: int) -> None:
-    ticks.append(tick)
-    if len(ticks) > window + 1:
-        del ticks[0]
-
-
-def _tick_of(ticks: list[int], count: int, index: int) -> int:
-    """The plant tick of sample `index` of an estimator that has taken `count` samples, the
-    last len(`ticks`) of which began at `ticks` (-1 if none)."""
-    first = count - len(ticks)
-    i = min(max(index - first, 0), len(ticks) - 1)
-    return ticks[i] if ticks else -1
-
-
-def _index_at(ticks: list[int], count: int, tick: int) -> int:
-    """The index of the first sample beginning at or after plant tick `tick` (`count`: none)."""
-    first = count - len(ticks)
-    for i, t in enumerate(ticks):
-        if t >= tick:
-            return first + i
-    return count

@@ -26,15 +26,7 @@ from controller.core.sensor import is_bias
 from controller.core.settling import SettleTracker
 from controller.core.table import CoefficientTable
 from controller.core.tracking import Arrival
-from protocol.messages import (
-    Event,
-    FaultClass,
-    FaultReport,
-    Mode,
-    RobotState,
-    Strategy,
-    Trigger,
-)
+from protocol.messages import Event, FaultClass, FaultReport, Mode, RobotState, Strategy, Trigger
 
 RESOLVED = (Mode.COMPENSATED, Mode.SATURATED)
 _ROTATING = (None, FaultClass.LOE_ROTATION, FaultClass.UNKNOWN)  # clear on both channels
@@ -174,8 +166,12 @@ class ModePolicy:
             return False
         onset = est.locate_onset()
         fit = est.fit_since(onset)
-        if fit[0] - cfg.detect_z * fit[1] < cfg.detect_threshold:
-            return False  # evidence, but not yet the margin its own statistics need
+        # Not yet the margin its own statistics need (a rotation's samples are small: its
+        # standard error needs a few of them to mean anything).
+        if fit[0] - cfg.detect_z * fit[1] < cfg.detect_threshold or (
+            rotation and fit[2] < cfg.converge_ticks
+        ):
+            return False
         tick = ch.rotation_onset_tick(onset) if rotation else ch.onset_tick(onset)
         why = reasons.detect(cfg, tick, fit, est.noise_floor_m, rotation=rotation)
         self.take(robot, Evidence(detected=True), why, t, onset=onset, rotation=rotation)

@@ -15,6 +15,9 @@ measured pose that no command explains (a bias), a spread of the residual above 
   `noise_flag_m`. It follows a change of the noise within tens of samples; the estimator's
   noise floor, which sets the detector's thresholds, follows it too but only from the samples
   that are evidence.
+* **Heading noise**: what the heading residual alone shows of noise, for the rotation
+  channel's floor (the lateral residual, the translation channel's floor, knows nothing of a
+  noisy heading).
 * **Link**: the fraction of states missing (gaps in seq) over the last `link_window` states.
 
 This module knows nothing of modes, gains, messages beyond `FaultReport`, or time.
@@ -129,6 +132,41 @@ class BiasTracker:
             bias_y_m=min(max(y, -1.0e3), 1.0e3),
             bias_theta_rad=math.remainder(t, math.tau),
         )
+
+
+class HeadingNoise:
+    """The power of the heading residual's noise (as wheel arc, m²), from the differences of
+    consecutive residuals: a loss or a weak wheel changes the residual smoothly, noise σ_θ
+    makes each difference n₂ − 2n₁ + n₀ (variance 6σ², against 2σ² for a residual, so the
+    power is a third of the differences'). A fast EWMA (`ticks` samples): a heading that turns
+    noisy must not read as a loss on rotation while the floor learns it."""
+
+    __slots__ = ("_ticks", "_sigma", "_min", "_last", "_n", "power_m2")
+
+    def __init__(self, ticks: int = 10, sigma: float = 8.0, min_m: float = 5.0e-6) -> None:
+        self._ticks = ticks
+        self._sigma = sigma
+        self._min = min_m
+        self._last: float | None = None
+        self._n = 0
+        self.power_m2 = 0.0
+
+    def gap(self) -> None:
+        self._last = None
+
+    def add(self, y_m: float) -> bool:
+        """One consecutive heading residual (wheel arc, m); True when its change from the last
+        one exceeds `sigma` × the differences' RMS + `min_m` (a jolt: the onset of a loss, one
+        sample, or of a noisy heading, until the power is learnt), which the rotation channel
+        then skips."""
+        jolt = False
+        if self._last is not None:
+            d = y_m - self._last
+            jolt = abs(d) > self._sigma * math.sqrt(3.0 * self.power_m2) + self._min
+            self._n += 1
+            self.power_m2 += (d * d / 3.0 - self.power_m2) / min(self._n, self._ticks)
+        self._last = y_m
+        return jolt
 
 
 class LinkRate:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controller.core.sensor import BiasTracker, LinkRate, condition
+from controller.core.sensor import BiasTracker, HeadingNoise, LinkRate, condition
 from protocol.messages import FaultClass
 
 
@@ -95,3 +95,18 @@ def test_condition_reports_link_before_noise_and_nothing_when_healthy() -> None:
     assert got is not None and got.fault_class is FaultClass.SENSOR_NOISE
     assert got.sigma_m == 0.01
     assert condition(link, 0.001, link_flag=0.1, noise_flag_m=0.002) is None
+
+
+def test_heading_noise_is_learnt_from_differences_and_a_smooth_loss_is_not_noise() -> None:
+    rng = np.random.default_rng(2)
+    noise = HeadingNoise()
+    sigma = 0.001  # of the heading, as wheel arc
+    poses = rng.standard_normal(2001) * sigma
+    for y in np.diff(poses):
+        noise.add(float(y))
+    assert noise.power_m2 == pytest.approx(2 * sigma**2, rel=0.5)  # a residual's: 2σ²
+    smooth = HeadingNoise()
+    jolts = [smooth.add(1e-4 * (1 + 0.01 * k)) for k in range(100)]  # a loss in a slow turn
+    assert jolts[0] is False and not any(jolts[2:])
+    assert smooth.power_m2 < 1e-12
+    assert smooth.add(5e-4) is True  # a step: the onset of a loss, or of a noisy heading

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -13,7 +14,7 @@ from hypothesis import strategies as st
 from controller.core.config import CoreConfig
 from controller.core.modes import NOTICES, TRANSITIONS
 from lab.closedloop import Scenario, TickRecord, run_closed_loop
-from lab.isolation import CLASSES, ROBOTS, run_trial
+from lab.isolation import CLASSES, ROBOTS, route, run_trial
 from protocol.messages import (
     FaultClass,
     FaultKind,
@@ -114,3 +115,14 @@ def test_a_sensor_bias_is_subtracted_so_the_robot_keeps_its_true_place() -> None
             assert detected[0].fault.bias_x_m == pytest.approx(-0.2, abs=1e-3)
     (fx, fy), (hx, hy) = ends[0]["F2"], ends[1]["F2"]
     assert abs(fx - hx) < 0.02 and abs(fy - hy) < 0.02
+
+
+def test_a_heading_that_turns_noisy_is_no_loss_on_rotation() -> None:
+    """Heading noise alone (σ_θ = 5 mrad, no position noise) from the middle of a route: the
+    lateral residual, the translation channel's floor, does not see it; the rotation channel's
+    own floor and its screen must, or every turn reads as a loss on rotation."""
+    request = GoalRequest(GoalOp.ROUTE, waypoints=route(np.random.default_rng(3)))
+    noise = FaultSpec("F2", FaultKind.NOISE, sigma_theta_rad=0.005)
+    scenario = Scenario(seed=3, duration_s=12.0, requests=((50, request),), faults=((700, noise),))
+    run = run_closed_loop(scenario)
+    assert not [e for e in run.events if e.to_mode is Mode.DETECTED]
