@@ -9,9 +9,11 @@ from protocol.messages import (
     ActiveFault,
     Command,
     Event,
+    FaultClass,
     FaultKind,
     FaultOp,
     FaultReply,
+    FaultReport,
     FaultRequest,
     FaultSpec,
     GoalOp,
@@ -19,6 +21,7 @@ from protocol.messages import (
     GoalRequest,
     LinkQuality,
     LoopStats,
+    LossAxis,
     Message,
     Mode,
     PlantStatus,
@@ -75,6 +78,8 @@ def fault_specs(draw: st.DrawFn) -> FaultSpec:
     gamma = draw(floats(0.01, 1.0))
     if kind in (FaultKind.LOE, FaultKind.WHEEL, FaultKind.RAMP, FaultKind.INTERMITTENT):
         kw["gamma"] = gamma
+    if kind in (FaultKind.LOE, FaultKind.RAMP, FaultKind.INTERMITTENT):
+        kw["axis"] = draw(st.sampled_from(LossAxis))
     if kind is FaultKind.WHEEL:
         kw["side"] = draw(st.sampled_from(WheelSide))
     if kind is FaultKind.RAMP:
@@ -146,6 +151,21 @@ goal_replies = st.builds(
     GoalReply, st.booleans(), text, i63, st.lists(waypoints, max_size=4).map(tuple), floats(0, 100)
 )
 links = st.builds(LinkQuality, floats(0, 1e3), i63, st.none() | floats(0, 1e3), st.booleans())
+unit = st.none() | floats(0, 1)
+fault_reports = st.builds(
+    FaultReport,
+    st.sampled_from(FaultClass),
+    unit,
+    unit,
+    unit,
+    unit,
+    st.none() | floats(0, 10),
+    st.none() | floats(-100, 100),
+    st.none() | floats(-100, 100),
+    st.none() | floats(-3, 3),
+    st.none() | floats(0, 1),
+    unit,
+)
 robot_statuses = st.builds(
     RobotStatus,
     names,
@@ -160,6 +180,7 @@ robot_statuses = st.builds(
     floats(-10, 10),
     st.none() | floats(0, 100),
     st.none() | links,
+    st.none() | fault_reports,
 )
 loop_stats = st.builds(LoopStats, floats(0, 1e4), i63, i63, *[floats(0, 1e6)] * 6)
 rejected = st.lists(
@@ -196,6 +217,7 @@ events = st.builds(
     floats(0, 100),
     st.none() | st.sampled_from(Trigger),
     st.none() | floats(0, 100),
+    st.none() | fault_reports,
 )
 plant_statuses = st.builds(PlantStatus, u64, i63, times, st.booleans(), i63, i63, i63, rejected)
 tick_dones = st.builds(

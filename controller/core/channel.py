@@ -1,5 +1,6 @@
 """One robot's evidence: its stream (tracking), which samples are evidence (screen), the loss
-estimator, the frozen-actuator test, and the counters the mode guards read.
+estimators (translation and rotation), the isolation window, the frozen-actuator test, and the
+counters the mode guards read.
 
 `RobotChannel.observe` takes the robot's newest state and returns an `Observation`: how the
 state relates to what was held, whether a contact began, whether the robot came back after
@@ -11,11 +12,16 @@ observation. This module knows nothing of gains, formations or messages beyond `
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 
+from controller.core.classify import Rules, classify
 from controller.core.config import CoreConfig
 from controller.core.estimator import LossEstimator
+from controller.core.isolation import IsolationWindow
+from controller.core.samples import index_at, push, tick_of
 from controller.core.screen import Exclusion, SampleScreen
+from controller.core.sensor import BiasTracker, HeadingNoise, LinkRate, condition
 from controller.core.stuck import StuckTest
 from controller.core.tracking import (
     RESUME_HOLD_TIMEOUTS,
@@ -23,7 +29,7 @@ from controller.core.tracking import (
     Arrival,
     RobotTrack,
 )
-from protocol.messages import RobotState, StateFlag
+from protocol.messages import FaultClass, FaultReport, RobotState, StateFlag
 
 
 class Watch(enum.Enum):
@@ -43,6 +49,8 @@ class Observation:
     resumed: bool = False  # the robot was STALE and a fresh state arrived
     stuck_drive: tuple[float, float] | None = None  # the stuck test held: the drive's (v, w)
     sampled: bool = False  # an admitted, excited sample reached the estimator
+    turned: bool = False  # an admitted sample turning at ≥ w_min reached the rotation estimator
+    jumped: bool = False  # the measured pose stepped by more than any motion explains
 
 
 def make_estimator(config: CoreConfig) -> LossEstimator:
@@ -72,6 +80,14 @@ class RobotChannel:
         "residual",
         "clear_run",
         "fail_run",
+        "rot",
+        "rot_ticks",
+        "iso",
+        "since_tick",
+        "rules",
+        "bias",
+        "link",
+        "heading",
     )
 
     def __init__(self, config: CoreConfig) -> None:
@@ -106,6 +122,23 @@ class RobotChannel:
         self.residual = 0.0  # normalised residual of the last excited sample
         self.clear_run = 0  # consecutive excited samples with γ̂ < clear_threshold
         self.fail_run = 0  # consecutive excited samples with a converged γ̂ ≥ γ_fail
+        # The rotation channel: the same estimator and detector on the heading residual, as
+        # wheel arc (θ·L/2, m), fed with the samples that turn at ≥ w_min.
+        self.rot = make_estimator(config)
+        self.rot_ticks: list[int] = []  # plant tick at each of its window samples' start
+        self.iso = IsolationWindow(config.window_ticks)
+        self.since_tick = 0  # the isolation fits use the samples from this plant tick on
+        self.rules = Rules(z=config.detect_z)
+        self.bias = BiasTracker(
+            jump_min_m=config.jump_min_m,
+            jump_min_rad=config.jump_min_rad,
+            jump_sigma=config.jump_sigma,
+            confirm=config.jump_confirm_ticks,
+        )
+        self.link = LinkRate(config.link_window_states)
+        # The heading residual's own noise, for the rotation channel's floor (the lateral
+        # residual knows nothing of a noisy heading).
+        self.heading = HeadingNoise()
 
     def excluded(self) -> Exclusion | None:
         """Why the newest sample was not evidence (contact, push, transient), or None."""
@@ -116,16 +149,54 @@ class RobotChannel:
         """Forget every estimate: the robot is tested again from nothing."""
         self.est.reset()
         self.stuck.reset()
+        self._forget()
+
+    def _forget(self) -> None:
         self.sample_ticks.clear()
         self.clear_run = self.fail_run = 0
         self.residual = 0.0
+        self.rot.reset()
+        self.rot_ticks.clear()
+        self.iso.reset()
+        self.since_tick = 0
 
     def onset_tick(self, index: int) -> int:
         """The plant tick at which the estimator's sample `index` began (-1 if unknown)."""
-        ticks = self.sample_ticks
-        first = self.est.count - len(ticks)
-        i = min(max(index - first, 0), len(ticks) - 1)
-        return ticks[i] if ticks else -1
+        return tick_of(self.sample_ticks, self.est.count, index)
+
+    def rotation_onset_tick(self, index: int) -> int:
+        """The plant tick at which the rotation estimator's sample `index` began."""
+        return tick_of(self.rot_ticks, self.rot.count, index)
+
+    def restart(self, onset: int, *, rotation: bool = False) -> None:
+        """A fault declared at sample `onset` of the translation estimator (of the rotation
+        estimator if `rotation`): every estimate and the isolation fits from its plant tick."""
+        if rotation:
+            tick = self.rotation_onset_tick(onset)
+            self.est.restart(index_at(self.sample_ticks, self.est.count, tick))
+            self.rot.restart(onset)
+        else:
+            tick = self.onset_tick(onset)
+            self.est.restart(onset)
+            self.rot.restart(index_at(self.rot_ticks, self.rot.count, tick))
+        self.since_tick = tick
+
+    def condition(self) -> FaultReport | None:
+        """The sensor or link condition of the robot (link, sensor_noise), or None."""
+        cfg = self.config
+        return condition(
+            self.link,
+            self.bias.sigma_m,
+            link_flag=cfg.link_flag,
+            noise_flag_m=cfg.noise_flag_m,
+        )
+
+    def isolate(self) -> FaultReport:
+        """The class of the fault declared, from the samples since its onset (isolation)."""
+        fits = self.iso.fit(self.since_tick)
+        if fits is None or self.stuck.suspect:  # a frozen drive reads as any loss at first
+            return FaultReport(FaultClass.UNKNOWN)
+        return classify(fits, self.est.noise_floor_m, self.rules)
 
     def observe(
         self,
@@ -139,16 +210,21 @@ class RobotChannel:
         """Take the robot's newest state (see the module docs). `start_t` is the controller
         time of the first tick, `near` the nearest robot within contact distance."""
         last = self.track.last_fresh_t
+        before = self.track.state
         step = self.track.ingest(state, now, assumed_loss)
         if step is None:
             return Observation(None)
+        if step.arrival is Arrival.FRESH and before is not None:
+            self.link.arrived(state.seq - before.seq - 1)
         quiet = now - (start_t if last is None else last)
         screen = self.screen
         if step.arrival is Arrival.NEW_SESSION:
             self.est.reset()
-            self.sample_ticks.clear()
-            self.clear_run = self.fail_run = 0
-            self.residual = 0.0
+            self._forget()
+            # A new plant session: its sensors start from nothing known (a retest keeps them).
+            self.bias.reset()
+            self.track.set_offset(None)
+            self.link.reset()
             screen.reset()
             screen.transient(state.tick)
             return Observation(step.arrival, quiet)
@@ -156,7 +232,7 @@ class RobotChannel:
         if state.flags & StateFlag.CMD_TIMEOUT:
             screen.transient(state.tick)
         if watch is Watch.RESUMING:
-            self.est.gap()
+            self._gap()
             self.stuck.gap()
             # Hysteresis: a STALE robot resumes only once fresh states have kept coming for a
             # while (a lossy link degrades visibly instead of flapping).
@@ -167,14 +243,27 @@ class RobotChannel:
             screen.transient(state.tick)
             return Observation(step.arrival, steady, contact, resumed=True)
         res = step.residual
+        seen = None
+        if res is None or screen.touching is not None:
+            self.bias.gap()
+        else:
+            seen = self.bias.step(res.x_m, res.y_m, res.theta_rad)
+        if seen is not None:
+            # A step in the measurement (a candidate, or confirmed: held as a bias and
+            # subtracted from now on): no evidence about the drive.
+            if seen:
+                self.track.set_offset(self.bias.bias)
+            self._gap()
+            self.stuck.gap()
+            return Observation(step.arrival, quiet, contact, jumped=seen)
         if res is None or watch is Watch.IDLE:
-            self.est.gap()
+            self._gap()
             self.stuck.gap()
             return Observation(step.arrival, quiet, contact)
         if screen.touching is None:
             screen.lateral(state.tick, res.lateral_m)
         if screen.excluded(state.tick) is not None:
-            self.est.gap()
+            self._gap()
             self.stuck.gap()
             return Observation(step.arrival, quiet, contact)
         drive = self.track.drive
@@ -185,21 +274,60 @@ class RobotChannel:
             stuck = drive
             if watch is Watch.ESTIMATING:
                 return Observation(step.arrival, quiet, contact, stuck_drive=stuck)
-        if abs(step.v_cmd) < self.config.v_min_mps:
+        cfg = self.config
+        moved = abs(step.v_cmd) >= cfg.v_min_mps
+        w = 0.0 if drive is None else drive[1]
+        turned = abs(w) >= cfg.w_min_radps
+        if not moved:
             self.est.gap()
+        if not turned:
+            self.rot.gap()
+        if not (moved or turned):
+            self.iso.gap()
+            self.heading.gap()
             return Observation(step.arrival, quiet, contact, stuck_drive=stuck)
-        self.residual = res.normalised
-        self.sample_ticks.append(state.tick - 1)
-        if len(self.sample_ticks) > self.config.window_ticks + 1:
-            del self.sample_ticks[0]
-        self.est.add(res.chord_m, res.along_m, res.lateral_m)
-        return Observation(step.arrival, quiet, contact, stuck_drive=stuck, sampled=True)
+        start = state.tick - 1
+        half_track = 0.5 * cfg.limits.track_m
+        if moved:
+            self.residual = res.normalised
+            push(self.sample_ticks, start, cfg.window_ticks)
+            self.est.add(res.chord_m, res.along_m, res.lateral_m)
+        jolt = self.heading.add(res.theta_rad * half_track)
+        if turned and jolt:
+            self.rot.gap()
+            turned = False
+        if turned:
+            push(self.rot_ticks, start, cfg.window_ticks)
+            floor = math.sqrt(res.lateral_m * res.lateral_m + self.heading.power_m2)
+            self.rot.add(w * step.dt_s * half_track, res.theta_rad * half_track, floor)
+        self.iso.add(
+            start,
+            res.chord_m,
+            -res.along_m,
+            w * step.dt_s * half_track,
+            -res.theta_rad * half_track,
+        )
+        return Observation(
+            step.arrival, quiet, contact, stuck_drive=stuck, sampled=moved, turned=turned
+        )
 
-    def count_runs(self) -> bool:
-        """After a sample in a fault mode: update the clear and fail runs; True if converged."""
+    def _gap(self) -> None:
+        self.est.gap()
+        self.rot.gap()
+        self.iso.gap()
+        self.heading.gap()
+
+    def count_runs(self, rotation: bool = True) -> bool:
+        """After a sample in a fault mode: update the clear and fail runs; True if converged.
+        With `rotation` (a loss on rotation, or a class not yet known) a fault clears only when
+        neither channel shows a loss (the rotation's estimate is held from the last time the
+        robot turned); otherwise the translation channel, which shows a weak wheel too, says."""
         cfg = self.config
         est = self.est
-        self.clear_run = self.clear_run + 1 if est.gamma < cfg.clear_threshold else 0
+        healthy = est.gamma < cfg.clear_threshold and (
+            not rotation or self.rot.gamma < cfg.clear_threshold
+        )
+        self.clear_run = self.clear_run + 1 if healthy else 0
         converged = est.since_restart >= cfg.converge_ticks and est.se <= cfg.converge_se
         self.fail_run = self.fail_run + 1 if converged and est.gamma >= cfg.gamma_fail else 0
         return converged

@@ -14,18 +14,22 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from controller.core import reasons
+from controller.core.accommodate import INVERTED
 from controller.core.channel import Observation, RobotChannel
+from controller.core.classify import held
 from controller.core.config import CoreConfig
 from controller.core.formation import Formation
 from controller.core.gains import GainResolution, resolve_gain
 from controller.core.modes import Entry, Evidence, ModeMachine, Transition, decide
 from controller.core.probe import Probe
+from controller.core.sensor import is_bias
 from controller.core.settling import SettleTracker
 from controller.core.table import CoefficientTable
 from controller.core.tracking import Arrival
-from protocol.messages import Event, Mode, RobotState, Strategy, Trigger
+from protocol.messages import Event, FaultClass, FaultReport, Mode, RobotState, Strategy, Trigger
 
 RESOLVED = (Mode.COMPENSATED, Mode.SATURATED)
+_ROTATING = (None, FaultClass.LOE_ROTATION, FaultClass.UNKNOWN)  # clear on both channels
 
 
 @dataclass(slots=True)
@@ -44,6 +48,7 @@ class Robot:
     disturbed_t: float = 0.0  # plant time of the last disturbance (settling is measured from it)
     announced: bool = False  # its settling since that disturbance has been reported
     promised_s: float | None = None  # this tick's promise (controller.core.promise), if any
+    fault: FaultReport | None = None  # the fault isolated (None: none declared)
 
     @property
     def mode(self) -> Mode:
@@ -57,8 +62,14 @@ class Robot:
 
     @property
     def loss(self) -> float:
-        """The loss of effectiveness being compensated (γ̂ when COMPENSATED or SATURATED)."""
-        return self.ch.est.gamma if self.mode in RESOLVED else 0.0
+        """The loss of effectiveness being compensated (γ̂ when COMPENSATED or SATURATED);
+        0 when the command is inverted through the fault instead (controller.core.accommodate)."""
+        return self.ch.est.gamma if self.mode in RESOLVED and not self.inverted else 0.0
+
+    @property
+    def inverted(self) -> bool:
+        """Compensated by inverting the command through its fault (rotation loss, wheel)."""
+        return self.mode in RESOLVED and getattr(self.fault, "fault_class", None) in INVERTED
 
 
 class ModePolicy:
@@ -100,15 +111,18 @@ class ModePolicy:
         if obs.resumed:
             why = f"fresh states for {obs.quiet_s:.3f} s (seq {state.seq})"
             self.take(robot, Evidence(resumed=True), why, t)
+        elif obs.jumped:
+            self._jumped(robot, t)
         elif obs.stuck_drive is not None and mode is not Mode.FAILED:
             frozen = robot.ch.stuck.frozen
             assert frozen is not None
             parent = self.formation.node(robot.id).parent
             why = reasons.stuck(self.config, frozen, obs.stuck_drive, parent)
+            robot.fault = FaultReport(FaultClass.STUCK)
             self.take(robot, Evidence(stuck=True), why, t)
-        elif obs.sampled and mode is Mode.NOMINAL:
-            self.detect(robot, t)
-        elif obs.sampled and mode is not Mode.FAILED:
+        elif (obs.sampled or obs.turned) and mode is Mode.NOMINAL:
+            self.detect(robot, t, moved=obs.sampled, turned=obs.turned)
+        elif (obs.sampled or obs.turned) and mode is not Mode.FAILED:
             self.decide(robot, t)
 
     def lose(
@@ -137,22 +151,58 @@ class ModePolicy:
             why = reasons.recover(cfg, est.slope, est.se, est.count)
             self.take(robot, Evidence(probe_healthy=True), why, t)
 
-    def detect(self, robot: Robot, t: float) -> None:
-        cfg = self.config
-        est = robot.ch.est
-        if not est.evidence_held(cfg.detect_ticks):
+    def detect(self, robot: Robot, t: float, *, moved: bool = True, turned: bool = False) -> None:
+        """The detector of each channel that took the sample: translation (the paper's fault)
+        first, then rotation, by the same rules."""
+        if moved and self._detect(robot, t, rotation=False):
             return
+        if turned:
+            self._detect(robot, t, rotation=True)
+
+    def _detect(self, robot: Robot, t: float, *, rotation: bool) -> bool:
+        cfg = self.config
+        ch = robot.ch
+        est = ch.rot if rotation else ch.est
+        if not est.evidence_held(cfg.detect_ticks):
+            return False
         onset = est.locate_onset()
         fit = est.fit_since(onset)
-        if fit[0] - cfg.detect_z * fit[1] < cfg.detect_threshold:
-            return  # evidence, but not yet the margin its own statistics need
-        why = reasons.detect(cfg, robot.ch.onset_tick(onset), fit, est.noise_floor_m)
-        self.take(robot, Evidence(detected=True), why, t, onset=onset)
+        # Not yet the margin its own statistics need (a rotation's samples are small: its
+        # standard error needs a few of them to mean anything).
+        if fit[0] - cfg.detect_z * fit[1] < cfg.detect_threshold or (
+            rotation and fit[2] < cfg.converge_ticks
+        ):
+            return False
+        tick = ch.rotation_onset_tick(onset) if rotation else ch.onset_tick(onset)
+        why = reasons.detect(cfg, tick, fit, est.noise_floor_m, rotation=rotation)
+        self.take(robot, Evidence(detected=True), why, t, onset=onset, rotation=rotation)
+        return True
+
+    def _jumped(self, robot: Robot, t: float) -> None:
+        """The measured pose stepped: a NOMINAL robot is flagged (DETECTED, sensor_bias, the
+        gain left alone) until a later step cancels the bias held (CLEAR)."""
+        report = robot.ch.bias.report()
+        flagged = is_bias(robot.fault)
+        if report is None:
+            if flagged:
+                self.take(robot, Evidence(clearing=True), reasons.bias_gone(), t)
+        elif robot.mode is Mode.NOMINAL:
+            robot.fault = report
+            why = reasons.bias(report)
+            self.take(robot, Evidence(detected=True), why, t, onset=robot.ch.est.count)
+        elif flagged:
+            robot.fault = report
 
     def decide(self, robot: Robot, t: float) -> None:
         cfg = self.config
         ch = robot.ch
-        converged = ch.count_runs()
+        if is_bias(robot.fault):
+            return  # a sensor fault: no gain change, no clear but by the bias going
+        was = robot.inverted
+        self._isolate(robot)
+        if robot.mode in RESOLVED and robot.inverted != was:
+            self.resolve(robot, t, "the fault's class changed its accommodation")
+        converged = ch.count_runs(getattr(robot.fault, "fault_class", None) in _ROTATING)
         evidence = Evidence(
             failing=ch.fail_run >= cfg.fail_ticks, clearing=ch.clear_run >= cfg.clear_ticks
         )
@@ -175,12 +225,18 @@ class ModePolicy:
             ):
                 self.resolve(robot, t, "γ̂ moved")
 
+    def _isolate(self, robot: Robot) -> None:
+        robot.fault = held(robot.ch.isolate(), robot.fault)
+
     def resolve(self, robot: Robot, t: float, why: str) -> None:
         cfg = self.config
         est = robot.ch.est
         # `inverse` cancels the loss in the command and keeps the nominal gain: what it
-        # promises is the healthy robot's settling time.
-        inverse = cfg.strategy is Strategy.INVERSE
+        # promises is the healthy robot's settling time. So does the inversion through a loss
+        # on rotation or a weak wheel (controller.core.accommodate), whatever the strategy.
+        inverse = cfg.strategy is Strategy.INVERSE or (
+            getattr(robot.fault, "fault_class", None) in INVERTED
+        )
         res = resolve_gain(
             self.table,
             0.0 if inverse else est.gamma,
@@ -201,7 +257,14 @@ class ModePolicy:
             robot.gain = res.x  # the same mode: a new gain, no event
 
     def take(
-        self, robot: Robot, evidence: Evidence, reason: str, t: float | None = None, onset: int = 0
+        self,
+        robot: Robot,
+        evidence: Evidence,
+        reason: str,
+        t: float | None = None,
+        onset: int = 0,
+        *,
+        rotation: bool = False,
     ) -> Transition | None:
         """Take the row the table gives for `evidence` (None: stay), with its entry actions."""
         row = decide(robot.mode, evidence, robot.machine.resume_mode)
@@ -210,19 +273,25 @@ class ModePolicy:
         before = robot.mode
         robot.machine.take(row)
         when = self._clock() if t is None else t
-        self._enter(robot, row.entry, when, onset)
+        self._enter(robot, row.entry, when, onset, rotation)
         self._emit(robot, row.trigger, before, row.target, reason, when)
+        if row.target is Mode.NOMINAL:
+            robot.fault = None  # its event said what was cleared
         robot.disturb(when)
         if Entry.RESOLVE_AGAIN in row.entry:
             self.resolve(robot, when, "resumed")
         return row
 
-    def _enter(self, robot: Robot, entry: tuple[Entry, ...], t: float, onset: int) -> None:
+    def _enter(
+        self, robot: Robot, entry: tuple[Entry, ...], t: float, onset: int, rotation: bool
+    ) -> None:
         ch = robot.ch
         for action in entry:
             if action is Entry.RESTART_AT_ONSET:
-                ch.est.restart(onset)
+                ch.restart(onset, rotation=rotation)
                 ch.clear_run = ch.fail_run = 0
+                if robot.fault is None:  # a sensor bias is known already
+                    self._isolate(robot)
             elif action is Entry.GAIN_NOMINAL:
                 robot.gain, robot.gamma_used = self.config.x_nom, 0.0
             elif action is Entry.GAIN_RESOLVED:
@@ -273,6 +342,7 @@ class ModePolicy:
                 gain=robot.gain,
                 trigger=trigger,
                 achieved_settling_s=achieved_settling_s,
+                fault=robot.fault,
             )
         )
         self._event_seq += 1

@@ -1,5 +1,6 @@
 """The message types of protocol v1. Every type here is a frozen dataclass that validates itself."""
 
+from protocol.messages.diagnosis import FaultClass, FaultReport
 from protocol.messages.fault import (
     ActiveFault,
     FaultKind,
@@ -7,6 +8,7 @@ from protocol.messages.fault import (
     FaultReply,
     FaultRequest,
     FaultSpec,
+    LossAxis,
     WheelSide,
 )
 from protocol.messages.goal import GoalOp, GoalReply, GoalRequest, Waypoint
@@ -70,15 +72,18 @@ __all__ = [
     "ActiveFault",
     "Command",
     "Event",
+    "FaultClass",
     "FaultKind",
     "FaultOp",
     "FaultReply",
+    "FaultReport",
     "FaultRequest",
     "FaultSpec",
     "GoalOp",
     "GoalReply",
     "GoalRequest",
     "LinkQuality",
+    "LossAxis",
     "LoopStats",
     "Message",
     "Mode",
