@@ -168,16 +168,19 @@ class Recording:
         """Every complete tick record, in order. Stops at the first undecodable bytes (and says
         so in `damage`); skips records that are not ticks (also noted in `damage`)."""
         count = 0
+        # Where the last complete record ended: msgpack 1.2's tell() at the end of the file
+        # counts the bytes of an incomplete record it was given too, so it is kept here.
+        end = self._unpacker.tell()
         while True:
             try:
                 record = next(self._unpacker)
             except StopIteration:
-                # At the end of the file the unpacker holds any incomplete record it was given.
-                self.torn_bytes = self.path.stat().st_size - self._unpacker.tell()
+                self.torn_bytes = self.path.stat().st_size - end
                 return
             except ValueError as exc:  # bytes that are not msgpack: damage, not a torn end
                 self._note(f"undecodable bytes after tick record {count} ({exc or 'format'})")
                 return
+            end = self._unpacker.tell()
             if (
                 isinstance(record, dict)
                 and record.get("kind") == "tick"
