@@ -34,8 +34,13 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy --strict protocol ftccli plant controller lab ros2
 
+# The in-process tests (the core and the simulator in lockstep: no processes, no wall clock)
+# run two at a time; everything that starts processes or reads real time then runs alone, as
+# its time bounds were written for. Together: the whole suite.
+IN_PROCESS := tests/controller tests/calibration tests/lab tests/integration
 unit: $(STAMP)
-	$(BIN)/pytest
+	$(BIN)/pytest -n 2 $(IN_PROCESS)
+	$(BIN)/pytest $(foreach d,$(IN_PROCESS),--ignore=$(d))
 
 test: lint typecheck unit
 
