@@ -11,8 +11,9 @@ itself slowed by a fault, the delay passes down the chain:
                = delay(anchor(i))                  otherwise (the goal holder: 0)
 
 `own(i)` is the table's settling time at i's loss and gain (gains.GainResolution), `healthy(i)`
-the same tier's at x_nom and the table's smallest loss: the table has no level without a loss,
-so this is a little slow, and a child's promise a little early rather than late.
+the same tier's at x_nom and the table's smallest loss: γ = 0 in the shipped tables; a table
+without that level (Table 4) gives its smallest loss's time, a little slow, so a child's promise
+comes out a little early rather than late.
 
 Pure functions of their arguments; this module knows nothing of modes, messages or time.
 """

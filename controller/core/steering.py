@@ -126,7 +126,7 @@ class Steering:
                 out = self.shaper.law(pose, desired, robot.gain, v_ref, w_ref)
             robot.error_m = out.distance_m
             # Settled means arrived: within its band of where the route ends for it, and not
-            # before the robot its place hangs on (docs/CONTROLLER.md, "Settling"). A follower
+            # before the robot its place hangs on (docs/CONTROLLER.md, "Settled"). A follower
             # that keeps up with its moving place (error_m within a centimetre all the way)
             # has not arrived yet.
             final = self.place.final(robot.id)
