@@ -100,9 +100,9 @@ class CoreConfig:
     x_max: float = _f(
         5.0,
         "—",
-        "largest gain compensation may use; 5 covers the default scenario's γ = 0.5 at "
-        "y_target = 2 s (x ≈ 4.65) with margin, and x_max·k3·T = 0.15 keeps the loop "
-        "well-sampled",
+        "largest gain compensation may use; the shipped tracking table asks at most 3.1 (the "
+        "leader at γ = 0.8 for the default 7.5 s target), Table 4 4.65 (γ = 0.5 at 2 s), and "
+        "x_max·k3·T = 0.15 keeps the loop well-sampled",
     )
     # --- compensation (paper §9) ----------------------------------------------------------
     strategy: Strategy = _f(
