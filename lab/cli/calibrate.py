@@ -128,7 +128,8 @@ def calibrate_command(
     """Sweep gains × fault levels × seeds, fit y = a·e^(−b·x) + c per level, write the table."""
     levels = levels or (DEFAULT_TIER_LEVELS if per_tier else DEFAULT_LEVELS)
     level_values = parse_levels(levels)
-    gain_values = parse_gains(gains or (DEFAULT_TIER_GAINS if per_tier else DEFAULT_GAINS))
+    gains = gains or (DEFAULT_TIER_GAINS if per_tier else DEFAULT_GAINS)
+    gain_values = parse_gains(gains)
     workers = check_counts(seeds, jobs)
     if per_tier and metric not in (None, Metric.ARRIVAL):
         raise ConfigError(f"--per-tier fits each robot's arrival, not --metric {metric.value}")
@@ -159,8 +160,7 @@ def calibrate_command(
             )
     ok = all(cal.ok for cal in cals.values())
     first = next(iter(cals.values()))
-    words = gains or (DEFAULT_TIER_GAINS if per_tier else DEFAULT_GAINS)
-    source = _source(first, setups, levels, words, scene, formation)
+    source = _source(first, setups, levels, gains, scene, formation)
     toml = None
     if ok:
         law_used = setup.base.law
