@@ -76,6 +76,7 @@ class Controller:
                 # k + 1 bands of the chain above it: the band widens by one per tier.
                 SettleTracker(config.settle_fraction, config.settle_floor_m * (1 + tiers[rid])),
                 gain=config.x_nom,
+                tier=tiers[rid],
             )
             for rid in formation.robots
         }

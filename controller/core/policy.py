@@ -48,6 +48,9 @@ class Robot:
     disturbed_t: float = 0.0  # plant time of the last disturbance (settling is measured from it)
     announced: bool = False  # its settling since that disturbance has been reported
     promised_s: float | None = None  # this tick's promise (controller.core.promise), if any
+    # Its nominal depth in the formation: a follower that re-references past a FAILED parent
+    # keeps its tier's curves, the slower ones (an upper bound).
+    tier: int = 0
     fault: FaultReport | None = None  # the fault isolated (None: none declared)
 
     @property
@@ -245,9 +248,7 @@ class ModePolicy:
             cfg.x_nom if inverse else cfg.x_max,
             cfg.out_of_range,
             plateau_eps_s=cfg.plateau_eps_s,
-            # The robot's nominal depth: a follower that re-references past a FAILED parent
-            # keeps its tier's curves, which are the slower ones (an upper bound).
-            tier=len(self.formation.ancestors(robot.id)),
+            tier=robot.tier,
         )
         robot.resolution = res
         robot.gamma_used = est.gamma

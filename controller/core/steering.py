@@ -133,8 +133,10 @@ class Steering:
             away_m = (
                 out.distance_m if final is None else math.hypot(pose.x - final.x, pose.y - final.y)
             )
-            placed = self.place.placed_in(robot.id)
-            held = placed is not None and not self.robots[placed[0]].settle.settled
+            ref = self.place.ref(robot.id)
+            held = (
+                ref is not None and ref.ref is not None and not self.robots[ref.ref].settle.settled
+            )
             if robot.settle.update(away_m, held):
                 self._announce_settled(robot)
             holder = self.place.is_holder(robot.id)
