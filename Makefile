@@ -35,11 +35,11 @@ typecheck: $(STAMP)
 	$(BIN)/mypy --strict protocol ftccli plant controller lab ros2
 
 # The tests that assert nothing on real time (the core and the simulator in lockstep, the
-# codec, the commands' help and the layers as subprocesses) run two at a time; everything that
+# codec, the commands' help, edges and layers as subprocesses) run two at a time; everything that
 # starts the fleet's programs or reads real time then runs alone, as its time bounds were
 # written for. Together: the whole suite.
 TIMELESS := tests/controller tests/calibration tests/lab tests/integration tests/protocol \
-            tests/test_cli_help.py tests/test_layers.py
+            tests/test_cli_help.py tests/test_cli_edges.py tests/test_layers.py
 unit: $(STAMP)
 	$(BIN)/pytest -n 2 $(TIMELESS)
 	$(BIN)/pytest $(foreach t,$(TIMELESS),--ignore=$(t))

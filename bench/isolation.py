@@ -12,8 +12,9 @@ class other than `unknown` the faulty robot's `RobotStatus.fault` shows after th
 
 Prints: the confusion matrix (true class → class isolated, "none" for never), per-class
 accuracy, |γ̂ − γ| at the end of the trial for the γ classes, time to isolation from the onset
-and from the first tick the robot was commanded to move (to turn, for loe_rotation; to change
-its motion, for stuck), the faulty robot's mean distance to its place over the last 2 s (for
+and while moving (the time after the onset the robot was commanded to move: to turn, for
+loe_rotation; to change its motion, for stuck), the faulty robot's mean path error over the
+last 2 s (a follower's distance to its place, the goal holder's distance from its route; for
 fault-free trials: a drawn robot's) and, for the actuator losses, what the fault adds to it
 against the same trial without the fault, and the false alarms: any fault mode or fault class
 reported on a robot without a fault.

@@ -54,15 +54,16 @@ class Trial:
     onset_t: float
     isolated: FaultClass | None  # the first class other than unknown reported after onset
     isolated_after_s: float | None
-    # ... from the first tick after onset the robot was commanded to move (|v| ≥ 0.1 m/s; for
-    # loe_rotation to turn, |ω| ≥ 0.1 rad/s; for stuck to change its motion by 0.03 m/s or
-    # 0.1 rad/s from the onset's): before that no residual can show the fault
+    # ... counting only the ticks after onset the robot was commanded to move (|v| ≥ 0.1 m/s;
+    # for loe_rotation to turn, |ω| ≥ 0.1 rad/s; for stuck to change its motion by 0.03 m/s or
+    # 0.1 rad/s from the onset's): while it is not, no residual can show the fault
     isolated_after_moving_s: float | None
     final: FaultClass | None  # the class reported at the end
     gamma_error: float | None  # |identified − true| for the γ classes, at the end
     false_alarms: tuple[tuple[str, str, float], ...]  # (robot, what, t) on a healthy robot
-    # the drawn robot's mean distance to its place over the last 2 s (faulty or not), m, and
-    # the same in the same trial without its fault (`paired` only; else None)
+    # the drawn robot's mean path error over the last 2 s (faulty or not), m: a follower's
+    # distance to its place, the goal holder's distance from its route; and the same in the
+    # same trial without its fault (`paired` only; else None)
     error_end_m: float
     error_end_fault_free_m: float | None = None
 
@@ -124,17 +125,51 @@ def _excited(truth: FaultClass | None, v: float, w: float, onset: tuple[float, f
     return abs(v) >= 0.1
 
 
+def _off_route_m(x: float, y: float, route: tuple[tuple[float, float], ...]) -> float:
+    """The distance from (x, y) to the polyline `route`."""
+    best = math.inf
+    for (ax, ay), (bx, by) in zip(route, route[1:], strict=False):
+        dx, dy = bx - ax, by - ay
+        length2 = dx * dx + dy * dy
+        u = 0.0 if length2 == 0.0 else min(max(((x - ax) * dx + (y - ay) * dy) / length2, 0.0), 1.0)
+        best = min(best, math.hypot(x - ax - u * dx, y - ay - u * dy))
+    return best
+
+
+class _PathError:
+    """A robot's path error over the last 2 s of a run: a follower's distance to its place; the
+    goal holder's distance from its route (ground truth), since its distance to the waypoint it
+    pursues measures how far along it is, not how straight it drives."""
+
+    def __init__(self, scenario: Scenario, robot: str) -> None:
+        self.robot = robot
+        self.end_t = scenario.duration_s - 2.0
+        self.waypoints = tuple((w.x, w.y) for _, r in scenario.requests for w in r.waypoints)
+        self.route: tuple[tuple[float, float], ...] = ()
+        self.errors: list[float] = []
+
+    def __call__(self, rec: TickRecord) -> None:
+        if not self.route:  # the route starts where the holder stands before it moves
+            start = next(t.pose for t in rec.truths if t.robot == ROBOTS[0])
+            self.route = ((start.x, start.y), *self.waypoints)
+        if rec.t < self.end_t:
+            return
+        if self.robot == ROBOTS[0]:
+            pose = next(t.pose for t in rec.truths if t.robot == self.robot)
+            self.errors.append(_off_route_m(pose.x, pose.y, self.route))
+        else:
+            self.errors.extend(r.error_m for r in rec.output.robots if r.robot == self.robot)
+
+    @property
+    def mean_m(self) -> float:
+        return round(sum(self.errors) / len(self.errors), 4) if self.errors else 0.0
+
+
 def _error_end(scenario: Scenario, robot: str) -> float:
-    """`robot`'s mean distance to its place over the last 2 s of `scenario`."""
-    errors: list[float] = []
-    end_t = scenario.duration_s - 2.0
-
-    def observe(rec: TickRecord) -> None:
-        if rec.t >= end_t:
-            errors.extend(r.error_m for r in rec.output.robots if r.robot == robot)
-
-    run_closed_loop(scenario, observe)
-    return round(sum(errors) / len(errors), 4) if errors else 0.0
+    """`robot`'s path error over the last 2 s of `scenario` (_PathError)."""
+    path = _PathError(scenario, robot)
+    run_closed_loop(scenario, path)
+    return path.mean_m
 
 
 def run_trial(
@@ -160,27 +195,26 @@ def run_trial(
     )
     onset_t = onset_tick * PERIOD_S
     first: list[tuple[FaultClass, float]] = []
-    moving: list[float] = []
+    excited = [0]  # ticks since the onset, up to the isolation, the robot was excited
     at_onset: list[tuple[float, float]] = []
     last: dict[str, object] = {}
     false: dict[tuple[str, str], float] = {}
-    errors: list[float] = []
-    end_t = scenario.duration_s - 2.0
+    path = _PathError(scenario, drawn)
 
     def observe(rec: TickRecord) -> None:
+        path(rec)
         for row in rec.output.robots:
-            if row.robot == drawn and rec.t >= end_t:
-                errors.append(row.error_m)
             cls = None if row.fault is None else row.fault.fault_class
             faulty = row.robot == robot and rec.t >= onset_t
             if faulty:
                 last[row.robot] = row.fault
                 if not at_onset:
                     at_onset.append((row.v, row.w))
-                if not moving and _excited(truth, row.v, row.w, at_onset[0]):
-                    moving.append(rec.t)
                 if cls is not None and cls is not FaultClass.UNKNOWN and not first:
                     first.append((cls, rec.t - onset_t))
+                # the ticks from the onset's up to the isolation's, as isolated_after_s counts
+                if not first and _excited(truth, row.v, row.w, at_onset[0]):
+                    excited[0] += 1
             elif cls is not None:
                 false.setdefault((row.robot, f"class {cls.value}"), rec.t)
         for e in rec.output.events:
@@ -199,13 +233,11 @@ def run_trial(
         onset_t=round(onset_t, 3),
         isolated=first[0][0] if first else None,
         isolated_after_s=round(first[0][1], 3) if first else None,
-        isolated_after_moving_s=(
-            round(first[0][1] + onset_t - max(moving[0], onset_t), 3) if first and moving else None
-        ),
+        isolated_after_moving_s=(round(excited[0] * PERIOD_S, 3) if first else None),
         final=final_cls,
         gamma_error=None if truth is None else _gamma_error(truth, size, final),
         false_alarms=tuple((r, what, round(t, 3)) for (r, what), t in false.items()),
-        error_end_m=round(sum(errors) / len(errors), 4) if errors else 0.0,
+        error_end_m=path.mean_m,
         error_end_fault_free_m=(
             _error_end(dataclasses.replace(scenario, faults=()), drawn) if paired else None
         ),

@@ -34,7 +34,9 @@ FAULTS = "".join(
     f'[[fault]]\nrobot = "L"\nkind = "loe"\ngamma = 0.1\nat_s = {i}.0\n\n' for i in range(257)
 )
 NESTED = "invalid TOML: nested too deeply"
-DEAD = f"tcp/127.0.0.1:{free_port()}"  # nothing listens here
+# Nothing listens here: a free port, chosen when the case runs, so that the cases' ids stay the
+# same in every process that collects them (pytest-xdist's workers must agree on them).
+DEAD = "tcp/127.0.0.1:{dead}"
 ALONE = ["--listen", "tcp/127.0.0.1:0", "--fleet", "edges"]  # a session that reaches no one
 
 # (program, arguments, files, exit code, text stderr must contain)
@@ -135,7 +137,11 @@ def test_every_edge_is_one_line_and_its_exit_code(
 ) -> None:
     for name, text in files.items():
         (tmp_path / name).write_text(text)
-    argv = [str(BIN / program), *(a.replace("{tmp}", str(tmp_path)) for a in args)]
+    dead = str(free_port())
+    argv = [
+        str(BIN / program),
+        *(a.replace("{tmp}", str(tmp_path)).replace("{dead}", dead) for a in args),
+    ]
     env = {k: v for k, v in os.environ.items() if k != "FTC_TRACEBACK"}
     proc = subprocess.run(argv, capture_output=True, text=True, timeout=50, env=env)
     assert proc.returncode == code, proc.stdout + proc.stderr

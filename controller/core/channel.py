@@ -88,6 +88,7 @@ class RobotChannel:
         "bias",
         "link",
         "heading",
+        "_stuck_tick",
     )
 
     def __init__(self, config: CoreConfig) -> None:
@@ -118,6 +119,7 @@ class RobotChannel:
             config.stuck_min_change_radps,
             config.stuck_confirm_ticks,
         )
+        self._stuck_tick = -1  # the plant tick of the stuck test's newest sample
         self.sample_ticks: list[int] = []  # plant tick at each window sample's start
         self.residual = 0.0  # normalised residual of the last excited sample
         self.clear_run = 0  # consecutive excited samples with γ̂ < clear_threshold
@@ -196,6 +198,13 @@ class RobotChannel:
         fits = self.iso.fit(self.since_tick)
         if fits is None or self.stuck.suspect:  # a frozen drive reads as any loss at first
             return FaultReport(FaultClass.UNKNOWN)
+        # A twist that has not moved since before the onset may be a frozen drive whose command
+        # has drifted less than stuck_min_change so far: a command drifting 0.01 rad/s away
+        # from a frozen turn rate reads as a loss on rotation of 0.07. A loss scales the twist
+        # at its onset, which ends the run at once.
+        steady = self.stuck.steady_samples
+        if steady and self._stuck_tick - steady < self.since_tick:
+            return FaultReport(FaultClass.UNKNOWN)
         return classify(fits, self.est.noise_floor_m, self.rules)
 
     def observe(
@@ -268,6 +277,8 @@ class RobotChannel:
             return Observation(step.arrival, quiet, contact)
         drive = self.track.drive
         stuck: tuple[float, float] | None = None
+        if drive is not None:
+            self._stuck_tick = state.tick
         if drive is not None and self.stuck.add(
             float(state.twist.v), float(state.twist.w), drive[0], drive[1]
         ):

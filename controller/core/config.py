@@ -311,10 +311,11 @@ class CoreConfig:
         "reported as link",
     )
     link_window_states: int = _f(
-        50,
+        25,
         "states",
-        "the states the drop rate of link is measured over (0.5 s at 100 Hz: a drop rate of "
-        "30 % shows within 0.2 s)",
+        "the states the drop rate of link is measured over (0.25 s at 100 Hz): a drop rate of "
+        "30 % needs 3 states lost to show, 0.1 s on average and within 0.3 s in 99 % of onsets "
+        "(50 states needed 6: 8 % of onsets took longer than 0.3 s)",
     )
     # --- keeping robots apart, and the pace of the weakest ----------------------------------
     safety: bool = _f(

@@ -15,6 +15,7 @@ from collections.abc import Callable, Mapping
 
 from controller.core.config import CoreConfig, Law
 from controller.core.kinematics import Pose2
+from controller.core.pace import Demand, pace_mps
 from controller.core.placement import Placement
 from controller.core.policy import RESOLVED, ModePolicy, Robot
 from controller.core.probe import ProbePhase
@@ -56,16 +57,25 @@ class Steering:
         self._pace_mps: float | None = None  # the pace last announced
 
     def pace(self) -> float | None:
-        """The goal holder's delivered-speed cap while the slowest other robot cannot follow the
-        usual one: `pace_margin` of its deliverable speed, its top speed × (1 − γ̂)."""
+        """The goal holder's delivered-speed cap while a compensated robot could not deliver
+        its place's motion under the usual one (controller.core.pace): `pace_margin` of its
+        wheels' limit, through its fault, at the holder's curvature."""
         cfg = self.config
         holder = self.place.holder()
-        slowest = min(
-            (cfg.limits.v_max_mps * (1.0 - r.ch.est.gamma) for r in self.robots.values()
-             if r.mode in RESOLVED and r.id != holder),
-            default=math.inf,
-        )  # fmt: skip
-        pace = cfg.pace_margin * slowest
+        top = None if holder is None else self.robots[holder].ch.track.state
+        holder_v = 0.0 if top is None else float(top.twist.v)
+        demands = []
+        for r in self.robots.values():
+            if r.mode not in RESOLVED or r.id == holder:
+                continue
+            v_ref, w_ref, path = self._reference_motion(r.id)
+            # The paper's point law does not follow a moving place (its followers catch up
+            # once the place stops), so slowing the holder for a place's speed in a turn
+            # keeps no shape there: it is paced as if straight. So is a robot without a place.
+            if path is None or cfg.law is not Law.TRACKING:
+                v_ref, w_ref = holder_v, 0.0
+            demands.append(Demand(abs(v_ref), w_ref, r.loss, r.fault if r.inverted else None))
+        pace = pace_mps(holder_v, demands, cfg.limits, cfg.pace_margin)
         return pace if pace < cfg.leader_speed_max_mps else None
 
     def announce_pace(self, pace: float | None) -> None:

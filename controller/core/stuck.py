@@ -112,6 +112,11 @@ class StuckTest:
         self.frozen = (mv[-1], mw[-1])
         return True
 
+    @property
+    def steady_samples(self) -> int:
+        """How many of the newest consecutive samples the measured twist has stayed put for."""
+        return 0 if self._run is None else self._run_n
+
     def _extend_run(self, mv: float, mw: float, pv: float, pw: float) -> _Run:
         run = self._run
         if run is not None:

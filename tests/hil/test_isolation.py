@@ -11,7 +11,15 @@ import pytest
 
 from protocol.messages import FaultClass, Mode, RobotStatus, Status
 from tests.hil.harness import Rig, assert_clean_exit
-from tests.hil.scenario import ROBOTS, fault_events, goal, inject, start_pair, wait_status
+from tests.hil.scenario import (
+    ROBOTS,
+    fault_events,
+    gains_cli,
+    goal,
+    inject,
+    start_pair,
+    wait_status,
+)
 
 pytestmark = [pytest.mark.hil, pytest.mark.timeout(120)]
 
@@ -47,14 +55,40 @@ def _is(cls: FaultClass) -> Callable[[RobotStatus], bool]:
     return lambda r: r.fault is not None and r.fault.fault_class is cls
 
 
-def test_a_weak_wheel_is_named_sized_and_compensated(moving: Rig) -> None:
-    fault = inject(moving, "F2", "wheel", "--gamma", "0.3", "--side", "left")
-    row = _row(moving, "F2", _is(FaultClass.WHEEL_LEFT), "F2 isolated as wheel_left")
-    row = _row(moving, "F2", lambda r: r.mode is Mode.COMPENSATED, "F2 compensated")
-    assert row.fault is not None and row.fault.gamma_left is not None
-    assert row.fault.gamma_left == pytest.approx(0.3, abs=0.03)
-    assert row.fault.gamma_right == pytest.approx(0.0, abs=0.03)
+@pytest.mark.parametrize(
+    ("robot", "side", "cls"),
+    [("F2", "left", FaultClass.WHEEL_LEFT), ("F4", "right", FaultClass.WHEEL_RIGHT)],
+    ids=["left", "right"],
+)
+def test_a_weak_wheel_is_named_sized_and_compensated(
+    moving: Rig, robot: str, side: str, cls: FaultClass
+) -> None:
+    fault = inject(moving, robot, "wheel", "--gamma", "0.3", "--side", side)
+    row = _row(moving, robot, _is(cls), f"{robot} isolated as {cls.value}")
+    row = _row(moving, robot, lambda r: r.mode is Mode.COMPENSATED, f"{robot} compensated")
+    assert row.fault is not None and row.fault.fault_class is cls
+    weak, strong = (
+        (row.fault.gamma_left, row.fault.gamma_right)
+        if side == "left"
+        else (row.fault.gamma_right, row.fault.gamma_left)
+    )
+    assert weak == pytest.approx(0.3, abs=0.03)
+    assert strong == pytest.approx(0.0, abs=0.03)
     assert row.gain == 1.0  # the command is inverted through the wheel, not the gain raised
+    _only(moving, robot, fault.start_t)
+    _clear(moving, robot)
+
+
+def test_a_loss_on_translation_is_named_sized_and_given_the_papers_gain(moving: Rig) -> None:
+    fault = inject(moving, "F2", "loe", "--gamma", "0.3")
+    row = _row(moving, "F2", _is(FaultClass.LOE), "F2 isolated as loe")
+    row = _row(moving, "F2", lambda r: r.mode is Mode.COMPENSATED, "F2 compensated")
+    assert row.fault is not None and row.fault.gamma_v is not None
+    assert row.fault.gamma_v == pytest.approx(0.3, abs=0.03)
+    # the paper's accommodation: the gain the table gives its tier for γ̂ (a follower's
+    # curve under the tracking law is flat at γ = 0.3, so that gain is x_nom: docs/CALIBRATION.md)
+    gain, _ = gains_cli(moving, row.gamma_est, tier=1)
+    assert row.gain == pytest.approx(gain, abs=1e-6)
     _only(moving, "F2", fault.start_t)
     _clear(moving, "F2")
 
@@ -114,3 +148,24 @@ def test_a_loss_on_rotation_is_named_when_the_formation_turns(moving: Rig) -> No
     assert row.fault is not None and row.fault.gamma_w is not None
     assert row.fault.gamma_w == pytest.approx(0.3, abs=0.03)
     _only(moving, "F1", fault.start_t)
+
+
+def test_a_stuck_drive_is_named_when_the_formation_changes_its_motion_and_fails(
+    moving: Rig,
+) -> None:
+    """Frozen while the formation cruises, F3 does what it is told until the formation slows
+    for a goal just ahead: then its twist does not follow. Named stuck, FAILED, not commanded."""
+    fault = inject(moving, "F3", "stuck")
+    leader = moving.observer.truths()["L"].pose
+    goal(moving, leader.x + 0.5, leader.y)  # the formation stops just ahead: every command moves
+    row = _row(moving, "F3", _is(FaultClass.STUCK), "F3 isolated as stuck")
+    _row(moving, "F3", lambda r: r.mode is Mode.FAILED, "F3 failed")
+    # stopped as fast as the wheels allow (0.25 s from cruise), and left so until a probe
+    row = _row(moving, "F3", lambda r: (r.v, r.w) == (0.0, 0.0), "F3 stopped")
+    assert row.mode is Mode.FAILED and row.gain == 0.0
+    _only(moving, "F3", fault.start_t)
+    proc = moving.plant_cli("fault", "clear", "--robot", "F3")
+    assert proc.returncode == 0, proc.stderr
+    proc = moving.controller_cli("reset", "--robot", "F3")  # the operator's way back
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    _row(moving, "F3", lambda r: r.fault is None and r.mode is Mode.NOMINAL, "F3 healthy")

@@ -63,6 +63,30 @@ def test_a_compensated_weak_wheel_leaves_no_bend_in_the_path() -> None:
     assert trial.error_end_m - trial.error_end_fault_free_m <= 0.05
 
 
+@pytest.mark.parametrize(
+    ("seed", "truth"), [(4, FaultClass.LOE), (302, FaultClass.WHEEL_RIGHT)], ids=["loe", "wheel"]
+)
+def test_an_outer_follower_with_a_large_loss_keeps_its_place_in_a_sustained_turn(
+    seed: int, truth: FaultClass
+) -> None:
+    """An outer follower (F3 at γ_v 0.49; F4 with γ_R 0.50) whose place moves faster than the
+    goal holder in a turn: a pace read off the straight-line speed fell 1.25 and 1.29 m behind;
+    the pace at the holder's curvature keeps it as close as the same trial without the fault."""
+    trial = run_trial(seed, truth, paired=True)
+    assert trial.isolated is truth and trial.size >= 0.49
+    assert trial.error_end_fault_free_m is not None
+    assert trial.error_end_m - trial.error_end_fault_free_m <= 0.05
+
+
+def test_a_frozen_turn_rate_under_a_drifting_command_is_no_loss_on_rotation() -> None:
+    """A drive frozen while its turn-rate command drifts 0.0025 rad/s a tick (seed 403, F3):
+    within stuck_min_change for 0.3 s, and read as a loss on rotation of 0.07 at first. A twist
+    that has not moved since before the onset is held `unknown` until the stuck test decides."""
+    trial = run_trial(403, FaultClass.STUCK, after_s=3.0)
+    assert trial.isolated is FaultClass.STUCK and trial.final is FaultClass.STUCK
+    assert trial.false_alarms == ()
+
+
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     st.lists(st.tuples(st.integers(0, 150), fault_specs(), st.sampled_from(ROBOTS)), max_size=4),
