@@ -49,6 +49,8 @@ def describe_fault(report: FaultReport | None) -> str:
         parts.append(f"σ {report.sigma_m * 1e3:.1f} mm")
     if report.drop_rate is not None:
         parts.append(f"{report.drop_rate:.0%} lost")
+    if report.recurrences:
+        parts.append(f"recurring ×{report.recurrences}")
     return " ".join(parts)
 
 

@@ -218,6 +218,18 @@ class CoreConfig:
         0.025, "—", "hysteresis: a fault clears when γ̂ stays below this (half the threshold)"
     )
     clear_ticks: int = _f(20, "ticks", "consecutive excited ticks below clear_threshold to clear")
+    recur_window_s: float = _f(
+        10.0,
+        "s",
+        "an actuator fault detected again within this long after it cleared recurs (an "
+        "intermittent fault): each recurrence in a row doubles the clear_ticks the next clear "
+        "needs, up to clear_ticks_max",
+    )
+    clear_ticks_max: int = _f(
+        400,
+        "ticks",
+        "the longest clean run a recurring fault needs to clear (4 s of excited ticks)",
+    )
     converge_ticks: int = _f(
         5, "ticks", "excited samples since onset before DETECTED may become COMPENSATED"
     )
@@ -479,6 +491,7 @@ class CoreConfig:
             "converge_se",
             "gamma_se_max",
             "regain_delta",
+            "recur_window_s",
             "gamma_fail",
             "stale_timeout_s",
             "waypoint_tol_m",
@@ -505,6 +518,7 @@ class CoreConfig:
             "detect_span_ticks",
             "noise_ticks",
             "clear_ticks",
+            "clear_ticks_max",
             "converge_ticks",
             "command_history",
             "fail_ticks",
@@ -526,6 +540,8 @@ class CoreConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise ConfigError(f"{name} must be an integer >= 0, got {value!r}")
+        if self.clear_ticks_max < self.clear_ticks:
+            raise ConfigError("clear_ticks_max must not be below clear_ticks")
         if self.window_ticks < 2:
             raise ConfigError(f"window_ticks must be >= 2, got {self.window_ticks}")
         if self.actuation_delay_s > self.period_s:

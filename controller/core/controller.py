@@ -25,9 +25,10 @@ from controller.core.gains import GainResolution
 from controller.core.kinematics import Pose2
 from controller.core.modes import Evidence
 from controller.core.placement import Placement
-from controller.core.policy import RESOLVED, ModePolicy, Robot
+from controller.core.policy import ModePolicy
 from controller.core.probe import Probe, ProbePhase
 from controller.core.promise import healthy_settling_s, promises
+from controller.core.robot import RESOLVED, Robot
 from controller.core.screen import Exclusion, nearest_neighbours
 from controller.core.settling import SettleTracker
 from controller.core.steering import Steering, clamp_t

@@ -170,8 +170,8 @@ def _faulty(m: Mode) -> tuple[Transition, ...]:
             Trigger.CLEAR,
             Mode.NOMINAL,
             lambda e: e.clearing,
-            "γ̂ and γ̂_ω < clear_threshold for clear_ticks excited ticks; sensor_bias: a step "
-            "cancelled the bias held",
+            "γ̂ and γ̂_ω < clear_threshold for clear_ticks excited ticks (doubled per recurrence); "
+            "sensor_bias: a step cancelled the bias held",
             *_CLEAR,
         ),
     ]

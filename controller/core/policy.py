@@ -9,70 +9,26 @@ poses or commands.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 from controller.core import reasons
 from controller.core.accommodate import INVERTED
-from controller.core.channel import Observation, RobotChannel
+from controller.core.channel import Observation
 from controller.core.classify import held
 from controller.core.config import CoreConfig
 from controller.core.formation import Formation
-from controller.core.gains import GainResolution, resolve_gain
-from controller.core.modes import Entry, Evidence, ModeMachine, Transition, decide
-from controller.core.probe import Probe
+from controller.core.gains import resolve_gain
+from controller.core.modes import Entry, Evidence, Transition, decide
+from controller.core.recurrence import Recurrence
+from controller.core.robot import RESOLVED, Robot
 from controller.core.sensor import is_bias
-from controller.core.settling import SettleTracker
 from controller.core.table import CoefficientTable
 from controller.core.tracking import Arrival
 from protocol.messages import Event, FaultClass, FaultReport, Mode, RobotState, Strategy, Trigger
 
-RESOLVED = (Mode.COMPENSATED, Mode.SATURATED)
 _ROTATING = (None, FaultClass.LOE_ROTATION, FaultClass.UNKNOWN)  # clear on both channels
-
-
-@dataclass(slots=True)
-class Robot:
-    """One robot: its evidence (channel), its mode, and what the controller does with it."""
-
-    id: str
-    ch: RobotChannel
-    probe: Probe
-    settle: SettleTracker
-    gain: float
-    machine: ModeMachine = field(default_factory=ModeMachine)
-    resolution: GainResolution | None = None
-    gamma_used: float = 0.0  # the γ̂ the gain in force was resolved for
-    error_m: float = 0.0
-    disturbed_t: float = 0.0  # plant time of the last disturbance (settling is measured from it)
-    announced: bool = False  # its settling since that disturbance has been reported
-    promised_s: float | None = None  # this tick's promise (controller.core.promise), if any
-    # Its nominal depth in the formation: a follower that re-references past a FAILED parent
-    # keeps its tier's curves, the slower ones (an upper bound).
-    tier: int = 0
-    fault: FaultReport | None = None  # the fault isolated (None: none declared)
-
-    @property
-    def mode(self) -> Mode:
-        return self.machine.mode
-
-    def disturb(self, t: float) -> None:
-        """A goal, mode or reference change at plant time `t`: settling is measured afresh."""
-        self.settle.reset()
-        self.disturbed_t = t
-        self.announced = False
-
-    @property
-    def loss(self) -> float:
-        """The loss of effectiveness being compensated (γ̂ when COMPENSATED or SATURATED);
-        0 when the command is inverted through the fault instead (controller.core.accommodate)."""
-        return self.ch.est.gamma if self.mode in RESOLVED and not self.inverted else 0.0
-
-    @property
-    def inverted(self) -> bool:
-        """Compensated by inverting the command through its fault (rotation loss, wheel)."""
-        return self.mode in RESOLVED and getattr(self.fault, "fault_class", None) in INVERTED
 
 
 class ModePolicy:
@@ -107,6 +63,7 @@ class ModePolicy:
         restart, a contact (a notice), a return from STALE, a frozen actuator, a sample."""
         mode = robot.mode
         if obs.arrival is Arrival.NEW_SESSION:
+            robot.recur = Recurrence()  # a new plant: nothing of the old one's faults recurs
             self.take(robot, Evidence(new_session=True), f"new plant session {state.session:#x}", t)
             return
         if obs.contact is not None:
@@ -178,6 +135,7 @@ class ModePolicy:
             return False
         tick = ch.rotation_onset_tick(onset) if rotation else ch.onset_tick(onset)
         why = reasons.detect(cfg, tick, fit, est.noise_floor_m, rotation=rotation)
+        robot.recur.detected(t, cfg.recur_window_s)
         self.take(robot, Evidence(detected=True), why, t, onset=onset, rotation=rotation)
         return True
 
@@ -206,8 +164,10 @@ class ModePolicy:
         if robot.mode in RESOLVED and robot.inverted != was:
             self.resolve(robot, t, "the fault's class changed its accommodation")
         converged = ch.count_runs(getattr(robot.fault, "fault_class", None) in _ROTATING)
+        # a fault that keeps coming back needs a longer clean run each time (recurrence)
+        clear_ticks = robot.recur.clear_ticks(cfg.clear_ticks, cfg.clear_ticks_max)
         evidence = Evidence(
-            failing=ch.fail_run >= cfg.fail_ticks, clearing=ch.clear_run >= cfg.clear_ticks
+            failing=ch.fail_run >= cfg.fail_ticks, clearing=ch.clear_run >= clear_ticks
         )
         gamma = ch.est.gamma
         if evidence.failing:
@@ -229,7 +189,11 @@ class ModePolicy:
                 self.resolve(robot, t, "γ̂ moved")
 
     def _isolate(self, robot: Robot) -> None:
-        robot.fault = held(robot.ch.isolate(), robot.fault)
+        report = held(robot.ch.isolate(), robot.fault)
+        recurrences = robot.recur.count or None
+        if report.recurrences != recurrences:
+            report = dataclasses.replace(report, recurrences=recurrences)
+        robot.fault = report
 
     def resolve(self, robot: Robot, t: float, why: str) -> None:
         cfg = self.config
@@ -277,6 +241,8 @@ class ModePolicy:
         self._enter(robot, row.entry, when, onset, rotation)
         self._emit(robot, row.trigger, before, row.target, reason, when)
         if row.target is Mode.NOMINAL:
+            if row.trigger is Trigger.CLEAR and not is_bias(robot.fault):
+                robot.recur.cleared(when)
             robot.fault = None  # its event said what was cleared
         robot.disturb(when)
         if Entry.RESOLVE_AGAIN in row.entry:

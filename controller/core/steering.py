@@ -17,9 +17,10 @@ from controller.core.config import CoreConfig, Law
 from controller.core.kinematics import Pose2
 from controller.core.pace import Demand, pace_mps
 from controller.core.placement import Placement
-from controller.core.policy import RESOLVED, ModePolicy, Robot
+from controller.core.policy import ModePolicy
 from controller.core.probe import ProbePhase
 from controller.core.pursuit import pursue, pursued_point
+from controller.core.robot import RESOLVED, Robot
 from controller.core.safety import SafetySettings, safe_commands
 from controller.core.shaper import CommandShaper
 from controller.core.tracking_law import reference_twist

@@ -42,6 +42,9 @@ class FaultReport:
     bias_theta_rad: float | None = None
     sigma_m: float | None = None  # sensor_noise: std dev of the measured position, m
     drop_rate: float | None = None  # link: fraction of states missing, [0, 1]
+    # an actuator fault detected again this many times in a row soon after it cleared
+    # (intermittent); nil when it has not recurred
+    recurrences: int | None = None
 
     def __post_init__(self) -> None:
         for name in ("gamma_v", "gamma_w", "gamma_left", "gamma_right", "drop_rate"):
@@ -51,3 +54,5 @@ class FaultReport:
         check.optional_finite("bias_y_m", self.bias_y_m, -1.0e3, 1.0e3)
         check.optional_finite("bias_theta_rad", self.bias_theta_rad, -7.0, 7.0)
         check.optional_finite("sigma_m", self.sigma_m, 0.0)
+        if self.recurrences is not None:
+            check.integer("recurrences", self.recurrences, 1, 10**6)

@@ -22,6 +22,7 @@ from protocol.messages import (
     GoalOp,
     GoalRequest,
     Mode,
+    Trigger,
     Waypoint,
 )
 from tests.strategies import fault_specs
@@ -150,3 +151,31 @@ def test_a_heading_that_turns_noisy_is_no_loss_on_rotation() -> None:
     scenario = Scenario(seed=3, duration_s=12.0, requests=((50, request),), faults=((700, noise),))
     run = run_closed_loop(scenario)
     assert not [e for e in run.events if e.to_mode is Mode.DETECTED]
+
+
+def test_an_intermittent_loss_is_held_compensated_and_clears_once_it_stops() -> None:
+    """A loss of 0.4 on for 1 s and off for 1 s (11 s in all): it used to be detected,
+    compensated and cleared every period, six times. A fault detected again soon after it
+    cleared recurs: the next clear needs a longer clean run, so the robot stays compensated
+    through the off phases, the report counts the recurrences, and it clears once the loss is
+    gone for good."""
+    request = GoalRequest(GoalOp.ROUTE, waypoints=route(np.random.default_rng(3)))
+    spec = FaultSpec(
+        "F2", FaultKind.INTERMITTENT, gamma=0.4, period_s=2.0, duty=0.5, duration_s=11.0
+    )
+    scenario = Scenario(seed=3, duration_s=25.0, requests=((50, request),), faults=((400, spec),))
+    recurring: list[float] = []
+
+    def observe(rec: TickRecord) -> None:
+        row = next(r for r in rec.output.robots if r.robot == "F2")
+        if row.fault is not None and row.fault.recurrences:
+            recurring.append(rec.t)
+
+    run = run_closed_loop(scenario, observe)
+    mine = [e for e in run.events if e.from_mode is not e.to_mode]
+    assert all(e.robot == "F2" for e in mine), mine
+    modes = [e.to_mode for e in mine]
+    assert modes == [Mode.DETECTED, Mode.COMPENSATED, Mode.NOMINAL] * 2, mine
+    assert recurring and recurring[0] < 8.5 and recurring[-1] < 17.0  # held, then gone
+    cleared = mine[-1]
+    assert cleared.trigger is Trigger.CLEAR and 15.0 < cleared.t < 15.0 + 4.0 + 1.0

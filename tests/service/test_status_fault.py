@@ -26,6 +26,8 @@ def test_each_class_prints_its_parameters() -> None:
     noise = FaultReport(FaultClass.SENSOR_NOISE, sigma_m=0.005)
     assert describe_fault(noise) == "sensor_noise σ 5.0 mm"
     assert describe_fault(FaultReport(FaultClass.LINK, drop_rate=0.35)) == "link 35% lost"
+    intermittent = FaultReport(FaultClass.LOE, gamma_v=0.4, recurrences=2)
+    assert describe_fault(intermittent) == "loe γv 0.40 recurring ×2"
 
 
 def test_the_status_table_has_a_fault_column() -> None:
