@@ -2,16 +2,17 @@
 
     .venv/bin/python -m bench.scale [--ticks 400]
 
-Formations are binary trees (robot i follows robot (i-1)//2 at (-1, ±1) m), driven in closed
-loop by a kinematic plant with noisy poses; only `Controller.step` is timed. Prints JSON with the
-median and p99 per size, the cost per robot, and whether 500 robots fit a 10 ms tick. Goals: cost
-grows no faster than linearly; 500 robots within 10 ms.
+Formations are binary trees (robot i follows robot (i-1)//2; the places a 1 m grid), driven in
+closed loop by a kinematic plant with noisy poses; only `Controller.step` is timed. Prints JSON
+with the median and p99 per size, the cost per robot, and whether 500 robots fit a 10 ms tick.
+Goals: cost grows no faster than linearly; 500 robots within 10 ms.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 
 import numpy as np
 
@@ -22,9 +23,18 @@ SIZES = (5, 50, 500)
 
 
 def tree(n: int) -> Formation:
+    """A binary tree of `n` robots (robot i follows robot (i-1)//2) whose places fill a square
+    grid 1 m apart behind the root: every place distinct, as a formation must be."""
+    side = math.ceil(math.sqrt(n))
+
+    def spot(i: int) -> tuple[float, float]:
+        return -float(i // side), float(i % side) - (side - 1) / 2.0
+
     nodes = [FormationNode("R0")]
     for i in range(1, n):
-        nodes.append(FormationNode(f"R{i}", f"R{(i - 1) // 2}", -1.0, 1.0 if i % 2 else -1.0))
+        parent = (i - 1) // 2
+        (x, y), (px, py) = spot(i), spot(parent)
+        nodes.append(FormationNode(f"R{i}", f"R{parent}", x - px, y - py))
     return Formation(tuple(nodes))
 
 
