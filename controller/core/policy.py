@@ -190,6 +190,7 @@ class ModePolicy:
 
     def _isolate(self, robot: Robot) -> None:
         report = held(robot.ch.isolate(), robot.fault)
+        robot.recur.named(report.fault_class)
         recurrences = robot.recur.count or None
         if report.recurrences != recurrences:
             report = dataclasses.replace(report, recurrences=recurrences)
@@ -242,7 +243,7 @@ class ModePolicy:
         self._emit(robot, row.trigger, before, row.target, reason, when)
         if row.target is Mode.NOMINAL:
             if row.trigger is Trigger.CLEAR and not is_bias(robot.fault):
-                robot.recur.cleared(when)
+                robot.recur.cleared(when, getattr(robot.fault, "fault_class", None))
             robot.fault = None  # its event said what was cleared
         robot.disturb(when)
         if Entry.RESOLVE_AGAIN in row.entry:
