@@ -15,15 +15,27 @@ q(k+1) = arc(q(k), v_k, w_k, T) holds exactly when it applies the same limits to
 and then every limit here is inactive (values within 1e-9 relative of a limit pass unchanged, so
 a controller that computes the same limit with other rounding never triggers a re-scaling).
 
+`DriveLimiters` runs steps 1-3 for every robot of a scene at once, on arrays indexed by robot
+(the simulator's path); `DriveLimiter` is the same for one robot, on floats (the ROS 2 bridge's).
+Both do the same IEEE operations in the same order on each robot's numbers: they agree bit for
+bit.
+
 This module does not know pymunk, Zenoh, the clock, random numbers or the fault book's
 scheduling: it receives the faults in effect and the time since each started.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+import numpy.typing as npt
+
 from plant.scene import RobotSpec
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
 
 # A limit is exceeded only beyond this relative margin (see the module docstring).
 LIMIT_REL_TOL = 1e-9
@@ -146,3 +158,76 @@ class DriveLimiter:
             limited = Motion(v, w)
         self.previous = limited
         return limited
+
+
+def _peak_array(
+    v_mps: FloatArray, w_radps: FloatArray, half_track_m: FloatArray, radius_m: FloatArray
+) -> FloatArray:
+    """`_excess`'s max(|w_R|, |w_L|) of every robot. (w * (L/2) is (w/2) * L: halving is
+    exact, so both round the same product.)"""
+    half = w_radps * half_track_m
+    return np.maximum(np.abs(v_mps + half), np.abs(v_mps - half)) / radius_m
+
+
+class DriveLimiters:
+    """Steps 1-3 for every robot at once (robot i's limits are `limits[i]`); keeps the previous
+    step's limited motion of each (initially at rest).
+
+    Limits rarely act (a controller that knows them stays within them): each stage tests all
+    robots at once and scales only when one of them exceeds its limit."""
+
+    __slots__ = (
+        "_radius_m", "_half_track_m", "_speed_cap", "_speed_bound", "_accel_step",
+        "_accel_bound", "_brake_step", "_brake_bound", "previous_v_mps", "previous_w_radps",
+    )  # fmt: skip
+
+    def __init__(self, limits: Sequence[DriveLimits], control_period_s: float) -> None:
+        def column(values: Sequence[float]) -> FloatArray:
+            return np.array(values, dtype=np.float64)
+
+        self._radius_m = column([lim.wheel_radius_m for lim in limits])
+        self._half_track_m = column([0.5 * lim.track_m for lim in limits])
+        # The bounds are `_excess`'s `cap * (1 + LIMIT_REL_TOL)`, the steps `DriveLimiter`'s.
+        self._speed_cap = column([lim.wheel_speed_limit_radps for lim in limits])
+        self._accel_step = column(
+            [lim.wheel_accel_limit_radps2 * control_period_s for lim in limits]
+        )
+        self._brake_step = column(
+            [lim.brake_accel_limit_radps2 * control_period_s for lim in limits]
+        )
+        margin = 1.0 + LIMIT_REL_TOL
+        self._speed_bound = self._speed_cap * margin
+        self._accel_bound = self._accel_step * margin
+        self._brake_bound = self._brake_step * margin
+        self.previous_v_mps = np.zeros(len(limits))
+        self.previous_w_radps = np.zeros(len(limits))
+
+    def limit(
+        self, v_mps: FloatArray, w_radps: FloatArray, braking: BoolArray | None
+    ) -> tuple[FloatArray, FloatArray]:
+        """The motion each drive can deliver this step toward its target (before any fault);
+        `braking[i]`: robot i brakes on a command timeout (its brake limit applies); None:
+        no robot brakes."""
+        half_track, radius = self._half_track_m, self._radius_m
+        v, w = v_mps, w_radps
+        peak = _peak_array(v, w, half_track, radius)
+        over = peak > self._speed_bound
+        if over.any():
+            scale = np.divide(self._speed_cap, peak, out=np.ones_like(peak), where=over)
+            v = np.where(over, v * scale, v)
+            w = np.where(over, w * scale, w)
+        previous_v, previous_w = self.previous_v_mps, self.previous_w_radps
+        dv, dw = v - previous_v, w - previous_w
+        if braking is None:
+            step, bound = self._accel_step, self._accel_bound
+        else:
+            step = np.where(braking, self._brake_step, self._accel_step)
+            bound = np.where(braking, self._brake_bound, self._accel_bound)
+        peak = _peak_array(dv, dw, half_track, radius)
+        over = peak > bound
+        if over.any():
+            scale = np.divide(step, peak, out=np.ones_like(peak), where=over)
+            v = np.where(over, previous_v + dv * scale, v)
+            w = np.where(over, previous_w + dw * scale, w)
+        self.previous_v_mps, self.previous_w_radps = v, w
+        return v, w

@@ -85,6 +85,12 @@ class FaultedDrive:
         self._last_input: dict[int, Motion] = {}
         self._frozen: dict[int, Motion] = {}
 
+    @property
+    def remembers(self) -> bool:
+        """Whether a stuck fault's memory is held (the drive must see every step until it is
+        dropped, even a step without faults)."""
+        return bool(self._last_input)
+
     def apply(self, limited: Motion, faults: Sequence[HeldFault], tick: int) -> Motion:
         """The motion delivered on step `tick` -> `tick`+1 under `faults` (in the order set)."""
         if not faults and not self._last_input:

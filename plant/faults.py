@@ -72,6 +72,8 @@ class FaultBook:
         self._next_id = 1
         self._held: dict[int, HeldFault] = {}
         self._by_robot: dict[str, tuple[HeldFault, ...]] = {r: () for r in self._robots}
+        self._order = {r: i for i, r in enumerate(self._robots)}
+        self._faulted: tuple[int, ...] = ()
 
     def __len__(self) -> int:
         return len(self._held)
@@ -145,6 +147,11 @@ class FaultBook:
         """The faults of `robot` (scheduled or in effect), in the order they were set."""
         return self._by_robot[robot]
 
+    def faulted(self) -> tuple[int, ...]:
+        """The positions (in the robots' order this book was made with) of the robots that hold
+        any fault, ascending: the only robots whose motion or measurement a fault can touch."""
+        return self._faulted
+
     def expire(self, tick: int) -> tuple[ActiveFault, ...]:
         """Remove the faults that act on no step from `tick` on; return them."""
         if not self._held:
@@ -163,3 +170,4 @@ class FaultBook:
     def _reindex(self, robot: str) -> None:
         # Kept per robot so that the simulator's inner loop reads one tuple per robot and step.
         self._by_robot[robot] = tuple(h for h in self._held.values() if h.spec.robot == robot)
+        self._faulted = tuple(sorted(self._order[r] for r, held in self._by_robot.items() if held))

@@ -22,6 +22,11 @@ Refusals are counted in `rejected` and their reason returned. A robot brakes to 
 brake limit) on every step that starts more than `cmd_timeout_s` after its newest command
 arrived, or before any command; its states then carry `cmd_timeout` and `cmd_seq = -1`.
 
+The numbers of every robot are kept as arrays indexed by robot in scene order (structure of
+arrays): the limits of the drive (plant.actuator.DriveLimiters) and the world's physics run for
+all robots at once. Faults touch few robots: only the robots holding a fault take the per-robot
+fault models (plant.fault_models), in scene order, so that the draws keep their order.
+
 This module does not know Zenoh, encoding, the wall clock or the command line.
 """
 
@@ -31,11 +36,11 @@ import math
 
 import numpy as np
 
-from plant.actuator import STOP, DriveLimiter, DriveLimits, Motion
+from plant.actuator import DriveLimiters, DriveLimits, Motion
 from plant.fault_models import FaultedDrive, measure
 from plant.faults import FaultBook
 from plant.scene import Scene, place_robots
-from plant.world import World
+from plant.world import FloatArray, World
 from protocol.compiled import constructor
 from protocol.errors import ConfigError, RejectReason
 from protocol.messages import (
@@ -51,6 +56,9 @@ from protocol.messages import (
 from protocol.receive import Held, RejectCounters, StreamGate
 
 _TIMEOUT_EPS_S = 1e-9
+CMD_TIMEOUT = int(StateFlag.CMD_TIMEOUT)
+# The tick of "no command yet": so far back that every timeout has passed (and int64 holds it).
+_NEVER = -(2**60)
 # `RobotState(...)` and friends without the frozen __init__'s setattr per field, validation
 # included: the plant builds one state per robot per tick (protocol.compiled).
 _state = constructor(RobotState)
@@ -103,23 +111,29 @@ class Simulator:
         self.world = World(scene.robots, poses, physics_dt_s=self.physics_dt_s, substeps=substeps)
         self.faults = FaultBook(self.robots, control_period_s)
         limits = [DriveLimits.of(spec) for spec in scene.robots]
-        self._limiters = [DriveLimiter(lim, control_period_s) for lim in limits]
+        self._limiters = DriveLimiters(limits, control_period_s)
         self._drives = [FaultedDrive(lim, control_period_s) for lim in limits]
+        self._remembering: set[int] = set()  # robots whose drive keeps a stuck fault's memory
         n = len(self.robots)
-        self._cmd: list[Command | None] = [None] * n
-        self._target: list[Motion] = [STOP] * n  # the newest command's twist, as a Motion
-        self._cmd_tick = [0] * n
+        # The newest accepted command of each robot: its twist, seq and the tick it came at.
+        self._target_v = [0.0] * n
+        self._target_w = [0.0] * n
+        self._cmd_seq = [-1] * n
+        self._cmd_tick = [_NEVER] * n
         self.rejected = RejectCounters()  # commands refused by `command`, by reason
         self._gate = StreamGate(self.rejected)
-        self._in_effect = [-1] * n  # cmd_seq of the step that just ended
-        self._flags = [int(StateFlag.CMD_TIMEOUT)] * n  # no command yet
-        self._seq = [-1] * n
-        self._motions: tuple[Motion, ...] = (STOP,) * n
+        self._in_effect: list[int] = [-1] * n  # cmd_seq of the step that just ended
+        self._flags: list[int] = [CMD_TIMEOUT] * n  # no command yet
+        self._seq = -1  # every robot's state seq: one state per robot and tick
+        self._delivered_v: FloatArray = np.zeros(n)  # the motion delivered on the last step
+        self._delivered_w: FloatArray = np.zeros(n)
+        self._motions: tuple[Motion, ...] | None = None
         self.tick = 0
-        self._measured: list[tuple[float, float, float, bool]] = []
+        self._measured: list[tuple[float, float, float]] = []
+        self._dropped: frozenset[int] = frozenset()
         self._states: tuple[RobotState, ...] | None = None
         self._truths: tuple[RobotTruth, ...] | None = None
-        self._twists: list[Twist | None] = []
+        self._twists: list[Twist] | None = None
         self._measure()
 
     @property
@@ -144,8 +158,9 @@ class Simulator:
         verdict = self._gate.admit(cmd.robot, cmd.session, cmd.seq, self.t)
         if verdict is not None:
             return verdict
-        self._cmd[i] = cmd
-        self._target[i] = Motion(cmd.twist.v, cmd.twist.w)
+        self._target_v[i] = cmd.twist.v
+        self._target_w[i] = cmd.twist.w
+        self._cmd_seq[i] = cmd.seq
         self._cmd_tick[i] = self.tick
         return None
 
@@ -178,109 +193,128 @@ class Simulator:
     def step(self) -> None:
         """Advance one control period: tick k -> k+1."""
         k = self.tick
-        period = self.control_period_s
         timeout = self.cmd_timeout_s + _TIMEOUT_EPS_S
-        held = self.faults.held
-        cmds, cmd_ticks, targets = self._cmd, self._cmd_tick, self._target
-        in_effect, flags = self._in_effect, self._flags
-        timed_out = int(StateFlag.CMD_TIMEOUT)
-        motions: list[Motion] = []
-        for i, (robot, limiter, drive) in enumerate(
-            zip(self.robots, self._limiters, self._drives, strict=True)
-        ):
-            cmd = cmds[i]
-            if cmd is None or (k - cmd_ticks[i]) * period > timeout:
-                limited = limiter.limit(STOP, braking=True)
-                in_effect[i] = -1
-                flags[i] = timed_out
-            else:
-                limited = limiter.limit(targets[i], braking=False)
-                in_effect[i] = cmd.seq
-                flags[i] = 0
-            motions.append(drive.apply(limited, held(robot), k))
-        self._motions = tuple(motions)
-        self.world.advance(motions)
+        # Braking: no command yet (its tick is far in the past), or the newest is too old; a
+        # braking robot's target is (0, 0).
+        braking = (k - np.array(self._cmd_tick)) * self.control_period_s > timeout
+        if braking.any():
+            v, w = self._limiters.limit(
+                np.where(braking, 0.0, self._target_v),
+                np.where(braking, 0.0, self._target_w),
+                braking,
+            )
+            stale = braking.tolist()
+            self._in_effect = [-1 if b else s for b, s in zip(stale, self._cmd_seq, strict=True)]
+            self._flags = [CMD_TIMEOUT if b else 0 for b in stale]
+        else:
+            v, w = self._limiters.limit(np.array(self._target_v), np.array(self._target_w), None)
+            self._in_effect = self._cmd_seq.copy()
+            self._flags = [0] * len(self.robots)
+        faulted = self.faults.faulted()
+        if faulted or self._remembering:
+            v, w = self._apply_faults(v, w, faulted, k)
+        self._delivered_v, self._delivered_w = v, w
+        self._motions = None
+        self.world.advance(v, w)
         self.tick = k + 1
         self._measure()
         self.faults.expire(self.tick)
 
+    def _apply_faults(
+        self, v: FloatArray, w: FloatArray, faulted: tuple[int, ...], k: int
+    ) -> tuple[FloatArray, FloatArray]:
+        """The limited motions `v`, `w` with each robot's actuator faults applied (per robot:
+        few robots hold faults, and a fault's formulas depend on its kind and order)."""
+        robots = sorted({*faulted, *self._remembering}) if self._remembering else faulted
+        v, w = v.copy(), w.copy()
+        held = self.faults.held
+        for i in robots:
+            drive = self._drives[i]
+            # The drive's own memory of what it delivered is stale when it sat out a step.
+            drive.delivered = Motion(float(self._delivered_v[i]), float(self._delivered_w[i]))
+            motion = drive.apply(Motion(float(v[i]), float(w[i])), held(self.robots[i]), k)
+            v[i], w[i] = motion.v_mps, motion.w_radps
+            if drive.remembers:
+                self._remembering.add(i)
+            else:
+                self._remembering.discard(i)
+        return v, w
+
     def _measure(self) -> None:
         """Measure every robot at the current tick (this is where measurement draws happen)."""
         k = self.tick
-        rng = self._rng
-        held = self.faults.held
-        measured: list[tuple[float, float, float, bool]] = []
-        seqs = self._seq
-        for i, (robot, (x, y, theta)) in enumerate(
-            zip(self.robots, self.world.poses(), strict=True)
-        ):
-            seqs[i] += 1
-            faults = held(robot)
-            if faults:
-                m = measure(x, y, theta, faults, k, rng)
-                measured.append((m.x_m, m.y_m, m.theta_rad, m.dropped))
-            else:
-                measured.append((x, y, theta, False))
-        self._measured = measured
+        self._seq += 1
+        poses = self.world.poses()
+        faulted = self.faults.faulted()
+        dropped: set[int] = set()
+        if faulted:
+            poses = list(poses)
+            held, rng = self.faults.held, self._rng
+            for i in faulted:  # scene order: the draws' order
+                m = measure(*poses[i], held(self.robots[i]), k, rng)
+                poses[i] = (m.x_m, m.y_m, m.theta_rad)
+                if m.dropped:
+                    dropped.add(i)
+        self._measured = poses
+        self._dropped = frozenset(dropped)
         self._states = None
         self._truths = None
-        self._twists = [None] * len(self.robots)
+        self._twists = None
 
     # ---- outputs --------------------------------------------------------------------------
 
-    def _twist(self, i: int) -> Twist:
-        """Robot i's measured velocity this tick (shared by its state and its truth)."""
-        twist = self._twists[i]
-        if twist is None:
-            twist = self._twists[i] = _twist(*self.world.velocity(i))
-        return twist
+    def _twist_list(self) -> list[Twist]:
+        """Every robot's measured velocity this tick (shared by its state and its truth)."""
+        if self._twists is None:
+            world = self.world
+            self._twists = [
+                _twist(v, w)
+                for v, w in zip(world.v_mps().tolist(), world.w_radps.tolist(), strict=True)
+            ]
+        return self._twists
 
     def states(self) -> tuple[RobotState, ...]:
         """The measured states of the current tick, in scene order, dropped ones omitted."""
         if self._states is None:
-            t, tick, session = self.t, self.tick, self.session
-            seqs, in_effect, flags, twist = self._seq, self._in_effect, self._flags, self._twist
-            out = []
-            for i, robot in enumerate(self.robots):
-                x, y, theta, dropped = self._measured[i]
-                if dropped:
-                    continue
-                out.append(
-                    _state(
-                        robot,
-                        session,
-                        seqs[i],
-                        tick,
-                        t,
-                        _pose(x, y, theta),
-                        twist(i),
-                        in_effect[i],
-                        flags[i],
+            t, tick, session, seq = self.t, self.tick, self.session, self._seq
+            dropped = self._dropped
+            self._states = tuple(
+                [
+                    _state(robot, session, seq, tick, t, _pose(*pose), twist, cmd_seq, flags)
+                    for i, (robot, pose, twist, cmd_seq, flags) in enumerate(
+                        zip(
+                            self.robots,
+                            self._measured,
+                            self._twist_list(),
+                            self._in_effect,
+                            self._flags,
+                            strict=True,
+                        )
                     )
-                )
-            self._states = tuple(out)
+                    if i not in dropped
+                ]
+            )
         return self._states
 
     def truths(self) -> tuple[RobotTruth, ...]:
         """The true poses and velocities of the current tick, in scene order."""
         if self._truths is None:
-            t = self.t
-            out = []
-            for i, robot in enumerate(self.robots):
-                body = self.world.state(i)
-                out.append(
-                    _truth(
-                        robot,
-                        self.session,
-                        self.tick,
-                        t,
-                        _pose(body.x_m, body.y_m, body.theta_rad),
-                        self._twist(i),
+            t, tick, session = self.t, self.tick, self.session
+            self._truths = tuple(
+                [
+                    _truth(robot, session, tick, t, _pose(*pose), twist)
+                    for robot, pose, twist in zip(
+                        self.robots, self.world.poses(), self._twist_list(), strict=True
                     )
-                )
-            self._truths = tuple(out)
+                ]
+            )
         return self._truths
 
     def motions(self) -> tuple[Motion, ...]:
         """The motion each robot delivered during the last step (limits and faults applied)."""
+        if self._motions is None:
+            self._motions = tuple(
+                Motion(v, w)
+                for v, w in zip(self._delivered_v.tolist(), self._delivered_w.tolist(), strict=True)
+            )
         return self._motions

@@ -21,6 +21,14 @@ the unicycle model, q(k+1) = arc(q(k), v, w, T) (docs/PLANT.md, "Kinematic fidel
 Within a period the body thus translates along the chord of its arc while it turns; at every
 control step boundary its pose is that of the arc, to float round-off.
 
+Every robot's numbers live in arrays indexed by robot in scene order (structure of arrays):
+`advance` takes the delivered (v, w) of all robots as two arrays, and the poses and velocities
+after it are arrays too. Chipmunk reads and writes every body's velocity in one call per
+direction (pymunk's batch iterators, `_Records`), so the Python work per control period does not
+grow with the number of robots but for numpy's element loops. Each element goes through the
+same IEEE operations, in the same order, as the per-robot formulas it replaced: the results are
+bit for bit the same.
+
 This module does not know commands, faults, limits, random numbers, Zenoh or the clock.
 """
 
@@ -30,17 +38,25 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+import numpy.typing as npt
 import pymunk
+import pymunk.batch
 from pymunk import _chipmunk as pymunk_chipmunk
 
-from plant.actuator import Motion
 from plant.scene import InitialPose, RobotSpec
+
+FloatArray = npt.NDArray[np.float64]
 
 # The inner loop talks to Chipmunk through pymunk's own cffi bindings: pymunk's properties wrap
 # each C call in Python (a Vec2d per read, an assert per write, a typing __setattr__), which cost
 # more than the physics for a handful of robots. Same C functions, same arguments, same order:
 # the results are bit for bit those of the properties. See `World.advance` for `cpSpaceStep`.
 _cp = pymunk_chipmunk.lib
+_ffi = pymunk_chipmunk.ffi
+_Fields = pymunk.batch.BodyFields
+_KINEMATICS = _Fields.ANGLE | _Fields.POSITION | _Fields.VELOCITY | _Fields.ANGULAR_VELOCITY
+_VELOCITIES = _Fields.VELOCITY | _Fields.ANGULAR_VELOCITY
 
 COLLISION_SLOP_M = 1e-3  # Chipmunk's default (0.1) is tuned for pixels, not metres
 SOLVER_ITERATIONS = 10
@@ -49,6 +65,64 @@ SOLVER_ITERATIONS = 10
 def sinc(x: float) -> float:
     """sin(x)/x, with sinc(0) = 1."""
     return math.sin(x) / x if x != 0.0 else 1.0
+
+
+def sinc_array(x: FloatArray) -> FloatArray:
+    """`sinc` of every element (the same division, element by element)."""
+    return np.divide(np.sin(x), x, out=np.ones_like(x), where=x != 0.0)
+
+
+def _selector(rows: list[int]) -> slice | npt.NDArray[np.intp]:
+    """The rows as a slice when evenly spaced (a view, and cheaper), else as an index array."""
+    step = rows[1] - rows[0] if len(rows) > 1 else 1
+    if step > 0 and rows == list(range(rows[0], rows[0] + step * len(rows), step)):
+        return slice(rows[0], rows[0] + step * len(rows), step)
+    return np.array(rows, dtype=np.intp)
+
+
+class _Records:
+    """One float record per body of a space, in Chipmunk's own body order, that Chipmunk's batch
+    iterators (pymunk's `pmSpaceBody{Get,Set}IteratorFuncBatched`) fill or read in place.
+
+    pymunk.batch's functions build their C arguments on every call and hand back a fresh buffer;
+    here the arguments are built once, over a numpy array that the C side writes into: one C
+    call per read or write of every body. The C array has slack beyond the records so that its
+    push never grows it (a grown array would be reallocated by C, away from numpy's memory).
+    """
+
+    _SLACK = 8
+
+    def __init__(self, fields: pymunk.batch.BodyFields, bodies: int) -> None:
+        layout = pymunk.batch.get_body_layout(fields)
+        self.columns = {field: offset for field, (offset, _) in layout.fields.items()}
+        stride = layout.float_stride
+        self.count = bodies * stride
+        self._flat = np.zeros(self.count + self._SLACK)
+        self.rows: FloatArray = self._flat[: self.count].reshape(bodies, stride)
+        self._c_floats = _ffi.from_buffer("cpFloat[]", self._flat)  # keeps the export alive
+        self._array = _ffi.new("pmFloatArray *")
+        self._array.arr = self._c_floats
+        self._array.max = len(self._flat)
+        self._ints = _ffi.new("pmIntArray *")  # unused: no BODY_ID among the fields
+        self._data = _ffi.new("pmBatchedData *")
+        self._data.fields = fields.value
+        self._data.floatArray = self._array
+        self._data.intArray = self._ints
+        self._get = _ffi.addressof(_cp, "pmSpaceBodyGetIteratorFuncBatched")
+        self._set = _ffi.addressof(_cp, "pmSpaceBodySetIteratorFuncBatched")
+
+    def read(self, space: object) -> FloatArray:
+        """Every body's fields into `rows` (and return them)."""
+        self._array.num = 0
+        _cp.cpSpaceEachBody(space, self._get, self._data)
+        if self._array.num != self.count:  # pragma: no cover - bodies added behind our back
+            raise RuntimeError("the space's bodies changed under the world")
+        return self.rows
+
+    def write(self, space: object) -> None:
+        """Every body's fields from `rows` (the setter reads the records from the start)."""
+        self._array.num = 0
+        _cp.cpSpaceEachBody(space, self._set, self._data)
 
 
 @dataclass(frozen=True, slots=True)
@@ -99,7 +173,12 @@ class RobotParts:
 
 
 class World:
-    """A pymunk space with the robots of a scene, advanced one control period at a time."""
+    """A pymunk space with the robots of a scene, advanced one control period at a time.
+
+    After construction and after every `advance`, `x_m`, `y_m`, `theta_rad` (true poses) and
+    `vx_mps`, `vy_mps`, `w_radps` (world-frame velocities) are float arrays indexed by robot in
+    scene order; `v_mps()` is the forward speed of each.
+    """
 
     def __init__(
         self,
@@ -124,15 +203,43 @@ class World:
         # Added in scene order, each robot's objects in a fixed order: reproducible bit for bit.
         for spec, pose in zip(specs, poses, strict=True):
             self._parts.append(self._add_robot(spec, pose))
-        self._bodies = [p.body for p in self._parts]
-        self._controls = [p.control for p in self._parts]
-        # Chipmunk handles (cpBody*, cpSpace*) of the same objects, for the inner loop.
-        self._body_ptrs = [b._body for b in self._bodies]
-        self._control_ptrs = [c._body for c in self._controls]
         self._space_ptr = space._space
-        self._kin: list[tuple[float, float, float, float, float, float]] = []
-        self._states: list[BodyState | None] = []
+        self._half_period_s = 0.5 * self.period_s
+        bodies = list(space.bodies)
+        # Where each robot's chassis and control body sit in Chipmunk's body order (the order
+        # the batch iterators visit them in; bodies are added here only, never removed).
+        row = {body: i for i, body in enumerate(bodies)}
+        self._body_rows = _selector([row[p.body] for p in self._parts])
+        self._control_rows = _selector([row[p.control] for p in self._parts])
+        self._kinematics = _Records(_KINEMATICS, len(bodies))  # at the end of a period
+        self._midway = _Records(_KINEMATICS, len(bodies))  # before its last physics step
+        self._velocities = _Records(_VELOCITIES, len(bodies))  # what the controls are set from
+        cols = self._kinematics.columns
+        self._theta_col = cols[_Fields.ANGLE]
+        self._x_col = cols[_Fields.POSITION]
+        self._vx_col = cols[_Fields.VELOCITY]
+        self._w_col = cols[_Fields.ANGULAR_VELOCITY]
+        cols = self._velocities.columns
+        self._set_vx_col, self._set_w_col = cols[_Fields.VELOCITY], cols[_Fields.ANGULAR_VELOCITY]
         self._read()
+        self._check_layout(bodies)
+
+    def _check_layout(self, bodies: Sequence[pymunk.Body]) -> None:
+        """The batch records say what pymunk's properties say (a guard against a pymunk whose
+        batch layout or body order differs from the one this module was written against)."""
+        rows = self._kinematics.rows
+        for i, body in enumerate(bodies):
+            want = (body.angle, *body.position, *body.velocity, body.angular_velocity)
+            got = (
+                rows[i, self._theta_col],
+                rows[i, self._x_col],
+                rows[i, self._x_col + 1],
+                rows[i, self._vx_col],
+                rows[i, self._vx_col + 1],
+                rows[i, self._w_col],
+            )
+            if tuple(map(float, got)) != want:  # pragma: no cover - another pymunk
+                raise RuntimeError("pymunk's batch records do not match its bodies")
 
     def _add_robot(self, spec: RobotSpec, pose: InitialPose) -> RobotParts:
         size = (spec.length_m, spec.width_m)
@@ -158,18 +265,32 @@ class World:
         return self._parts[index]
 
     def _read(self) -> None:
-        get_position, get_velocity = _cp.cpBodyGetPosition, _cp.cpBodyGetVelocity
-        get_angle, get_angular_velocity = _cp.cpBodyGetAngle, _cp.cpBodyGetAngularVelocity
-        kin = []
-        for body in self._body_ptrs:
-            p = get_position(body)
-            u = get_velocity(body)
-            kin.append((p.x, p.y, get_angle(body), u.x, u.y, get_angular_velocity(body)))
-        self._kin = kin
-        self._states = [None] * len(kin)
+        # A copy: the records are overwritten by the next period's reads.
+        rows = self._kinematics.read(self._space_ptr)[self._body_rows].copy()
+        self.theta_rad: FloatArray = rows[:, self._theta_col]
+        self.x_m: FloatArray = rows[:, self._x_col]
+        self.y_m: FloatArray = rows[:, self._x_col + 1]
+        self.vx_mps: FloatArray = rows[:, self._vx_col]
+        self.vy_mps: FloatArray = rows[:, self._vx_col + 1]
+        self.w_radps: FloatArray = rows[:, self._w_col]
+        self._v: FloatArray | None = None
+        self._poses: list[tuple[float, float, float]] | None = None
 
-    def advance(self, motions: Sequence[Motion]) -> None:
-        """Run one control period with robot i delivering `motions[i]` throughout.
+    def _drive_controls(self, vx: FloatArray, vy: FloatArray, w: FloatArray) -> None:
+        """Set every control body's velocity (robot i's to vx[i], vy[i], w[i]), in one C call.
+
+        The setter visits every body of the space: the chassis' rows carry the velocities they
+        have (read just before), so that only the control bodies change."""
+        records = self._velocities
+        rows = records.read(self._space_ptr)
+        controls, col = self._control_rows, self._set_vx_col
+        rows[controls, col] = vx
+        rows[controls, col + 1] = vy
+        rows[controls, self._set_w_col] = w
+        records.write(self._space_ptr)
+
+    def advance(self, v_mps: FloatArray, w_radps: FloatArray) -> None:
+        """Run one control period with robot i delivering (v_mps[i], w_radps[i]) throughout.
 
         The first physics step goes through `pymunk.Space.step`, which also settles what Python
         changed in the space since the last one (bodies added, queued removals, callbacks); the
@@ -181,65 +302,50 @@ class World:
         dt = self.physics_dt_s
         period = self.period_s
         rest = 1.0 / ((self.substeps - 1) * dt)
-        cos, sin = math.cos, math.sin
-        set_velocity, set_angular_velocity = _cp.cpBodySetVelocity, _cp.cpBodySetAngularVelocity
-        halves: list[float] = []
-        speeds: list[float] = []
-        for control, motion, (_, _, th0, ux0, uy0, w0) in zip(
-            self._control_ptrs, motions, self._kin, strict=True
-        ):
-            w = motion.w_radps
-            half = 0.5 * w * period
-            speed = motion.v_mps * sinc(half)  # chord length / period
-            chord = speed * period
-            set_velocity(
-                control,
-                (
-                    (chord * cos(th0 + half) - ux0 * dt) * rest,
-                    (chord * sin(th0 + half) - uy0 * dt) * rest,
-                ),
-            )
-            set_angular_velocity(control, (w * period - w0 * dt) * rest)
-            halves.append(half)
-            speeds.append(speed)
+        # w * (T/2) is (w/2) * T: halving is exact, so both round the same product.
+        half = w_radps * self._half_period_s
+        speed = v_mps * sinc_array(half)  # chord length / period
+        chord = speed * period
+        toward = self.theta_rad + half
+        self._drive_controls(
+            (chord * np.cos(toward) - self.vx_mps * dt) * rest,
+            (chord * np.sin(toward) - self.vy_mps * dt) * rest,
+            (w_radps * period - self.w_radps * dt) * rest,
+        )
         self.space.step(dt)
         space, space_step = self._space_ptr, _cp.cpSpaceStep
         for _ in range(self.substeps - 2):
             space_step(space, dt)
-        get_angle, get_angular_velocity = _cp.cpBodyGetAngle, _cp.cpBodyGetAngularVelocity
-        for body, control, motion, half, speed in zip(
-            self._body_ptrs, self._control_ptrs, motions, halves, speeds, strict=True
-        ):
-            heading = get_angle(body) + get_angular_velocity(body) * dt + half
-            set_velocity(control, (speed * cos(heading), speed * sin(heading)))
-            set_angular_velocity(control, motion.w_radps)
+        rows = self._midway.read(space)
+        bodies = self._body_rows
+        heading = rows[bodies, self._theta_col] + rows[bodies, self._w_col] * dt + half
+        self._drive_controls(speed * np.cos(heading), speed * np.sin(heading), w_radps)
         space_step(space, dt)
         self._read()
 
+    def v_mps(self) -> FloatArray:
+        """Every chassis' forward speed now: the velocity's component along the chord direction
+        of the current turn (heading + w T / 2), divided by the chord factor sinc(w T / 2); in
+        free motion it is exactly the delivered v."""
+        if self._v is None:
+            half = self.w_radps * self._half_period_s
+            heading = self.theta_rad + half
+            along = self.vx_mps * np.cos(heading) + self.vy_mps * np.sin(heading)
+            self._v = along / sinc_array(half)
+        return self._v
+
     def state(self, index: int) -> BodyState:
-        """The chassis' pose and velocity now (at the end of the last control period).
-
-        The forward speed is the velocity's component along the chord direction of the current
-        turn (heading + w T / 2), divided by the chord factor sinc(w T / 2): in free motion it
-        is exactly the delivered v.
-        """
-        cached = self._states[index]
-        if cached is None:
-            x, y, theta, _, _, w = self._kin[index]
-            cached = self._states[index] = BodyState(x, y, theta, self.velocity(index)[0], w)
-        return cached
-
-    def velocity(self, index: int) -> tuple[float, float]:
-        """(v, w) of `state(index)`, without building the state (once per robot and tick)."""
-        _, _, theta, ux, uy, w = self._kin[index]
-        half = 0.5 * w * self.period_s
-        heading = theta + half
-        return (ux * math.cos(heading) + uy * math.sin(heading)) / sinc(half), w
+        """The chassis' pose and velocity now (at the end of the last control period)."""
+        x, y, theta = self.pose(index)
+        return BodyState(x, y, theta, float(self.v_mps()[index]), float(self.w_radps[index]))
 
     def poses(self) -> list[tuple[float, float, float]]:
-        """Every chassis' pose now, in scene order."""
-        return [(x, y, theta) for x, y, theta, _, _, _ in self._kin]
+        """Every chassis' pose now, in scene order, as Python floats."""
+        if self._poses is None:
+            self._poses = list(
+                zip(self.x_m.tolist(), self.y_m.tolist(), self.theta_rad.tolist(), strict=True)
+            )
+        return self._poses
 
     def pose(self, index: int) -> tuple[float, float, float]:
-        x, y, theta, _, _, _ = self._kin[index]
-        return x, y, theta
+        return self.poses()[index]
