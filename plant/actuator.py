@@ -35,7 +35,6 @@ import numpy.typing as npt
 from plant.scene import RobotSpec
 
 FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
 
 # A limit is exceeded only beyond this relative margin (see the module docstring).
 LIMIT_REL_TOL = 1e-9
@@ -173,15 +172,26 @@ class DriveLimiters:
     """Steps 1-3 for every robot at once (robot i's limits are `limits[i]`); keeps the previous
     step's limited motion of each (initially at rest).
 
-    Limits rarely act (a controller that knows them stays within them): each stage tests all
-    robots at once and scales only when one of them exceeds its limit."""
+    From `batch_min` robots on, numpy over arrays indexed by robot: limits rarely act (a
+    controller that knows them stays within them), so each stage tests all robots at once and
+    scales only when one of them exceeds its limit. Below, one `DriveLimiter` per robot on
+    floats, cheaper than numpy's fixed cost per call for a few robots. Same bits either way."""
 
     __slots__ = (
         "_radius_m", "_half_track_m", "_speed_cap", "_speed_bound", "_accel_step",
         "_accel_bound", "_brake_step", "_brake_bound", "previous_v_mps", "previous_w_radps",
+        "_each",
     )  # fmt: skip
 
-    def __init__(self, limits: Sequence[DriveLimits], control_period_s: float) -> None:
+    def __init__(
+        self, limits: Sequence[DriveLimits], control_period_s: float, batch_min: int
+    ) -> None:
+        self._each = (
+            None
+            if len(limits) >= batch_min
+            else [DriveLimiter(lim, control_period_s) for lim in limits]
+        )
+
         def column(values: Sequence[float]) -> FloatArray:
             return np.array(values, dtype=np.float64)
 
@@ -203,13 +213,23 @@ class DriveLimiters:
         self.previous_w_radps = np.zeros(len(limits))
 
     def limit(
-        self, v_mps: FloatArray, w_radps: FloatArray, braking: BoolArray | None
-    ) -> tuple[FloatArray, FloatArray]:
-        """The motion each drive can deliver this step toward its target (before any fault);
-        `braking[i]`: robot i brakes on a command timeout (its brake limit applies); None:
-        no robot brakes."""
+        self, v_mps: Sequence[float], w_radps: Sequence[float], braking: Sequence[bool] | None
+    ) -> tuple[list[float], list[float]]:
+        """The motion each drive can deliver this step toward its target (v_mps[i], w_radps[i])
+        (before any fault). `braking[i]`: robot i brakes to a stop on a command timeout (its
+        target is (0, 0) and its brake limit applies); None: no robot brakes."""
+        if self._each is not None:
+            return self._limit_each(v_mps, w_radps, braking)
+        if braking is None:
+            v, w = np.array(v_mps), np.array(w_radps)
+            step, bound = self._accel_step, self._accel_bound
+        else:
+            stops = np.array(braking)
+            v = np.where(stops, 0.0, v_mps)
+            w = np.where(stops, 0.0, w_radps)
+            step = np.where(stops, self._brake_step, self._accel_step)
+            bound = np.where(stops, self._brake_bound, self._accel_bound)
         half_track, radius = self._half_track_m, self._radius_m
-        v, w = v_mps, w_radps
         peak = _peak_array(v, w, half_track, radius)
         over = peak > self._speed_bound
         if over.any():
@@ -218,11 +238,6 @@ class DriveLimiters:
             w = np.where(over, w * scale, w)
         previous_v, previous_w = self.previous_v_mps, self.previous_w_radps
         dv, dw = v - previous_v, w - previous_w
-        if braking is None:
-            step, bound = self._accel_step, self._accel_bound
-        else:
-            step = np.where(braking, self._brake_step, self._accel_step)
-            bound = np.where(braking, self._brake_bound, self._accel_bound)
         peak = _peak_array(dv, dw, half_track, radius)
         over = peak > bound
         if over.any():
@@ -230,4 +245,22 @@ class DriveLimiters:
             v = np.where(over, previous_v + dv * scale, v)
             w = np.where(over, previous_w + dw * scale, w)
         self.previous_v_mps, self.previous_w_radps = v, w
-        return v, w
+        return v.tolist(), w.tolist()
+
+    def _limit_each(
+        self, v_mps: Sequence[float], w_radps: Sequence[float], braking: Sequence[bool] | None
+    ) -> tuple[list[float], list[float]]:
+        assert self._each is not None
+        if braking is None:
+            limited = [
+                limiter.limit(Motion(v, w), braking=False)
+                for limiter, v, w in zip(self._each, v_mps, w_radps, strict=True)
+            ]
+        else:
+            limited = [
+                limiter.limit(STOP, braking=True)
+                if stop
+                else limiter.limit(Motion(v, w), braking=False)
+                for limiter, v, w, stop in zip(self._each, v_mps, w_radps, braking, strict=True)
+            ]
+        return [m.v_mps for m in limited], [m.w_radps for m in limited]

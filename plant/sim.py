@@ -33,6 +33,7 @@ This module does not know Zenoh, encoding, the wall clock or the command line.
 from __future__ import annotations
 
 import math
+from itertools import repeat
 
 import numpy as np
 
@@ -40,7 +41,7 @@ from plant.actuator import DriveLimiters, DriveLimits, Motion
 from plant.fault_models import FaultedDrive, measure
 from plant.faults import FaultBook
 from plant.scene import Scene, place_robots
-from plant.world import FloatArray, World
+from plant.world import BATCH_MIN_ROBOTS, World
 from protocol.compiled import constructor
 from protocol.errors import ConfigError, RejectReason
 from protocol.messages import (
@@ -111,7 +112,7 @@ class Simulator:
         self.world = World(scene.robots, poses, physics_dt_s=self.physics_dt_s, substeps=substeps)
         self.faults = FaultBook(self.robots, control_period_s)
         limits = [DriveLimits.of(spec) for spec in scene.robots]
-        self._limiters = DriveLimiters(limits, control_period_s)
+        self._limiters = DriveLimiters(limits, control_period_s, BATCH_MIN_ROBOTS)
         self._drives = [FaultedDrive(lim, control_period_s) for lim in limits]
         self._remembering: set[int] = set()  # robots whose drive keeps a stuck fault's memory
         n = len(self.robots)
@@ -125,11 +126,11 @@ class Simulator:
         self._in_effect: list[int] = [-1] * n  # cmd_seq of the step that just ended
         self._flags: list[int] = [CMD_TIMEOUT] * n  # no command yet
         self._seq = -1  # every robot's state seq: one state per robot and tick
-        self._delivered_v: FloatArray = np.zeros(n)  # the motion delivered on the last step
-        self._delivered_w: FloatArray = np.zeros(n)
+        self._delivered_v = [0.0] * n  # the motion delivered on the last step
+        self._delivered_w = [0.0] * n
         self._motions: tuple[Motion, ...] | None = None
         self.tick = 0
-        self._measured: list[tuple[float, float, float]] = []
+        self._measured: tuple[list[float], list[float], list[float]] = ([], [], [])
         self._dropped: frozenset[int] = frozenset()
         self._states: tuple[RobotState, ...] | None = None
         self._truths: tuple[RobotTruth, ...] | None = None
@@ -194,20 +195,15 @@ class Simulator:
         """Advance one control period: tick k -> k+1."""
         k = self.tick
         timeout = self.cmd_timeout_s + _TIMEOUT_EPS_S
-        # Braking: no command yet (its tick is far in the past), or the newest is too old; a
-        # braking robot's target is (0, 0).
-        braking = (k - np.array(self._cmd_tick)) * self.control_period_s > timeout
-        if braking.any():
-            v, w = self._limiters.limit(
-                np.where(braking, 0.0, self._target_v),
-                np.where(braking, 0.0, self._target_w),
-                braking,
-            )
-            stale = braking.tolist()
+        # Braking: no command yet (its tick is far in the past), or the newest is too old.
+        period = self.control_period_s
+        stale = [(k - t) * period > timeout for t in self._cmd_tick]
+        if any(stale):
+            v, w = self._limiters.limit(self._target_v, self._target_w, stale)
             self._in_effect = [-1 if b else s for b, s in zip(stale, self._cmd_seq, strict=True)]
             self._flags = [CMD_TIMEOUT if b else 0 for b in stale]
         else:
-            v, w = self._limiters.limit(np.array(self._target_v), np.array(self._target_w), None)
+            v, w = self._limiters.limit(self._target_v, self._target_w, None)
             self._in_effect = self._cmd_seq.copy()
             self._flags = [0] * len(self.robots)
         faulted = self.faults.faulted()
@@ -221,8 +217,8 @@ class Simulator:
         self.faults.expire(self.tick)
 
     def _apply_faults(
-        self, v: FloatArray, w: FloatArray, faulted: tuple[int, ...], k: int
-    ) -> tuple[FloatArray, FloatArray]:
+        self, v: list[float], w: list[float], faulted: tuple[int, ...], k: int
+    ) -> tuple[list[float], list[float]]:
         """The limited motions `v`, `w` with each robot's actuator faults applied (per robot:
         few robots hold faults, and a fault's formulas depend on its kind and order)."""
         robots = sorted({*faulted, *self._remembering}) if self._remembering else faulted
@@ -231,8 +227,8 @@ class Simulator:
         for i in robots:
             drive = self._drives[i]
             # The drive's own memory of what it delivered is stale when it sat out a step.
-            drive.delivered = Motion(float(self._delivered_v[i]), float(self._delivered_w[i]))
-            motion = drive.apply(Motion(float(v[i]), float(w[i])), held(self.robots[i]), k)
+            drive.delivered = Motion(self._delivered_v[i], self._delivered_w[i])
+            motion = drive.apply(Motion(v[i], w[i]), held(self.robots[i]), k)
             v[i], w[i] = motion.v_mps, motion.w_radps
             if drive.remembers:
                 self._remembering.add(i)
@@ -244,69 +240,69 @@ class Simulator:
         """Measure every robot at the current tick (this is where measurement draws happen)."""
         k = self.tick
         self._seq += 1
-        poses = self.world.poses()
+        xs, ys, thetas = self.world.pose_lists()
         faulted = self.faults.faulted()
         dropped: set[int] = set()
         if faulted:
-            poses = list(poses)
+            xs, ys, thetas = list(xs), list(ys), list(thetas)  # the world's stay true
             held, rng = self.faults.held, self._rng
             for i in faulted:  # scene order: the draws' order
-                m = measure(*poses[i], held(self.robots[i]), k, rng)
-                poses[i] = (m.x_m, m.y_m, m.theta_rad)
+                m = measure(xs[i], ys[i], thetas[i], held(self.robots[i]), k, rng)
+                xs[i], ys[i], thetas[i] = m.x_m, m.y_m, m.theta_rad
                 if m.dropped:
                     dropped.add(i)
-        self._measured = poses
+        self._measured = (xs, ys, thetas)
         self._dropped = frozenset(dropped)
         self._states = None
         self._truths = None
         self._twists = None
 
     # ---- outputs --------------------------------------------------------------------------
+    # Built with `map` over the per-robot lists: the loop runs in C, which for a few robots
+    # costs less than the messages' own construction.
 
     def _twist_list(self) -> list[Twist]:
         """Every robot's measured velocity this tick (shared by its state and its truth)."""
         if self._twists is None:
-            world = self.world
-            self._twists = [
-                _twist(v, w)
-                for v, w in zip(world.v_mps().tolist(), world.w_radps.tolist(), strict=True)
-            ]
+            self._twists = list(map(_twist, *self.world.velocities()))
         return self._twists
 
     def states(self) -> tuple[RobotState, ...]:
         """The measured states of the current tick, in scene order, dropped ones omitted."""
         if self._states is None:
-            t, tick, session, seq = self.t, self.tick, self.session, self._seq
-            dropped = self._dropped
-            self._states = tuple(
-                [
-                    _state(robot, session, seq, tick, t, _pose(*pose), twist, cmd_seq, flags)
-                    for i, (robot, pose, twist, cmd_seq, flags) in enumerate(
-                        zip(
-                            self.robots,
-                            self._measured,
-                            self._twist_list(),
-                            self._in_effect,
-                            self._flags,
-                            strict=True,
-                        )
-                    )
-                    if i not in dropped
-                ]
+            states = tuple(
+                map(
+                    _state,
+                    self.robots,
+                    repeat(self.session),
+                    repeat(self._seq),
+                    repeat(self.tick),
+                    repeat(self.t),
+                    map(_pose, *self._measured),
+                    self._twist_list(),
+                    self._in_effect,
+                    self._flags,
+                )
             )
+            if self._dropped:
+                dropped = self._dropped
+                states = tuple(s for i, s in enumerate(states) if i not in dropped)
+            self._states = states
         return self._states
 
     def truths(self) -> tuple[RobotTruth, ...]:
         """The true poses and velocities of the current tick, in scene order."""
         if self._truths is None:
-            t, tick, session = self.t, self.tick, self.session
             self._truths = tuple(
-                [
-                    _truth(robot, session, tick, t, _pose(*pose), twist)
-                    for robot, pose, twist in zip(
-                        self.robots, self.world.poses(), self._twist_list(), strict=True
-                    )
-                ]
+                map(
+                    _truth,
+                    self.robots,
+                    repeat(self.session),
+                    repeat(self.tick),
+                    repeat(self.t),
+                    map(_pose, *self.world.pose_lists()),
+                    self._twist_list(),
+                )
             )
         return self._truths
 
@@ -314,7 +310,6 @@ class Simulator:
         """The motion each robot delivered during the last step (limits and faults applied)."""
         if self._motions is None:
             self._motions = tuple(
-                Motion(v, w)
-                for v, w in zip(self._delivered_v.tolist(), self._delivered_w.tolist(), strict=True)
+                Motion(v, w) for v, w in zip(self._delivered_v, self._delivered_w, strict=True)
             )
         return self._motions

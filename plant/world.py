@@ -34,7 +34,6 @@ This module does not know commands, faults, limits, random numbers, Zenoh or the
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -44,9 +43,13 @@ import pymunk
 import pymunk.batch
 from pymunk import _chipmunk as pymunk_chipmunk
 
+from plant.chord import ON_ARRAYS, ON_FLOATS, FloatArray, Period, plan
 from plant.scene import InitialPose, RobotSpec
 
-FloatArray = npt.NDArray[np.float64]
+# Below this many robots the formulas run robot by robot on floats, from this many on arrays
+# (plant.chord: the same bits either way). Measured on a 2-core x86-64: numpy's ~0.4 µs per
+# call costs more than a robot's formula up to about a dozen robots.
+BATCH_MIN_ROBOTS = 16
 
 # The inner loop talks to Chipmunk through pymunk's own cffi bindings: pymunk's properties wrap
 # each C call in Python (a Vec2d per read, an assert per write, a typing __setattr__), which cost
@@ -60,16 +63,6 @@ _VELOCITIES = _Fields.VELOCITY | _Fields.ANGULAR_VELOCITY
 
 COLLISION_SLOP_M = 1e-3  # Chipmunk's default (0.1) is tuned for pixels, not metres
 SOLVER_ITERATIONS = 10
-
-
-def sinc(x: float) -> float:
-    """sin(x)/x, with sinc(0) = 1."""
-    return math.sin(x) / x if x != 0.0 else 1.0
-
-
-def sinc_array(x: FloatArray) -> FloatArray:
-    """`sinc` of every element (the same division, element by element)."""
-    return np.divide(np.sin(x), x, out=np.ones_like(x), where=x != 0.0)
 
 
 def _selector(rows: list[int]) -> slice | npt.NDArray[np.intp]:
@@ -193,6 +186,10 @@ class World:
         self.physics_dt_s = physics_dt_s
         self.substeps = substeps
         self.period_s = physics_dt_s * substeps
+        period = Period.of(physics_dt_s, substeps)
+        self._on_arrays = plan(ON_ARRAYS, period)
+        self._on_floats = plan(ON_FLOATS, period)
+        self._batched = len(specs) >= BATCH_MIN_ROBOTS
         space = pymunk.Space(threaded=False)  # threaded runs are not reproducible
         space.gravity = (0.0, 0.0)  # seen from above
         space.damping = 1.0
@@ -204,7 +201,8 @@ class World:
         for spec, pose in zip(specs, poses, strict=True):
             self._parts.append(self._add_robot(spec, pose))
         self._space_ptr = space._space
-        self._half_period_s = 0.5 * self.period_s
+        # Chipmunk handles (cpBody*) of the control bodies, for the per-robot path.
+        self._control_ptrs = [p.control._body for p in self._parts]
         bodies = list(space.bodies)
         # Where each robot's chassis and control body sit in Chipmunk's body order (the order
         # the batch iterators visit them in; bodies are added here only, never removed).
@@ -265,16 +263,25 @@ class World:
         return self._parts[index]
 
     def _read(self) -> None:
-        # A copy: the records are overwritten by the next period's reads.
-        rows = self._kinematics.read(self._space_ptr)[self._body_rows].copy()
-        self.theta_rad: FloatArray = rows[:, self._theta_col]
-        self.x_m: FloatArray = rows[:, self._x_col]
-        self.y_m: FloatArray = rows[:, self._x_col + 1]
-        self.vx_mps: FloatArray = rows[:, self._vx_col]
-        self.vy_mps: FloatArray = rows[:, self._vx_col + 1]
-        self.w_radps: FloatArray = rows[:, self._w_col]
-        self._v: FloatArray | None = None
+        # A copy (the records are overwritten by the next period's reads), one field per row:
+        # numpy's loops run faster on contiguous fields than on a record's strided column.
+        fields = self._kinematics.read(self._space_ptr)[self._body_rows].T.copy()
+        self.theta_rad: FloatArray = fields[self._theta_col]
+        self.x_m: FloatArray = fields[self._x_col]
+        self.y_m: FloatArray = fields[self._x_col + 1]
+        self.vx_mps: FloatArray = fields[self._vx_col]
+        self.vy_mps: FloatArray = fields[self._vx_col + 1]
+        self.w_radps: FloatArray = fields[self._w_col]
+        self._fields = fields
+        self._lists: list[list[float]] | None = None  # the same fields as Python floats
+        self._velocities_now: tuple[list[float], list[float]] | None = None
         self._poses: list[tuple[float, float, float]] | None = None
+
+    def _as_floats(self) -> list[list[float]]:
+        """`_fields` as lists of Python floats (one call converts all, once per period)."""
+        if self._lists is None:
+            self._lists = self._fields.tolist()
+        return self._lists
 
     def _drive_controls(self, vx: FloatArray, vy: FloatArray, w: FloatArray) -> None:
         """Set every control body's velocity (robot i's to vx[i], vy[i], w[i]), in one C call.
@@ -289,7 +296,7 @@ class World:
         rows[controls, self._set_w_col] = w
         records.write(self._space_ptr)
 
-    def advance(self, v_mps: FloatArray, w_radps: FloatArray) -> None:
+    def advance(self, v_mps: Sequence[float], w_radps: Sequence[float]) -> None:
         """Run one control period with robot i delivering (v_mps[i], w_radps[i]) throughout.
 
         The first physics step goes through `pymunk.Space.step`, which also settles what Python
@@ -300,51 +307,93 @@ class World:
         must go through `Space.step`.)
         """
         dt = self.physics_dt_s
-        period = self.period_s
-        rest = 1.0 / ((self.substeps - 1) * dt)
-        # w * (T/2) is (w/2) * T: halving is exact, so both round the same product.
-        half = w_radps * self._half_period_s
-        speed = v_mps * sinc_array(half)  # chord length / period
-        chord = speed * period
-        toward = self.theta_rad + half
-        self._drive_controls(
-            (chord * np.cos(toward) - self.vx_mps * dt) * rest,
-            (chord * np.sin(toward) - self.vy_mps * dt) * rest,
-            (w_radps * period - self.w_radps * dt) * rest,
-        )
+        chassis = (self.theta_rad, self.vx_mps, self.vy_mps, self.w_radps)
+        if self._batched:
+            w_array = np.array(w_radps)
+            half, speed, vx, vy, w = self._on_arrays.start_controls(
+                np.array(v_mps), w_array, *chassis
+            )
+            self._drive_controls(vx, vy, w)
+        else:
+            # Robot by robot, each control body through its own two C calls: for a few robots
+            # cheaper than filling the batch records from Python floats.
+            set_velocity, set_turn = _cp.cpBodySetVelocity, _cp.cpBodySetAngularVelocity
+            start, end = self._on_floats.start_controls, self._on_floats.end_controls
+            halves: list[float] = []
+            speeds: list[float] = []
+            for control, v, w, theta0, vx0, vy0, w0 in zip(
+                self._control_ptrs,
+                v_mps,
+                w_radps,
+                *self._chassis_lists(),
+                strict=True,
+            ):
+                half_i, speed_i, vx_i, vy_i, w_i = start(v, w, theta0, vx0, vy0, w0)
+                set_velocity(control, (vx_i, vy_i))
+                set_turn(control, w_i)
+                halves.append(half_i)
+                speeds.append(speed_i)
         self.space.step(dt)
         space, space_step = self._space_ptr, _cp.cpSpaceStep
         for _ in range(self.substeps - 2):
             space_step(space, dt)
         rows = self._midway.read(space)
         bodies = self._body_rows
-        heading = rows[bodies, self._theta_col] + rows[bodies, self._w_col] * dt + half
-        self._drive_controls(speed * np.cos(heading), speed * np.sin(heading), w_radps)
+        theta, w_body = rows[bodies, self._theta_col], rows[bodies, self._w_col]
+        if self._batched:
+            self._drive_controls(*self._on_arrays.end_controls(theta, w_body, half, speed), w_array)
+        else:
+            for control, w, theta1, w1, half_i, speed_i in zip(
+                self._control_ptrs,
+                w_radps,
+                theta.tolist(),
+                w_body.tolist(),
+                halves,
+                speeds,
+                strict=True,
+            ):
+                set_velocity(control, end(theta1, w1, half_i, speed_i))
+                set_turn(control, w)
         space_step(space, dt)
         self._read()
 
-    def v_mps(self) -> FloatArray:
-        """Every chassis' forward speed now: the velocity's component along the chord direction
-        of the current turn (heading + w T / 2), divided by the chord factor sinc(w T / 2); in
-        free motion it is exactly the delivered v."""
-        if self._v is None:
-            half = self.w_radps * self._half_period_s
-            heading = self.theta_rad + half
-            along = self.vx_mps * np.cos(heading) + self.vy_mps * np.sin(heading)
-            self._v = along / sinc_array(half)
-        return self._v
+    def _chassis_lists(self) -> tuple[list[float], list[float], list[float], list[float]]:
+        """theta, vx, vy, w of every chassis as Python floats."""
+        fields = self._as_floats()
+        vx = self._vx_col
+        return fields[self._theta_col], fields[vx], fields[vx + 1], fields[self._w_col]
+
+    def velocities(self) -> tuple[list[float], list[float]]:
+        """Every chassis' forward speed v (plant.chord.forward_speed; in free motion exactly the
+        delivered v) and turn rate w now, in scene order, as Python floats."""
+        if self._velocities_now is None:
+            chassis = (self.theta_rad, self.vx_mps, self.vy_mps, self.w_radps)
+            if self._batched:
+                v = self._on_arrays.forward_speed(*chassis).tolist()
+            else:
+                v = list(map(self._on_floats.forward_speed, *self._chassis_lists()))
+            self._velocities_now = (v, self._as_floats()[self._w_col])
+        return self._velocities_now
 
     def state(self, index: int) -> BodyState:
         """The chassis' pose and velocity now (at the end of the last control period)."""
         x, y, theta = self.pose(index)
-        return BodyState(x, y, theta, float(self.v_mps()[index]), float(self.w_radps[index]))
+        v, w = self.velocities()
+        return BodyState(x, y, theta, v[index], w[index])
+
+    def pose_lists(self) -> tuple[list[float], list[float], list[float]]:
+        """Every chassis' x, y and theta now, in scene order, as Python floats (not copies:
+        the caller must not change them)."""
+        fields = self._as_floats()
+        x = self._x_col
+        return fields[x], fields[x + 1], fields[self._theta_col]
 
     def poses(self) -> list[tuple[float, float, float]]:
         """Every chassis' pose now, in scene order, as Python floats."""
         if self._poses is None:
-            self._poses = list(
-                zip(self.x_m.tolist(), self.y_m.tolist(), self.theta_rad.tolist(), strict=True)
-            )
+            fields = self._as_floats()
+            x = self._x_col
+            self._poses = list(zip(fields[x], fields[x + 1], fields[self._theta_col], strict=True))
         return self._poses
 
     def pose(self, index: int) -> tuple[float, float, float]:
