@@ -15,8 +15,16 @@ control steps per second. Wall time is the best of `--repeat` runs: the machine 
 The anchor, measured in the same run: pymunk's own `space.step` on the same world (the bodies
 and joints the run ended with), as many steps as the run made, nothing else; `vs_pymunk` is
 the run's wall time over the anchor's (1.0 would mean the plant's Python costs nothing). The
-stand-in controller builds its commands with `protocol.compiled.constructor(Command)` (the same
-validated message, without the frozen __init__), so that its own cost weighs less on the plant's.
+stand-in controller builds its commands with `protocol.compiled.constructor(Command)` and
+`(Twist)` (the same validated messages, without the frozen __init__), so that its own cost
+weighs less on the plant's.
+
+In-process, the loop is timed twice: as a whole (`wall_s`, `real_time_factor`: the plant and
+the stand-in controller, what a lockstep user of `Simulator` sees), and only inside the
+simulator's own calls, `states()`, `command()` and `step()` (`plant_wall_s`,
+`plant_real_time_factor`: what the plant costs; the controller's law is not the plant's). Each
+tick the controller computes every command first, then hands them all in, so that the two
+clocks read around whole phases.
 """
 
 from __future__ import annotations
@@ -46,6 +54,7 @@ from protocol.session import Role, ZenohSettings, open_session
 
 SESSION = 0xBE7C4
 _command = constructor(Command)
+_twist = constructor(Twist)
 
 
 def goals(robots: Sequence[str]) -> dict[str, tuple[float, float]]:
@@ -67,7 +76,7 @@ def law(state: RobotState, goal: tuple[float, float]) -> Twist:
     turn = math.remainder(math.atan2(dy, dx) - state.pose.theta, math.tau)
     v = max(-0.8, min(0.8, 0.8 * math.hypot(dx, dy) * math.cos(turn)))
     w = max(-3.0, min(3.0, 2.0 * turn))
-    return Twist(v, w)
+    return _twist(v, w)
 
 
 def free_port() -> int:
@@ -82,28 +91,37 @@ def scene_of(count: int) -> Scene:
 
 def in_process(
     count: int, seconds: float, rate_hz: float, physics_dt_s: float
-) -> tuple[float, float]:
-    """Wall seconds to simulate `seconds` of plant time in lockstep, in this process, and wall
-    seconds of the anchor (pymunk alone, the same number of steps on the same world)."""
+) -> tuple[float, float, float]:
+    """Wall seconds to simulate `seconds` of plant time in lockstep, in this process; of them,
+    the seconds inside the simulator's calls; and wall seconds of the anchor (pymunk alone,
+    the same number of steps on the same world)."""
     sim = Simulator(
         scene_of(count), seed=0, session=1, control_period_s=1 / rate_hz, physics_dt_s=physics_dt_s
     )
     targets = goals(sim.robots)
     ticks = round(seconds * rate_hz)
-    start = time.perf_counter()
+    clock = time.perf_counter
+    in_plant = 0.0
+    start = clock()
     for seq in range(ticks):
-        for state in sim.states():
-            sim.command(
-                _command(state.robot, SESSION, seq, state.tick, law(state, targets[state.robot]))
-            )
+        t0 = clock()
+        states = sim.states()
+        t1 = clock()
+        commands = [
+            _command(s.robot, SESSION, seq, s.tick, law(s, targets[s.robot])) for s in states
+        ]
+        t2 = clock()
+        for cmd in commands:
+            sim.command(cmd)
         sim.step()
-    wall = time.perf_counter() - start
+        in_plant += (t1 - t0) + (clock() - t2)
+    wall = clock() - start
     space, dt = sim.world.space, sim.physics_dt_s
     steps = ticks * sim.world.substeps
-    start = time.perf_counter()
+    start = clock()
     for _ in range(steps):
         space.step(dt)
-    return wall, time.perf_counter() - start
+    return wall, in_plant, clock() - start
 
 
 def _scene_file(count: int, folder: Path) -> Path:
@@ -230,11 +248,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         walls = [
             in_process(count, args.seconds, args.rate, args.physics_dt) for _ in range(args.repeat)
         ]
-        wall, anchor = min(w for w, _ in walls), min(a for _, a in walls)
+        wall = min(w for w, _, _ in walls)
+        in_plant = min(p for _, p, _ in walls)
+        anchor = min(a for _, _, a in walls)
         runs.append(
             {
                 "mode": "in_process",
                 **report(count, args.seconds, args.rate, args.physics_dt, wall),
+                "plant_wall_s": round(in_plant, 4),
+                "plant_real_time_factor": round(args.seconds / in_plant, 1),
                 "pymunk_only_wall_s": round(anchor, 4),
                 "pymunk_only_real_time_factor": round(args.seconds / anchor, 1),
                 "vs_pymunk": round(wall / anchor, 2),

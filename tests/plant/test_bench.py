@@ -17,4 +17,5 @@ def test_bench_prints_json_for_each_fleet_size(capsys: pytest.CaptureFixture[str
     assert [(r["mode"], r["robots"]) for r in runs] == [("in_process", 5), ("in_process", 7)]
     for r in runs:
         assert r["real_time_factor"] > 0 and r["physics_steps_per_s"] > 0
+        assert r["plant_real_time_factor"] >= r["real_time_factor"]
         assert r["pymunk_only_real_time_factor"] > 0 and r["vs_pymunk"] > 0
