@@ -2,9 +2,12 @@
 
 Per tick: take the newest state of every robot without blocking, collect goal requests, run the
 core once, publish one Command per robot (congestion DROP), the tick's Events (BLOCK: never
-dropped) and the goal replies; Status at 10 Hz; optionally record the tick. Real time runs on
-absolute deadlines (`pacing`); lockstep runs a tick whenever the plant announces (`TickDone`)
-that a tick's states are out.
+dropped) and the goal replies; optionally record the tick. Real time runs on absolute deadlines
+(`pacing`); lockstep runs a tick whenever the plant announces (`TickDone`) that a tick's states
+are out. Status goes out at 10 Hz between ticks: in real time only in the slack before the next
+deadline when the slack holds what the last few cost (building one takes ~0.2-1 ms, most of a
+1 kHz period: sent inside a tick, every hundredth tick started late), and at once if it is a
+whole status period overdue.
 This module owns time and the wire; every decision about robots belongs to the core.
 """
 
@@ -23,7 +26,7 @@ import zenoh
 from controller.core.api import TickInput, TickOutput
 from controller.service.goals import GoalDesk
 from controller.service.inbox import RateLimitedLog, StateInbox
-from controller.service.pacing import Pacer, SystemClock, TickSlot
+from controller.service.pacing import Pacer, SlackJob, SystemClock, TickSlot
 from controller.service.realtime import GcPolicy
 from controller.service.stats import LoopStatistics
 from controller.service.takeover import TakeoverDesk
@@ -160,7 +163,7 @@ class ControllerNode:
         self._last_output: TickOutput | None = None
         self._initial: tuple[GoalRequest, ...] = options.initial_requests
         self._last_t = 0.0
-        self._next_status_ns = 0
+        self._status_job = SlackJob(round(1e9 / options.status_hz))
         self._plant_seen_at: float | None = None  # monotonic time of the first state
         self._missing_warned: set[str] = set()
         self._timeout_log = RateLimitedLog()
@@ -197,8 +200,9 @@ class ControllerNode:
                 break
             t = (slot.deadline_ns - pacer.start_ns) / 1e9
             self._tick(slot.tick, t, slot, self._inbox.drain())
-            done_ns = clock.now_ns()
-            self._gc.collect_in_slack(pacer.deadline_ns(slot.tick + 1) - done_ns)
+            next_deadline_ns = pacer.deadline_ns(slot.tick + 1)
+            self._status_in_slack(next_deadline_ns - clock.now_ns())
+            self._gc.collect_in_slack(next_deadline_ns - clock.now_ns())
 
     def _run_lockstep(self, stop: threading.Event) -> None:
         """A tick per plant tick, started by the plant's `TickDone` for it, never by a timer:
@@ -223,11 +227,13 @@ class ControllerNode:
                 if not self._plant_alive and not mourned and answered >= 0:
                     answered += 1
                     self._tick(answered, last_t, None, (), plant_alive=False)
+                    self._status_if_due()
                     mourned = True
                 continue
             states = self._states_of(done, stop)
             last_t = done.t
             self._tick(done.tick, done.t, None, states, plant_alive=True)
+            self._status_if_due()
             answered, mourned = done.tick, False
 
     def _newest_tick_done(self, answered: int) -> TickDone | None:
@@ -304,10 +310,17 @@ class ControllerNode:
             self._stats.record(slot.lateness_ns, compute_ns, slot.skipped)
         else:
             self._stats.record(0, compute_ns)
-        now_ns = time.monotonic_ns()
-        if now_ns >= self._next_status_ns:
-            self._next_status_ns = now_ns + round(1e9 / self._options.status_hz)
+
+    def _status_if_due(self) -> None:
+        """Send the Status if its time has come (lockstep: no deadline to keep)."""
+        self._status_in_slack(None)
+
+    def _status_in_slack(self, slack_ns: int | None) -> None:
+        """Send the Status if `SlackJob` says so for `slack_ns` before the next deadline."""
+        begin = time.monotonic_ns()
+        if self._status_job.due(begin, slack_ns):
             self._status_pub.put(encode(self.status()))
+            self._status_job.ran(begin, time.monotonic_ns())
 
     def _publish_event(self, event: Event) -> None:
         log.info(

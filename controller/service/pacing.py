@@ -4,13 +4,15 @@ Tick k is due at start + k·T. The pacer sleeps until shortly before the deadlin
 last stretch (sleep alone wakes up to ~100 µs late on Linux). A tick that starts late but before
 the next deadline runs at once; when one or more whole deadlines have passed, they are counted as
 overruns and skipped, never run back to back (as ros2_control's controller manager does), so a
-stall does not turn into a burst of catch-up commands. This module knows nothing of what a tick
-does.
+stall does not turn into a burst of catch-up commands. `SlackJob` schedules work that is not
+part of any tick (the 10 Hz Status) into the time between ticks. This module knows nothing of
+what a tick or a job does.
 """
 
 from __future__ import annotations
 
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -80,3 +82,34 @@ class Pacer:
                 pass  # the last ~150 µs: sleeping here would overshoot the deadline
         self._next_tick = tick + 1
         return TickSlot(tick, deadline, now, skipped)
+
+
+class SlackJob:
+    """A periodic job run between ticks, never in the way of the next one if it can help it.
+
+    Due every `period_ns` (from its last run). `due(now, slack)` says whether to run it now:
+    when it is due and the slack before the next deadline exceeds the longest of its last
+    `memory` runs; or, whatever the slack, once it is a whole period overdue (a loop with no
+    slack left still reports). `slack_ns=None`: no deadline to keep (lockstep), due is enough.
+    """
+
+    def __init__(self, period_ns: int, *, memory: int = 8) -> None:
+        if period_ns <= 0:
+            raise ValueError(f"period must be > 0 ns, got {period_ns}")
+        self.period_ns = period_ns
+        self._next_ns: int | None = None  # None: never ran, due at once
+        self._costs_ns: deque[int] = deque(maxlen=memory)
+
+    def due(self, now_ns: int, slack_ns: int | None) -> bool:
+        if self._next_ns is None:
+            return True
+        if now_ns < self._next_ns:
+            return False
+        if slack_ns is None or now_ns - self._next_ns >= self.period_ns:
+            return True
+        return slack_ns > max(self._costs_ns, default=0)
+
+    def ran(self, start_ns: int, end_ns: int) -> None:
+        """The job ran from `start_ns` to `end_ns`: next due a period after it started."""
+        self._next_ns = start_ns + self.period_ns
+        self._costs_ns.append(end_ns - start_ns)

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
-from controller.service.pacing import Pacer
+from controller.service.pacing import Pacer, SlackJob
 from controller.service.stats import LoopStatistics
 
 MS = 1_000_000
@@ -112,3 +113,40 @@ def test_statistics_percentiles_and_overruns() -> None:
 def test_statistics_empty_window_is_zero() -> None:
     snap = LoopStatistics(rate_hz=100.0).snapshot()
     assert snap.ticks == 0 and snap.compute_p99_us == 0.0
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 7, 100, 999, 10_000])
+def test_statistics_percentiles_are_numpy_s(n: int) -> None:
+    stats = LoopStatistics(rate_hz=1000.0, window=10_000)
+    rng = np.random.default_rng(n)
+    late_ns = rng.integers(-100_000, 2_000_000, n)
+    compute_ns = rng.integers(50_000, 3_000_000, n)
+    for late, compute in zip(late_ns.tolist(), compute_ns.tolist(), strict=True):
+        stats.record(late, compute)
+    snap = stats.snapshot()
+    period_us, compute_us = np.abs(late_ns) / 1e3, compute_ns / 1e3
+    for got, x in (
+        ((snap.period_err_p50_us, snap.period_err_p99_us, snap.period_err_max_us), period_us),
+        ((snap.compute_p50_us, snap.compute_p99_us, snap.compute_max_us), compute_us),
+    ):
+        np.testing.assert_allclose(got, (*np.percentile(x, [50, 99]), x.max()), rtol=1e-12)
+
+
+def test_a_slack_job_waits_for_slack_but_never_a_whole_period() -> None:
+    job = SlackJob(100 * MS)
+    assert job.due(0, slack_ns=0)  # never ran: at once
+    job.ran(0, 300_000)  # it took 0.3 ms
+    assert not job.due(50 * MS, slack_ns=900_000)  # not due yet
+    assert not job.due(100 * MS, slack_ns=200_000)  # due, but the slack is shorter than a run
+    assert job.due(100 * MS, slack_ns=400_000)
+    assert job.due(200 * MS, slack_ns=0)  # a whole period overdue: whatever the slack
+    assert job.due(100 * MS, slack_ns=None)  # no deadline to keep (lockstep)
+    job.ran(150 * MS, 150 * MS + 100_000)
+    # It remembers its longest recent run (0.3 ms), not only the last (0.1 ms).
+    assert not job.due(250 * MS, slack_ns=200_000)
+    assert job.due(250 * MS, slack_ns=350_000)
+
+
+def test_a_slack_job_needs_a_period() -> None:
+    with pytest.raises(ValueError):
+        SlackJob(0)
