@@ -22,10 +22,11 @@ Refusals are counted in `rejected` and their reason returned. A robot brakes to 
 brake limit) on every step that starts more than `cmd_timeout_s` after its newest command
 arrived, or before any command; its states then carry `cmd_timeout` and `cmd_seq = -1`.
 
-The numbers of every robot are kept as arrays indexed by robot in scene order (structure of
-arrays): the limits of the drive (plant.actuator.DriveLimiters) and the world's physics run for
-all robots at once. Faults touch few robots: only the robots holding a fault take the per-robot
-fault models (plant.fault_models), in scene order, so that the draws keep their order.
+The numbers of every robot are kept as lists indexed by robot in scene order (structure of
+arrays), and the limits of the drive (plant.actuator.DriveLimiters) and the world's physics run
+for all robots at once, on numpy arrays from plant.world.BATCH_MIN_ROBOTS robots on. Faults
+touch few robots: only the robots holding a fault take the per-robot fault models
+(plant.fault_models), in scene order, so that the draws keep their order.
 
 This module does not know Zenoh, encoding, the wall clock or the command line.
 """
@@ -33,7 +34,8 @@ This module does not know Zenoh, encoding, the wall clock or the command line.
 from __future__ import annotations
 
 import math
-from itertools import repeat
+from collections.abc import Iterable
+from itertools import compress, repeat
 
 import numpy as np
 
@@ -270,24 +272,22 @@ class Simulator:
     def states(self) -> tuple[RobotState, ...]:
         """The measured states of the current tick, in scene order, dropped ones omitted."""
         if self._states is None:
-            states = tuple(
-                map(
-                    _state,
-                    self.robots,
-                    repeat(self.session),
-                    repeat(self._seq),
-                    repeat(self.tick),
-                    repeat(self.t),
-                    map(_pose, *self._measured),
-                    self._twist_list(),
-                    self._in_effect,
-                    self._flags,
-                )
+            parts: tuple[Iterable[object], ...] = (
+                self.robots,
+                repeat(self.session),
+                repeat(self._seq),
+                repeat(self.tick),
+                repeat(self.t),
+                map(_pose, *self._measured),
+                self._twist_list(),
+                self._in_effect,
+                self._flags,
             )
-            if self._dropped:
+            if self._dropped:  # a dropped state is not even built
                 dropped = self._dropped
-                states = tuple(s for i, s in enumerate(states) if i not in dropped)
-            self._states = states
+                kept = [i not in dropped for i in range(len(self.robots))]
+                parts = tuple(compress(part, kept) for part in parts)
+            self._states = tuple(map(_state, *parts))
         return self._states
 
     def truths(self) -> tuple[RobotTruth, ...]:
