@@ -81,11 +81,18 @@ class _Records:
     here the arguments are built once, over a numpy array that the C side writes into: one C
     call per read or write of every body. The C array has slack beyond the records so that its
     push never grows it (a grown array would be reallocated by C, away from numpy's memory).
+    The space must hold exactly the bodies it held when the records were made, or a read would
+    overrun them: `check` says so (World.advance calls it once per period: nothing else changes
+    the space within one).
     """
 
     _SLACK = 8
 
-    def __init__(self, fields: pymunk.batch.BodyFields, bodies: int) -> None:
+    def __init__(self, space: pymunk.Space, fields: pymunk.batch.BodyFields) -> None:
+        bodies = len(space.bodies)
+        self._space = space
+        self._space_ptr = space._space
+        self._bodies = bodies
         layout = pymunk.batch.get_body_layout(fields)
         self.columns = {field: offset for field, (offset, _) in layout.fields.items()}
         stride = layout.float_stride
@@ -104,18 +111,21 @@ class _Records:
         self._get = _ffi.addressof(_cp, "pmSpaceBodyGetIteratorFuncBatched")
         self._set = _ffi.addressof(_cp, "pmSpaceBodySetIteratorFuncBatched")
 
-    def read(self, space: object) -> FloatArray:
+    def check(self) -> None:
+        """Raises RuntimeError when bodies were added to or removed from the space."""
+        if len(self._space.bodies) != self._bodies:
+            raise RuntimeError("bodies were added to or removed from the world's space")
+
+    def read(self) -> FloatArray:
         """Every body's fields into `rows` (and return them)."""
         self._array.num = 0
-        _cp.cpSpaceEachBody(space, self._get, self._data)
-        if self._array.num != self.count:  # pragma: no cover - bodies added behind our back
-            raise RuntimeError("the space's bodies changed under the world")
+        _cp.cpSpaceEachBody(self._space_ptr, self._get, self._data)
         return self.rows
 
-    def write(self, space: object) -> None:
+    def write(self) -> None:
         """Every body's fields from `rows` (the setter reads the records from the start)."""
         self._array.num = 0
-        _cp.cpSpaceEachBody(space, self._set, self._data)
+        _cp.cpSpaceEachBody(self._space_ptr, self._set, self._data)
 
 
 @dataclass(frozen=True, slots=True)
@@ -209,9 +219,9 @@ class World:
         row = {body: i for i, body in enumerate(bodies)}
         self._body_rows = _selector([row[p.body] for p in self._parts])
         self._control_rows = _selector([row[p.control] for p in self._parts])
-        self._kinematics = _Records(_KINEMATICS, len(bodies))  # at the end of a period
-        self._midway = _Records(_KINEMATICS, len(bodies))  # before its last physics step
-        self._velocities = _Records(_VELOCITIES, len(bodies))  # what the controls are set from
+        self._kinematics = _Records(space, _KINEMATICS)  # at the end of a period
+        self._midway = _Records(space, _KINEMATICS)  # before its last physics step
+        self._velocities = _Records(space, _VELOCITIES)  # what the controls are set from
         cols = self._kinematics.columns
         self._theta_col = cols[_Fields.ANGLE]
         self._x_col = cols[_Fields.POSITION]
@@ -265,7 +275,7 @@ class World:
     def _read(self) -> None:
         # A copy (the records are overwritten by the next period's reads), one field per row:
         # numpy's loops run faster on contiguous fields than on a record's strided column.
-        fields = self._kinematics.read(self._space_ptr)[self._body_rows].T.copy()
+        fields = self._kinematics.read()[self._body_rows].T.copy()
         self.theta_rad: FloatArray = fields[self._theta_col]
         self.x_m: FloatArray = fields[self._x_col]
         self.y_m: FloatArray = fields[self._x_col + 1]
@@ -289,12 +299,12 @@ class World:
         The setter visits every body of the space: the chassis' rows carry the velocities they
         have (read just before), so that only the control bodies change."""
         records = self._velocities
-        rows = records.read(self._space_ptr)
+        rows = records.read()
         controls, col = self._control_rows, self._set_vx_col
         rows[controls, col] = vx
         rows[controls, col + 1] = vy
         rows[controls, self._set_w_col] = w
-        records.write(self._space_ptr)
+        records.write()
 
     def advance(self, v_mps: Sequence[float], w_radps: Sequence[float]) -> None:
         """Run one control period with robot i delivering (v_mps[i], w_radps[i]) throughout.
@@ -306,6 +316,7 @@ class World:
         collision callbacks, which could queue work for the wrapper: add one, and every step
         must go through `Space.step`.)
         """
+        self._kinematics.check()  # the records of all three were made for the same bodies
         dt = self.physics_dt_s
         chassis = (self.theta_rad, self.vx_mps, self.vy_mps, self.w_radps)
         if self._batched:
@@ -337,7 +348,7 @@ class World:
         space, space_step = self._space_ptr, _cp.cpSpaceStep
         for _ in range(self.substeps - 2):
             space_step(space, dt)
-        rows = self._midway.read(space)
+        rows = self._midway.read()
         bodies = self._body_rows
         theta, w_body = rows[bodies, self._theta_col], rows[bodies, self._w_col]
         if self._batched:

@@ -7,6 +7,7 @@ import hashlib
 import math
 
 import numpy as np
+import pymunk
 import pytest
 
 import plant.sim
@@ -138,3 +139,10 @@ def test_the_world_s_arrays_are_pymunk_s_bodies(count: int) -> None:
         assert world.pose(i) == (body.position.x, body.position.y, body.angle)
         assert (world.vx_mps[i], world.vy_mps[i]) == tuple(body.velocity)
         assert world.w_radps[i] == body.angular_velocity
+
+
+def test_a_body_added_behind_the_world_s_back_is_refused_not_overrun() -> None:
+    sim = Simulator(numbered_scene(3, half_size_m=2.0), seed=6)
+    sim.world.space.add(pymunk.Body(1.0, 1.0))
+    with pytest.raises(RuntimeError, match="bodies were added"):
+        sim.step()
