@@ -6,7 +6,7 @@ holder, and the holder is held to `margin` of the slowest robot's deliverable sp
 v_max·(1 − γ̂). In a turn that is not enough: the frame turns with the holder, so a place on the
 outside of the turn moves faster than the holder (by 1 + κ·d for an outward offset d at the
 holder's curvature κ), and a weak wheel on the outside of a turn carries more than its share.
-An outer follower held to the straight-line pace fell 1.1–1.2 m behind in a sustained turn.
+An outer follower held to the straight-line pace fell 0.9–1.3 m behind in a sustained turn.
 
 Every place's twist scales with the holder's speed along a path of given curvature, so the pace
 is the holder's speed times the largest factor by which every robot's place motion can be scaled
