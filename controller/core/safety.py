@@ -32,6 +32,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from controller.core.kinematics import Pose2
+from controller.core.pairs import closest_distance_m, near_pairs
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,7 +62,6 @@ def safe_commands(
     settings: SafetySettings,
 ) -> SafetyResult:
     """The commands closest to `commands` that keep every pair apart (see the module docs)."""
-    n = len(poses)
     look = settings.lookahead_m
     points = [_point(p, look) for p in poses]
     u = []
@@ -70,23 +70,25 @@ def safe_commands(
         u.append([c * v - look * s * w, s * v + look * c * w])
     desired = [list(ui) for ui in u]
     reach = settings.clearance_m + 2.0 * look
-    min_sep = math.inf
     # constraints: (i, j, a = 2 (p_i − p_j), b = γ h): a·u_j − a·u_i ≤ b, i.e. a·(u_j − u_i) ≤ b
     rows: list[tuple[int, int, float, float, float]] = []
-    for i in range(n):
-        for j in range(i + 1, n):
-            dcx = poses[i].x - poses[j].x
-            dcy = poses[i].y - poses[j].y
-            min_sep = min(min_sep, math.hypot(dcx, dcy))
-            dx = points[i][0] - points[j][0]
-            dy = points[i][1] - points[j][1]
-            dist2 = dx * dx + dy * dy
-            if dist2 > settings.sensing_m * settings.sensing_m:
-                continue
-            if not (movable[i] or movable[j]):
-                continue
-            h = dist2 - reach * reach
-            rows.append((i, j, 2.0 * dx, 2.0 * dy, settings.gain_per_s * h))
+    # Only the pairs a grid of the centres finds near (controller.core.pairs), in the double
+    # loop's order: two points within sensing_m have centres within sensing_m + 2l, so the rows,
+    # and Hildreth's sweeps over them, are the ones all pairs gave, at a cost linear in the
+    # fleet. The same pairs give the closest two centres.
+    cx, cy = [p.x for p in poses], [p.y for p in poses]
+    near = near_pairs(cx, cy, settings.sensing_m + 2.0 * look)
+    for i, j in near:
+        dx = points[i][0] - points[j][0]
+        dy = points[i][1] - points[j][1]
+        dist2 = dx * dx + dy * dy
+        if dist2 > settings.sensing_m * settings.sensing_m:
+            continue
+        if not (movable[i] or movable[j]):
+            continue
+        h = dist2 - reach * reach
+        rows.append((i, j, 2.0 * dx, 2.0 * dy, settings.gain_per_s * h))
+    min_sep = closest_distance_m(cx, cy, settings.sensing_m + 2.0 * look, near)
     if not rows:
         return SafetyResult(tuple((float(v), float(w)) for v, w in commands), 0, min_sep)
     # Hildreth: λ_k ≥ 0 per row; u = û − Σ λ_k ∂g_k, g_k(u) = a·(u_j − u_i) − b ≤ 0.
@@ -95,33 +97,98 @@ def safe_commands(
     for i, j, ax, ay, _ in rows:
         weight = (1.0 if movable[i] else 0.0) + (1.0 if movable[j] else 0.0)
         norms.append(weight * (ax * ax + ay * ay))
-    for _ in range(settings.iterations):
-        moved = 0.0
-        for k, (i, j, ax, ay, b) in enumerate(rows):
-            if norms[k] <= 0.0:
-                continue
-            g = ax * (u[j][0] - u[i][0]) + ay * (u[j][1] - u[i][1]) - b
-            new = max(0.0, lam[k] + g / norms[k])
-            step = new - lam[k]
-            if step == 0.0:
-                continue
-            lam[k] = new
-            moved = max(moved, abs(step))
-            if movable[i]:
-                u[i][0] += step * ax
-                u[i][1] += step * ay
-            if movable[j]:
-                u[j][0] -= step * ax
-                u[j][1] -= step * ay
-        if moved == 0.0:
-            break
+    # The sweeps of one group of robots linked by rows (through robots that can be steered: a
+    # robot that cannot keeps its u) never read another group's u: each group is swept on its
+    # own, in the rows' order, until its own sweep moves nothing. That is what the sweeps over
+    # all rows did to it (a group that stopped moving stays as it is, sweep after sweep), only
+    # a quiet group is not swept again while another still moves.
+    groups = _groups([(i, j) for i, j, *_ in rows], movable, norms)
+    # u as two flat lists of the same float objects (a robot no row moved compares equal to
+    # its desired u by identity, as the lists of pairs did, NaN included).
+    ux, uy = [q[0] for q in u], [q[1] for q in u]
+    if not all(_sweep(rows, ks, lam, norms, ux, uy, movable, settings.iterations) for ks in groups):
+        # A sweep that changed u only by NaN steps counts as still, which the sweeps over all
+        # rows might not have seen (another group moving): for such inputs, sweep all rows.
+        ux, uy = [q[0] for q in desired], [q[1] for q in desired]
+        lam = [0.0] * len(rows)
+        every = [k for k in range(len(rows)) if not norms[k] <= 0.0]
+        _sweep(rows, every, lam, norms, ux, uy, movable, settings.iterations)
     out = []
     for idx, p in enumerate(poses):
-        if u[idx] == desired[idx]:
+        if [ux[idx], uy[idx]] == desired[idx]:
             out.append((float(commands[idx][0]), float(commands[idx][1])))
             continue
         c, s = math.cos(p.theta), math.sin(p.theta)
-        ux, uy = u[idx]
-        out.append((c * ux + s * uy, (-s * ux + c * uy) / look))
+        out.append((c * ux[idx] + s * uy[idx], (-s * ux[idx] + c * uy[idx]) / look))
     active = sum(1 for x in lam if x > 0.0)
     return SafetyResult(tuple(out), active, min_sep)
+
+
+def _groups(
+    pairs: Sequence[tuple[int, int]], movable: Sequence[bool], norms: Sequence[float]
+) -> list[list[int]]:
+    """The rows (indices into `pairs`, ascending in each group) grouped by the robots they link:
+    two rows are in one group when a robot that can be steered links them, directly or not.
+    Rows Hildreth skips (norm ≤ 0) are in none."""
+    parent = list(range(len(movable)))
+
+    def root(r: int) -> int:
+        while parent[r] != r:
+            parent[r] = parent[parent[r]]
+            r = parent[r]
+        return r
+
+    for i, j in pairs:
+        if movable[i] and movable[j]:
+            parent[root(i)] = root(j)
+    out: dict[int, list[int]] = {}
+    for k, (i, j) in enumerate(pairs):
+        if norms[k] <= 0.0:
+            continue
+        out.setdefault(root(i if movable[i] else j), []).append(k)
+    return list(out.values())
+
+
+def _sweep(
+    rows: Sequence[tuple[int, int, float, float, float]],
+    ks: Sequence[int],
+    lam: list[float],
+    norms: Sequence[float],
+    ux: list[float],
+    uy: list[float],
+    movable: Sequence[bool],
+    iterations: int,
+) -> bool:
+    """Hildreth's sweeps over rows `ks`, in order, updating `lam`, `ux` and `uy` in place, until
+    one moves nothing or `iterations` are done. False when it stopped on a sweep whose only
+    steps were NaN (see safe_commands).
+
+    The hottest loop of the core: `max(0.0, t)` and `max(moved, abs(step))` are spelled as the
+    comparisons `max` makes (the first argument unless the second is greater), which give the
+    same floats, NaN included, without a call."""
+    work = [(k, *rows[k], norms[k], movable[rows[k][0]], movable[rows[k][1]]) for k in ks]
+    for _ in range(iterations):
+        moved = 0.0
+        changed = False
+        for k, i, j, ax, ay, b, norm, move_i, move_j in work:
+            g = ax * (ux[j] - ux[i]) + ay * (uy[j] - uy[i]) - b
+            lam_k = lam[k]
+            t = lam_k + g / norm
+            new = t if t > 0.0 else 0.0
+            step = new - lam_k
+            if step == 0.0:
+                continue
+            lam[k] = new
+            changed = True
+            size = abs(step)
+            if size > moved:
+                moved = size
+            if move_i:
+                ux[i] += step * ax
+                uy[i] += step * ay
+            if move_j:
+                ux[j] -= step * ax
+                uy[j] -= step * ay
+        if moved == 0.0:
+            return not changed
+    return True

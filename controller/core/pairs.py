@@ -1,0 +1,98 @@
+"""Which pairs of points may be near each other: a grid, so that a fleet's pair search costs
+time in proportion to the robots and their near neighbours rather than to every pair.
+
+`near_pairs(xs, ys, within_m)` returns every pair i < j whose points lie in the same or
+adjacent cells of a grid a little wider than `within_m`, in the order the double loop over all
+pairs would visit them. It is a superset of the pairs closer than `within_m`: the caller still
+measures each pair itself, with its own arithmetic, so what it computes from the pairs that
+matter is exactly what the double loop would have computed (the safety barrier's constraint
+rows and their order, hence its floating-point result, do not change).
+
+The guarantee rests on the cell index `floor(x / cell)` being off by no more than the rounding
+of one division: the cells are `1 + _MARGIN` times `within_m` wide, so two points `within_m`
+apart are never two cells apart, as long as the coordinates are finite and not so large (or
+the cells so small) that the division's rounding approaches the margin. Outside that, every
+pair is returned: slower, never wrong.
+
+This module knows nothing of robots, poses or commands.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+# Cells this much wider than the distance they must catch: a pair `within_m` apart is at most
+# one cell apart even when both cell indices round the wrong way.
+_MARGIN = 1e-6
+# The grid is trusted for coordinates up to this size and cells at least _MIN_CELL_M wide:
+# there the division's relative rounding (2^-53 of |x| / cell, a few 1e-8 at the extremes) stays
+# far below _MARGIN.
+_MAX_COORD_M = 1e6
+_MIN_CELL_M = 1e-2
+# Up to this many points every pair is cheaper than building the grid.
+_GRID_MIN_POINTS = 12
+_AROUND = tuple((dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1))
+
+
+def _all_pairs(n: int) -> list[tuple[int, int]]:
+    return [(i, j) for i in range(n) for j in range(i + 1, n)]
+
+
+def _grid_pairs(
+    xs: Sequence[float], ys: Sequence[float], within_m: float
+) -> list[tuple[int, int]] | None:
+    """near_pairs' answer from the grid, or None where the grid is not trusted."""
+    cell = within_m * (1.0 + _MARGIN)
+    if not (math.isfinite(cell) and cell >= _MIN_CELL_M) or not all(
+        math.isfinite(v) and abs(v) <= _MAX_COORD_M for v in (*xs, *ys)
+    ):
+        return None
+    keys = [(math.floor(x / cell), math.floor(y / cell)) for x, y in zip(xs, ys, strict=True)]
+    grid: dict[tuple[int, int], list[int]] = {}
+    for i, key in enumerate(keys):
+        grid.setdefault(key, []).append(i)
+    pairs: list[tuple[int, int]] = []
+    for i, (kx, ky) in enumerate(keys):
+        # i's partners after it, from its cell and the eight around, in ascending order: the
+        # pairs come out as the double loop visits them, with no sort of the whole list
+        later = [j for dx, dy in _AROUND for j in grid.get((kx + dx, ky + dy), ()) if j > i]
+        later.sort()
+        pairs.extend((i, j) for j in later)
+    return pairs
+
+
+def near_pairs(xs: Sequence[float], ys: Sequence[float], within_m: float) -> list[tuple[int, int]]:
+    """Every pair (i, j), i < j, sorted, that may be closer than `within_m` (see the module
+    docs): all pairs closer than that, and some farther ones."""
+    pairs = None if len(xs) <= _GRID_MIN_POINTS else _grid_pairs(xs, ys, within_m)
+    return _all_pairs(len(xs)) if pairs is None else pairs
+
+
+def closest_distance_m(
+    xs: Sequence[float],
+    ys: Sequence[float],
+    start_m: float,
+    near: Sequence[tuple[int, int]] | None = None,
+) -> float:
+    """The smallest `math.hypot(xs[i] - xs[j], ys[i] - ys[j])` over every pair i < j (inf for
+    fewer than two points), the same float as the double loop's minimum: over the pairs a grid
+    of `start_m` finds (`near`, when the caller has them already), the grid doubled until it
+    holds a pair within its width (no pair outside it can then be closer) or spans every
+    point (then it holds every pair)."""
+    n = len(xs)
+    if n < 2:
+        return math.inf
+    every = n * (n - 1) // 2
+    within = start_m
+    pairs = near_pairs(xs, ys, within) if near is None else near
+    while True:
+        best = math.inf
+        for i, j in pairs:
+            best = min(best, math.hypot(xs[i] - xs[j], ys[i] - ys[j]))
+        if best <= within or len(pairs) == every:
+            return best
+        within *= 2.0
+        grid = _grid_pairs(xs, ys, within)
+        spans = grid is not None and within >= max(max(xs) - min(xs), max(ys) - min(ys))
+        pairs = _all_pairs(n) if grid is None or spans else grid

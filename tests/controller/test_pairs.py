@@ -1,0 +1,57 @@
+"""The grid's pair search gives what the double loop over every pair gives: every pair within
+the distance, in the same order, and the same closest distance to the bit."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import pytest
+
+from controller.core.pairs import closest_distance_m, near_pairs
+
+
+def _points(seed: int) -> tuple[list[float], list[float], float]:
+    rnd = random.Random(seed)
+    n = rnd.randint(0, 60)
+    side = rnd.choice([0.5, 5.0, 40.0, 1e4, 1e7])  # 1e7: beyond the grid's trusted range
+    within = rnd.choice([0.005, 0.5, 2.0, 2.3])  # 0.005: cells too small to trust
+    xs = [rnd.uniform(-side, side) for _ in range(n)]
+    ys = [rnd.uniform(-side, side) for _ in range(n)]
+    if seed % 3 == 0:  # on the cells' edges and exactly `within` apart
+        xs = [within * round(x / within) for x in xs]
+        ys = [within * round(y / within) for y in ys]
+    return xs, ys, within
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_the_grid_finds_what_every_pair_finds(seed: int) -> None:
+    xs, ys, within = _points(seed)
+    n = len(xs)
+    pairs = near_pairs(xs, ys, within)
+    assert pairs == sorted(set(pairs))
+    found = set(pairs)
+    closest = math.inf
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx, dy = xs[i] - xs[j], ys[i] - ys[j]
+            if dx * dx + dy * dy <= within * within:
+                assert (i, j) in found
+            closest = min(closest, math.hypot(dx, dy))
+    assert closest_distance_m(xs, ys, within) == closest
+    assert closest_distance_m(xs, ys, within, pairs) == closest
+
+
+def test_far_apart_points_still_give_their_distance() -> None:
+    # no pair within the first grid's width: it is widened until one is
+    assert closest_distance_m([0.0, 30.0, 0.0] * 5, [0.0, 0.0, 45.0] * 5, 1.0) == 0.0
+    xs = [10.0 * i for i in range(20)]
+    assert closest_distance_m(xs, [0.0] * 20, 1.0) == 10.0
+    assert closest_distance_m([1.0], [2.0], 1.0) == math.inf
+
+
+def test_non_finite_coordinates_fall_back_to_every_pair() -> None:
+    xs = [float(i) for i in range(20)] + [math.nan, math.inf]
+    ys = [0.0] * 22
+    assert (0, 21) in near_pairs(xs, ys, 0.5)
+    assert closest_distance_m(xs, ys, 0.5) == 1.0
