@@ -35,13 +35,21 @@ _GRID_MIN_POINTS = 12
 _AROUND = tuple((dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1))
 
 
-def _all_pairs(n: int) -> list[tuple[int, int]]:
-    return [(i, j) for i in range(n) for j in range(i + 1, n)]
+def _every_pair(n: int) -> tuple[tuple[int, int], ...]:
+    return tuple((i, j) for i in range(n) for j in range(i + 1, n))
+
+
+# A small fleet's pairs are the same tuple each tick: made once.
+_SMALL = tuple(_every_pair(n) for n in range(_GRID_MIN_POINTS + 1))
+
+
+def _all_pairs(n: int) -> Sequence[tuple[int, int]]:
+    return _SMALL[n] if n < len(_SMALL) else _every_pair(n)
 
 
 def _grid_pairs(
     xs: Sequence[float], ys: Sequence[float], within_m: float
-) -> list[tuple[int, int]] | None:
+) -> Sequence[tuple[int, int]] | None:
     """near_pairs' answer from the grid, or None where the grid is not trusted."""
     cell = within_m * (1.0 + _MARGIN)
     if not (math.isfinite(cell) and cell >= _MIN_CELL_M) or not all(
@@ -62,7 +70,9 @@ def _grid_pairs(
     return pairs
 
 
-def near_pairs(xs: Sequence[float], ys: Sequence[float], within_m: float) -> list[tuple[int, int]]:
+def near_pairs(
+    xs: Sequence[float], ys: Sequence[float], within_m: float
+) -> Sequence[tuple[int, int]]:
     """Every pair (i, j), i < j, sorted, that may be closer than `within_m` (see the module
     docs): all pairs closer than that, and some farther ones."""
     pairs = None if len(xs) <= _GRID_MIN_POINTS else _grid_pairs(xs, ys, within_m)
@@ -74,25 +84,30 @@ def closest_distance_m(
     ys: Sequence[float],
     start_m: float,
     near: Sequence[tuple[int, int]] | None = None,
+    near_best_m: float | None = None,
 ) -> float:
     """The smallest `math.hypot(xs[i] - xs[j], ys[i] - ys[j])` over every pair i < j (inf for
     fewer than two points), the same float as the double loop's minimum: over the pairs a grid
-    of `start_m` finds (`near`, when the caller has them already), the grid doubled until it
-    holds a pair within its width (no pair outside it can then be closer) or spans every
-    point (then it holds every pair)."""
+    of `start_m` finds (`near`, when the caller has them already, and `near_best_m` their
+    minimum, when it has measured them too), the grid doubled until it holds a pair within its
+    width (no pair outside it can then be closer) or spans every point (then it holds every
+    pair)."""
     n = len(xs)
     if n < 2:
         return math.inf
     every = n * (n - 1) // 2
     within = start_m
     pairs = near_pairs(xs, ys, within) if near is None else near
+    best = near_best_m
     while True:
-        best = math.inf
-        for i, j in pairs:
-            best = min(best, math.hypot(xs[i] - xs[j], ys[i] - ys[j]))
+        if best is None:
+            best = math.inf
+            for i, j in pairs:
+                best = min(best, math.hypot(xs[i] - xs[j], ys[i] - ys[j]))
         if best <= within or len(pairs) == every:
             return best
         within *= 2.0
         grid = _grid_pairs(xs, ys, within)
         spans = grid is not None and within >= max(max(xs) - min(xs), max(ys) - min(ys))
         pairs = _all_pairs(n) if grid is None or spans else grid
+        best = None

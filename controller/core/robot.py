@@ -55,9 +55,16 @@ class Robot:
     def loss(self) -> float:
         """The loss of effectiveness being compensated (γ̂ when COMPENSATED or SATURATED);
         0 when the command is inverted through the fault instead (controller.core.accommodate)."""
-        return self.ch.est.gamma if self.mode in RESOLVED and not self.inverted else 0.0
+        # `inverted` spelled out: asked several times per robot per tick, the mode is read once
+        if self.machine.mode not in RESOLVED or self._inverts():
+            return 0.0
+        return self.ch.est.gamma
 
     @property
     def inverted(self) -> bool:
         """Compensated by inverting the command through its fault (rotation loss, wheel)."""
-        return self.mode in RESOLVED and getattr(self.fault, "fault_class", None) in INVERTED
+        return self.machine.mode in RESOLVED and self._inverts()
+
+    def _inverts(self) -> bool:
+        fault = self.fault
+        return fault is not None and fault.fault_class in INVERTED

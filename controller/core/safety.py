@@ -27,6 +27,7 @@ This module knows nothing of modes, formations or messages.
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -49,6 +50,18 @@ class SafetyResult:
     commands: tuple[tuple[float, float], ...]  # (v, ω) per robot, same order
     active: int  # constraints that bound (a robot's command was changed for them)
     min_separation_m: float  # closest pair of centres this tick (inf for fewer than 2 robots)
+
+
+class _Stop(enum.Enum):
+    """Why Hildreth's sweeps stopped."""
+
+    BUSY = "its sweeps ran out, still moving"
+    STILL = "a sweep moved nothing"
+    NAN = "a sweep's only steps were NaN, which counts as moving nothing"
+
+
+# Up to this many rows they are swept together, as one group: finding the groups costs more.
+_GROUP_MIN_ROWS = 4
 
 
 def _point(p: Pose2, lookahead: float) -> tuple[float, float]:
@@ -78,7 +91,9 @@ def safe_commands(
     # fleet. The same pairs give the closest two centres.
     cx, cy = [p.x for p in poses], [p.y for p in poses]
     near = near_pairs(cx, cy, settings.sensing_m + 2.0 * look)
+    near_best = math.inf
     for i, j in near:
+        near_best = min(near_best, math.hypot(cx[i] - cx[j], cy[i] - cy[j]))
         dx = points[i][0] - points[j][0]
         dy = points[i][1] - points[j][1]
         dist2 = dx * dx + dy * dy
@@ -88,7 +103,7 @@ def safe_commands(
             continue
         h = dist2 - reach * reach
         rows.append((i, j, 2.0 * dx, 2.0 * dy, settings.gain_per_s * h))
-    min_sep = closest_distance_m(cx, cy, settings.sensing_m + 2.0 * look, near)
+    min_sep = closest_distance_m(cx, cy, settings.sensing_m + 2.0 * look, near, near_best)
     if not rows:
         return SafetyResult(tuple((float(v), float(w)) for v, w in commands), 0, min_sep)
     # Hildreth: λ_k ≥ 0 per row; u = û − Σ λ_k ∂g_k, g_k(u) = a·(u_j − u_i) − b ≤ 0.
@@ -97,21 +112,31 @@ def safe_commands(
     for i, j, ax, ay, _ in rows:
         weight = (1.0 if movable[i] else 0.0) + (1.0 if movable[j] else 0.0)
         norms.append(weight * (ax * ax + ay * ay))
+    every = [k for k in range(len(rows)) if not norms[k] <= 0.0]
+    # u as two flat lists of the same float objects (a robot no row moved compares equal to
+    # its desired u by identity, as the lists of pairs did, NaN included).
+    ux, uy = [q[0] for q in u], [q[1] for q in u]
+    # The first sweep over all rows; mostly it moves nothing (no pair near its boundary) and
+    # that is the answer.
+    first = min(1, settings.iterations)
+    rest = settings.iterations - first
+    if _sweep(rows, every, lam, norms, ux, uy, movable, first) is not _Stop.BUSY:
+        pass
+    elif len(every) <= _GROUP_MIN_ROWS:
+        _sweep(rows, every, lam, norms, ux, uy, movable, rest)
     # The sweeps of one group of robots linked by rows (through robots that can be steered: a
     # robot that cannot keeps its u) never read another group's u: each group is swept on its
     # own, in the rows' order, until its own sweep moves nothing. That is what the sweeps over
     # all rows did to it (a group that stopped moving stays as it is, sweep after sweep), only
     # a quiet group is not swept again while another still moves.
-    groups = _groups([(i, j) for i, j, *_ in rows], movable, norms)
-    # u as two flat lists of the same float objects (a robot no row moved compares equal to
-    # its desired u by identity, as the lists of pairs did, NaN included).
-    ux, uy = [q[0] for q in u], [q[1] for q in u]
-    if not all(_sweep(rows, ks, lam, norms, ux, uy, movable, settings.iterations) for ks in groups):
+    elif any(
+        _sweep(rows, ks, lam, norms, ux, uy, movable, rest) is _Stop.NAN
+        for ks in _groups([(i, j) for i, j, *_ in rows], movable, norms)
+    ):
         # A sweep that changed u only by NaN steps counts as still, which the sweeps over all
         # rows might not have seen (another group moving): for such inputs, sweep all rows.
         ux, uy = [q[0] for q in desired], [q[1] for q in desired]
         lam = [0.0] * len(rows)
-        every = [k for k in range(len(rows)) if not norms[k] <= 0.0]
         _sweep(rows, every, lam, norms, ux, uy, movable, settings.iterations)
     out = []
     for idx, p in enumerate(poses):
@@ -158,10 +183,9 @@ def _sweep(
     uy: list[float],
     movable: Sequence[bool],
     iterations: int,
-) -> bool:
+) -> _Stop:
     """Hildreth's sweeps over rows `ks`, in order, updating `lam`, `ux` and `uy` in place, until
-    one moves nothing or `iterations` are done. False when it stopped on a sweep whose only
-    steps were NaN (see safe_commands).
+    one moves nothing or `iterations` are done; why it stopped.
 
     The hottest loop of the core: `max(0.0, t)` and `max(moved, abs(step))` are spelled as the
     comparisons `max` makes (the first argument unless the second is greater), which give the
@@ -190,5 +214,5 @@ def _sweep(
                 ux[j] -= step * ax
                 uy[j] -= step * ay
         if moved == 0.0:
-            return not changed
-    return True
+            return _Stop.NAN if changed else _Stop.STILL
+    return _Stop.BUSY

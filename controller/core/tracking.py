@@ -159,6 +159,9 @@ class RobotTrack:
         else:
             arrival = Arrival.FRESH
         self.session = state.session
+        # The previous state's pose as `measured` gives it now: held with it, and made again
+        # whenever the offset changes (set_offset).
+        prev_pose_m = self.pose
         self.state = state
         self.pose = self.measured(state)
         if (
@@ -212,7 +215,8 @@ class RobotTrack:
         self.drive = (v, w)
         if self.syncing:
             return Step(arrival, None, "drive model catching up after a gap", v_cmd)
-        r = residual(self.measured(prev), self.pose, v, w, dt, before=before, delay_s=self.delay_s)
+        assert prev_pose_m is not None  # held with `prev`
+        r = residual(prev_pose_m, self.pose, v, w, dt, before=before, delay_s=self.delay_s)
         return Step(arrival, r, "", v_cmd, dt)
 
     def _resync(

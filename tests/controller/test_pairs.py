@@ -29,7 +29,7 @@ def test_the_grid_finds_what_every_pair_finds(seed: int) -> None:
     xs, ys, within = _points(seed)
     n = len(xs)
     pairs = near_pairs(xs, ys, within)
-    assert pairs == sorted(set(pairs))
+    assert list(pairs) == sorted(set(pairs))
     found = set(pairs)
     closest = math.inf
     for i in range(n):
