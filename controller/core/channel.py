@@ -31,6 +31,9 @@ from controller.core.tracking import (
 )
 from protocol.messages import FaultClass, FaultReport, RobotState, StateFlag
 
+# The bit as a plain int: `int & IntFlag` goes through enum's Python-level operator, per state.
+_CMD_TIMEOUT = int(StateFlag.CMD_TIMEOUT)
+
 
 class Watch(enum.Enum):
     """How closely the caller watches the robot (from its mode)."""
@@ -238,7 +241,7 @@ class RobotChannel:
             screen.transient(state.tick)
             return Observation(step.arrival, quiet)
         contact = near if screen.contact(state.tick, None if near is None else near[0]) else None
-        if state.flags & StateFlag.CMD_TIMEOUT:
+        if state.flags & _CMD_TIMEOUT:
             screen.transient(state.tick)
         if watch is Watch.RESUMING:
             self._gap()
