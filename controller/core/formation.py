@@ -135,6 +135,10 @@ class Formation:
         """The robot's nominal pose in the root's frame (offsets composed down the tree)."""
         return _placements(self.nodes)[robot]
 
+    def placements(self) -> dict[str, Pose2]:
+        """Every robot's `placement`, computed in one pass (one robot's costs as much)."""
+        return _placements(self.nodes)
+
     def references(self, failed: Collection[str]) -> dict[str, Reference]:
         """Each working robot's reference when the robots in `failed` are out.
 

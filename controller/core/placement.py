@@ -49,7 +49,7 @@ class Placement:
         self._finals: dict[str, Pose2 | None] = {}
         self._pose_of: PoseOf = lambda _rid: None
         # The farthest any place is from the root's: how fast a turn of the root moves it.
-        places = (formation.placement(rid) for rid in formation.robots)
+        places = formation.placements().values()
         self.reach_m = max((math.hypot(p.x, p.y) for p in places), default=0.0)
 
     @property
