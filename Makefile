@@ -35,14 +35,15 @@ typecheck: $(STAMP)
 	$(BIN)/mypy --strict protocol ftccli plant controller lab ros2
 
 # The tests that assert nothing on real time (the core and the simulator in lockstep, the
-# codec, the commands' help, edges and layers as subprocesses) run two at a time; everything that
-# starts the fleet's programs or reads real time then runs alone, as its time bounds were
-# written for. Together: the whole suite.
+# codec, the commands' help, edges and layers as subprocesses) run two at a time; then the tests
+# that start the fleet's programs or read real time, two modules at a time (tests/conftest.py
+# keeps each module on one worker): the other module's fleet is load of the kind their bounds
+# allow for (tests/netutil.py). Together: the whole suite.
 TIMELESS := tests/controller tests/calibration tests/lab tests/integration tests/protocol \
             tests/test_cli_help.py tests/test_cli_edges.py tests/test_layers.py
 unit: $(STAMP)
-	$(BIN)/pytest -n 2 $(TIMELESS)
-	$(BIN)/pytest $(foreach t,$(TIMELESS),--ignore=$(t))
+	$(BIN)/pytest -n 2 --durations=10 $(TIMELESS)
+	$(BIN)/pytest -n 2 --dist loadgroup --durations=10 $(foreach t,$(TIMELESS),--ignore=$(t))
 
 test: lint typecheck unit
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 
+import pytest
 from hypothesis import HealthCheck, settings
 
 settings.register_profile(
@@ -28,3 +29,33 @@ settings.register_profile(
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+# Tests that share a fixture wider than a function (a module's rig, the viz suite's two
+# lockstep runs) stay on one worker under `pytest -n 2 --dist loadgroup`, so the fixture is
+# built once; every other test is scheduled on its own. The real-time tests (those that start
+# the fleet's programs) are grouped by module too: a module's programs then never run beside
+# each other, and the modules' heavy set-ups spread over both workers.
+_SHARED_DIRS = ("deploy", "hil", "plant", "ros2", "service", "viz")
+_SHARED_MODULES = (
+    "calibration/test_studies.py",
+    "calibration/test_cli_calibrate.py",
+    "controller/test_transitions.py",
+)
+
+
+def _group(path: str) -> str | None:
+    rel = path.split("tests/", 1)[-1]
+    top = rel.split("/", 1)[0]
+    if top == "viz":
+        return "viz"  # tests/viz/conftest.py's session-scoped lockstep runs
+    if top in _SHARED_DIRS or rel in _SHARED_MODULES:
+        return rel
+    return None
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        group = _group(item.path.as_posix())
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))

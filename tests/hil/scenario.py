@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 
+from controller.core.config import CoreConfig
 from protocol.codec import from_plain
 from protocol.messages import ActiveFault, Event, Mode, Status
 from tests.hil.harness import Rig
@@ -70,6 +71,27 @@ def first_event(rig: Rig, robot: str, to: Mode, after_t: float, timeout_s: float
         timeout_s,
         f"{robot} -> {to.value} after t={after_t:.2f}",
     )
+
+
+# After a robot comes back from STALE its samples are no evidence for the transient hold-off
+# (docs/CONTROLLER.md): the drive catches up with a command the predictor did not see.
+_CORE = CoreConfig()
+RESUME_HOLDOFF_S = _CORE.transient_holdoff_ticks * _CORE.period_s
+
+
+def detection_latency_s(rig: Rig, robot: str, start_t: float, detected: Event) -> float:
+    """Plant time from a fault's start to its detection, counted from the first state that
+    could be evidence: a loaded machine that stalls the controller past the stale timeout takes
+    the robot STALE (a link event, no fault), and until it is back and past the hold-off no
+    sample reaches the detector. On an idle machine that never happens and this is
+    `detected.t - start_t`."""
+    back = [
+        e.t
+        for e in rig.observer.event_log()
+        if e.robot == robot and e.from_mode is Mode.STALE and start_t <= e.t <= detected.t
+    ]
+    evidence_t = max([start_t, *(t + RESUME_HOLDOFF_S for t in back)])
+    return detected.t - evidence_t
 
 
 FAULT_MODES = (Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED, Mode.FAILED)
