@@ -14,6 +14,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,6 +31,7 @@ from protocol.session import Role, ZenohSettings, open_session
 from tests.netutil import STOP_ALLOWED_S, endpoint, free_port, wait_for
 
 T = TypeVar("T")
+MOTION_TICKS = 3000  # 30 s of truths of one robot at 100 Hz
 
 
 @dataclass
@@ -53,6 +55,10 @@ class Observer:
             self.keys.all_truths, zenoh.handlers.RingChannel(64)
         )
         self._truths: dict[str, RobotTruth] = {}
+        # Each robot's true speed over the last MOTION_S of plant time, from a callback (the
+        # ring above keeps only the newest few truths of all robots).
+        self._motion: dict[str, deque[tuple[float, float]]] = {}
+        self.session.declare_subscriber(self.keys.all_truths, self._on_truth)
         # Events must not be missed: a callback that only appends under a lock.
         self.session.declare_subscriber(self.keys.controller_event, self._on_event)
         self._latest_status: Status | None = None
@@ -66,6 +72,28 @@ class Observer:
         with self._lock:
             self.events.append(event)
             self.arrivals.append(time.monotonic())
+
+    def _on_truth(self, sample: zenoh.Sample) -> None:
+        try:
+            truth = decode(sample.payload.to_bytes(), RobotTruth)
+        except DecodeError:
+            return
+        with self._lock:
+            motion = self._motion.setdefault(truth.robot, deque(maxlen=MOTION_TICKS))
+            motion.append((float(truth.t), abs(float(truth.twist.v))))
+
+    def moving_since(
+        self, robot: str, from_t: float, until_t: float, v_min_mps: float
+    ) -> float | None:
+        """The plant time in [from_t, until_t] since which `robot` has truly moved at
+        `v_min_mps` or more without a break (None: not moving at `until_t`, or not seen)."""
+        with self._lock:
+            motion = list(self._motion.get(robot, ()))
+        since: float | None = None
+        for t, v in motion:
+            if from_t <= t <= until_t:
+                since = (t if since is None else since) if v >= v_min_mps else None
+        return since
 
     def event_log(self) -> list[Event]:
         with self._lock:

@@ -81,17 +81,28 @@ RESUME_HOLDOFF_S = _CORE.transient_holdoff_ticks * _CORE.period_s
 
 def detection_latency_s(rig: Rig, robot: str, start_t: float, detected: Event) -> float:
     """Plant time from a fault's start to its detection, counted from the first state that
-    could be evidence: a loaded machine that stalls the controller past the stale timeout takes
-    the robot STALE (a link event, no fault), and until it is back and past the hold-off no
-    sample reaches the detector. On an idle machine that never happens and this is
+    could be evidence. A robot at rest, or passing through zero speed, shows no loss: the
+    count starts when it last started to truly move at `v_min` (ground truth; a CLI that a
+    loaded machine slows down may inject the fault just before the robot reverses). A stall
+    past the stale timeout takes the robot STALE (a link event, no fault): the count starts
+    again after its hold-off. On an idle machine, injecting into a moving robot, this is
     `detected.t - start_t`."""
     back = [
         e.t
         for e in rig.observer.event_log()
         if e.robot == robot and e.from_mode is Mode.STALE and start_t <= e.t <= detected.t
     ]
-    evidence_t = max([start_t, *(t + RESUME_HOLDOFF_S for t in back)])
+    moving_t = rig.observer.moving_since(robot, start_t, detected.t, _CORE.v_min_mps)
+    evidence_t = max([start_t, moving_t or start_t, *(t + RESUME_HOLDOFF_S for t in back)])
     return detected.t - evidence_t
+
+
+def events(rig: Rig) -> list[str]:
+    """Every event so far, one line each, for an assertion's message."""
+    return [
+        f"t={e.t:.2f} {e.robot} {e.from_mode.value}->{e.to_mode.value}: {e.reason}"
+        for e in rig.observer.event_log()
+    ]
 
 
 FAULT_MODES = (Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED, Mode.FAILED)

@@ -9,6 +9,7 @@ from tests.hil.harness import Rig, assert_clean_exit
 from tests.hil.scenario import (
     ROBOTS,
     detection_latency_s,
+    events,
     fault_events,
     first_event,
     gains_cli,
@@ -38,7 +39,7 @@ def test_loe_on_a_follower_is_detected_estimated_and_compensated(rig: Rig) -> No
     wait_status(rig, lambda s: s.robot("F1").v > 0.3, 10.0, "F1 moving")
     fault = inject(rig, "F1", "loe", "--gamma", "0.3")
     detected = first_event(rig, "F1", Mode.DETECTED, fault.start_t, 5.0)
-    assert detection_latency_s(rig, "F1", fault.start_t, detected) <= 0.1, rig.observer.events
+    assert detection_latency_s(rig, "F1", fault.start_t, detected) <= 0.1, events(rig)
     compensated = first_event(rig, "F1", Mode.COMPENSATED, fault.start_t, 5.0)
     assert abs(compensated.gamma_est - 0.3) <= 0.05
     # F1 is tier 1: its gain and promise come from its tier's curve (a flat one under the
@@ -74,7 +75,7 @@ def test_several_faults_at_different_times_including_the_leader(rig: Rig) -> Non
     for robot, fault in faults.items():
         detected = first_event(rig, robot, Mode.DETECTED, fault.start_t, 10.0)
         latency_s = detection_latency_s(rig, robot, fault.start_t, detected)
-        assert latency_s <= 0.1, (robot, rig.observer.events)
+        assert latency_s <= 0.1, (robot, events(rig))
         done = rig.observer.wait_event(
             lambda e, r=robot, t=fault.start_t: (
                 e.robot == r and e.t >= t and e.to_mode in (Mode.COMPENSATED, Mode.SATURATED)
@@ -142,7 +143,7 @@ def test_a_weak_wheel_outside_the_papers_model_is_seen_as_about_half_its_loss(ri
     fault = inject(rig, "F2", "wheel", "--gamma", "0.4", "--side", "left")
     detected = first_event(rig, "F2", Mode.DETECTED, fault.start_t, 5.0)
     latency_s = detection_latency_s(rig, "F2", fault.start_t, detected)
-    assert latency_s <= 0.25, rig.observer.events  # 0.03 s measured; margin for a loaded machine
+    assert latency_s <= 0.25, events(rig)  # 0.03 s measured; margin for a loaded machine
     compensated = first_event(rig, "F2", Mode.COMPENSATED, fault.start_t, 5.0)
     # γ/2 = 0.2 driving straight; less while turning toward the strong side, more the other way
     assert 0.08 <= compensated.gamma_est <= 0.32, compensated
