@@ -40,7 +40,8 @@ typecheck: $(STAMP)
 # keeps each module on one worker): the other module's fleet is load of the kind their bounds
 # allow for (tests/netutil.py). Together: the whole suite.
 TIMELESS := tests/controller tests/calibration tests/lab tests/integration tests/protocol \
-            tests/test_cli_help.py tests/test_cli_edges.py tests/test_layers.py
+            tests/test_cli_help.py tests/test_cli_edges.py tests/test_layers.py \
+            tests/test_suite_groups.py
 unit: $(STAMP)
 	$(BIN)/pytest -n 2 --durations=10 $(TIMELESS)
 	$(BIN)/pytest -n 2 --dist loadgroup --durations=10 $(foreach t,$(TIMELESS),--ignore=$(t))

@@ -31,27 +31,27 @@ settings.register_profile(
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
-# Tests that share a fixture wider than a function (a module's rig, the viz suite's two
-# lockstep runs) stay on one worker under `pytest -n 2 --dist loadgroup`, so the fixture is
-# built once; every other test is scheduled on its own. The real-time tests (those that start
-# the fleet's programs) are grouped by module too: a module's programs then never run beside
-# each other, and the modules' heavy set-ups spread over both workers.
-_SHARED_DIRS = ("deploy", "hil", "plant", "ros2", "service", "viz")
-_SHARED_MODULES = (
+# Tests that share a fixture wider than a function (a module's rig, a class's fleet, the viz
+# suite's two lockstep runs, the deploy suite's certificates) stay on one worker under
+# `pytest -n 2 --dist loadgroup`, so the fixture is built once; every other test is scheduled
+# on its own, whatever it starts.
+_SHARED = (
     "calibration/test_studies.py",
     "calibration/test_cli_calibrate.py",
     "controller/test_transitions.py",
+    "hil/test_isolation.py",
+    "hil/test_fleet.py",
+    "plant/test_fault_cli.py",
+    "ros2/test_loopback.py",
 )
 
 
 def _group(path: str) -> str | None:
     rel = path.split("tests/", 1)[-1]
     top = rel.split("/", 1)[0]
-    if top == "viz":
-        return "viz"  # tests/viz/conftest.py's session-scoped lockstep runs
-    if top in _SHARED_DIRS or rel in _SHARED_MODULES:
-        return rel
-    return None
+    if top in ("viz", "deploy"):
+        return top  # their conftest.py's session-scoped fixtures
+    return rel if rel in _SHARED else None
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
