@@ -186,8 +186,9 @@ class CoreConfig:
         3.0,
         "—",
         "a fault is declared only when the loss fitted since its located onset exceeds "
-        "detect_threshold by this many of the fit's own standard errors (and so never with a "
-        "fit below the threshold): one-sided 3σ, 0.13 % of a healthy robot's fits",
+        "detect_threshold by this many of the fit's own standard errors, as Student's t at the "
+        "fit's degrees of freedom (and so never with a fit below the threshold): one-sided 3σ, "
+        "the tail of 0.13 % at any number of samples",
     )
     detect_sigma: float = _f(
         5.0,

@@ -27,9 +27,20 @@ from __future__ import annotations
 import itertools
 import math
 from collections import deque
+from dataclasses import dataclass
 
 from controller.core.onset import hinge_onset
 from controller.core.segment import Segment
+
+
+@dataclass(frozen=True, slots=True)
+class Fit:
+    """A loss fitted on some of the window's samples."""
+
+    slope: float  # the loss
+    se: float  # its standard error, from the fit's own residuals (inf: too few points)
+    samples: int
+    dof: int  # the degrees of freedom `se` is estimated with
 
 
 class LossEstimator:
@@ -160,7 +171,7 @@ class LossEstimator:
         found = hinge_onset(self._prefix, self._span)
         return self.onset if found is None else found
 
-    def fit_since(self, onset: int) -> tuple[float, float, int]:
+    def fit_since(self, onset: int) -> Fit:
         """(slope, standard error, samples) of the loss fitted on the window's samples from index
         `onset` on, exactly as `restart(onset)` would estimate it, without changing anything:
         the statistics a detection must stand on before it is declared."""
@@ -181,11 +192,11 @@ class LossEstimator:
             sqq, sqp, spp = sqq + qq, sqp + qp, spp + pp
             points += seg.n
         if sqq <= 1e-300:
-            return 0.0, math.inf, n
+            return Fit(0.0, math.inf, n, 0)
         slope = sqp / sqq
         dof = points - len(segments) - 1
         se = math.sqrt(max(spp - slope * sqp, 0.0) / dof / sqq) if dof > 0 else math.inf
-        return slope, se, n
+        return Fit(slope, se, n, max(dof, 0))
 
     def restart(self, onset: int) -> None:
         """Keep only samples from index `onset` on, so γ̂ describes the fault alone."""

@@ -24,6 +24,7 @@ from controller.core.modes import Entry, Evidence, Transition, decide
 from controller.core.recurrence import Recurrence
 from controller.core.robot import RESOLVED, Robot
 from controller.core.sensor import is_bias
+from controller.core.student import critical
 from controller.core.table import CoefficientTable
 from controller.core.tracking import Arrival
 from protocol.messages import Event, FaultClass, FaultReport, Mode, RobotState, Strategy, Trigger
@@ -127,10 +128,13 @@ class ModePolicy:
             return False
         onset = est.locate_onset()
         fit = est.fit_since(onset)
-        # Not yet the margin its own statistics need (a rotation's samples are small: its
-        # standard error needs a few of them to mean anything).
-        if fit[0] - cfg.detect_z * fit[1] < cfg.detect_threshold or (
-            rotation and fit[2] < cfg.converge_ticks
+        # Not yet the margin its own statistics need: detect_z standard errors as Student's t
+        # at the fit's degrees of freedom (a standard error estimated from 1 or 2 of them is
+        # itself mostly noise; under sensor noise a 2-sample fit of 1.01 ± 0.19 was declared),
+        # and a rotation's samples are small: its standard error needs a few to mean anything.
+        margin = critical(cfg.detect_z, fit.dof) * fit.se
+        if fit.slope - margin < cfg.detect_threshold or (
+            rotation and fit.samples < cfg.converge_ticks
         ):
             return False
         tick = ch.rotation_onset_tick(onset) if rotation else ch.onset_tick(onset)

@@ -4,7 +4,9 @@ Programs read `Event.trigger`; nothing parses these. This module knows nothing b
 from __future__ import annotations
 
 from controller.core.config import CoreConfig
+from controller.core.estimator import Fit
 from controller.core.gains import GainResolution
+from controller.core.student import critical
 from protocol.messages import FaultReport
 
 
@@ -15,16 +17,16 @@ def _bypass(parent: str | None) -> str:
 def detect(
     cfg: CoreConfig,
     onset_tick: int,
-    fit: tuple[float, float, int],
+    fit: Fit,
     floor_m: float,
     *,
     rotation: bool = False,
 ) -> str:
-    slope, se, n = fit
     what = "rotation" if rotation else "translation"
+    z = critical(cfg.detect_z, fit.dof)
     return (
-        f"{what} loss since tick {onset_tick}: fit {slope:.3f} ± {se:.3f} over {n} samples "
-        f"(threshold {cfg.detect_threshold:g} + {cfg.detect_z:g} se, "
+        f"{what} loss since tick {onset_tick}: fit {fit.slope:.3f} ± {fit.se:.3f} over "
+        f"{fit.samples} samples (threshold {cfg.detect_threshold:g} + {z:.3g} se, "
         f"noise floor {floor_m * 1e3:.3f} mm)"
     )
 

@@ -97,12 +97,13 @@ def detection_latency_s(rig: Rig, robot: str, start_t: float, detected: Event) -
     return detected.t - evidence_t
 
 
-def events(rig: Rig) -> list[str]:
-    """Every event so far, one line each, for an assertion's message."""
-    return [
+def events(rig: Rig) -> str:
+    """Every event so far, one line each, for an assertion's message (a string: pytest shows
+    it whole)."""
+    return "\n".join(
         f"t={e.t:.2f} {e.robot} {e.from_mode.value}->{e.to_mode.value}: {e.reason}"
         for e in rig.observer.event_log()
-    ]
+    )
 
 
 FAULT_MODES = (Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED, Mode.FAILED)

@@ -13,6 +13,7 @@ from protocol.messages import FaultClass, Mode, RobotStatus, Status
 from tests.hil.harness import Rig, assert_clean_exit
 from tests.hil.scenario import (
     ROBOTS,
+    events,
     fault_events,
     gains_cli,
     goal,
@@ -48,7 +49,7 @@ def _clear(rig: Rig, robot: str) -> None:
 def _only(rig: Rig, robot: str, since_t: float) -> None:
     others = fault_events(rig, tuple(r for r in ROBOTS if r != robot))
     others = [e for e in others if e.t >= since_t]
-    assert not others, others
+    assert not others, events(rig)
 
 
 def _is(cls: FaultClass) -> Callable[[RobotStatus], bool]:
@@ -114,7 +115,7 @@ def test_lost_states_are_named_link_and_never_an_actuator_fault(moving: Rig) -> 
     )
     assert row.fault is not None and row.fault.fault_class is FaultClass.LINK
     assert row.mode is Mode.NOMINAL
-    assert not [e for e in fault_events(moving) if e.t >= fault.start_t]
+    assert not [e for e in fault_events(moving) if e.t >= fault.start_t], events(moving)
     proc = moving.plant_cli("fault", "clear", "--robot", "F3")
     assert proc.returncode == 0, proc.stderr
     _row(moving, "F3", lambda r: r.fault is None, "F3's link healthy again")
@@ -132,7 +133,7 @@ def test_sensor_noise_is_named_with_its_sigma_and_changes_nothing(moving: Rig) -
     assert row.mode is Mode.NOMINAL and row.gain == 1.0
     assert row.fault is not None and row.fault.sigma_m is not None
     assert row.fault.sigma_m == pytest.approx(0.005, rel=0.3)
-    assert not [e for e in fault_events(moving) if e.t >= fault.start_t]
+    assert not [e for e in fault_events(moving) if e.t >= fault.start_t], events(moving)
     _clear(moving, "F4")
 
 
