@@ -36,9 +36,9 @@ typecheck: $(STAMP)
 
 # The tests that assert nothing on real time (the core and the simulator in lockstep, the
 # codec, the commands' help, edges and layers as subprocesses) run two at a time; then the tests
-# that start the fleet's programs or read real time, two modules at a time (tests/conftest.py
-# keeps each module on one worker): the other module's fleet is load of the kind their bounds
-# allow for (tests/netutil.py). Together: the whole suite.
+# that start the fleet's programs or read real time, two at a time too (tests that share a
+# module's rig stay on one worker: tests/conftest.py): the other test's fleet is load of the
+# kind their bounds allow for (tests/netutil.py). Together: the whole suite.
 TIMELESS := tests/controller tests/calibration tests/lab tests/integration tests/protocol \
             tests/test_cli_help.py tests/test_cli_edges.py tests/test_layers.py \
             tests/test_suite_groups.py

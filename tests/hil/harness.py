@@ -55,8 +55,8 @@ class Observer:
             self.keys.all_truths, zenoh.handlers.RingChannel(64)
         )
         self._truths: dict[str, RobotTruth] = {}
-        # Each robot's true speed over the last MOTION_S of plant time, from a callback (the
-        # ring above keeps only the newest few truths of all robots).
+        # Each robot's true speed over its last MOTION_TICKS truths, from a callback (the ring
+        # above keeps only the newest few truths of all robots).
         self._motion: dict[str, deque[tuple[float, float]]] = {}
         self.session.declare_subscriber(self.keys.all_truths, self._on_truth)
         # Events must not be missed: a callback that only appends under a lock.
