@@ -32,9 +32,9 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
 # Tests that share a fixture wider than a function (a module's rig, a class's fleet, the viz
-# suite's two lockstep runs, the deploy suite's certificates) stay on one worker under
-# `pytest -n 2 --dist loadgroup`, so the fixture is built once; every other test is scheduled
-# on its own, whatever it starts.
+# suite's two lockstep runs) stay on one worker under `pytest -n N --dist loadgroup`, so the
+# fixture is built once; every other test is scheduled on its own, whatever it starts. The
+# deploy suite's session-scoped certificates take 0.2 s: each worker makes its own.
 _SHARED = (
     "calibration/test_studies.py",
     "calibration/test_cli_calibrate.py",
@@ -49,8 +49,8 @@ _SHARED = (
 def _group(path: str) -> str | None:
     rel = path.split("tests/", 1)[-1]
     top = rel.split("/", 1)[0]
-    if top in ("viz", "deploy"):
-        return top  # their conftest.py's session-scoped fixtures
+    if top == "viz":
+        return top  # tests/viz/conftest.py's session-scoped lockstep runs
     return rel if rel in _SHARED else None
 
 

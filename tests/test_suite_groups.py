@@ -14,17 +14,21 @@ from tests.conftest import _group
 
 TESTS = Path(__file__).resolve().parent
 WIDE = re.compile(r"""@pytest\.fixture\(scope="(module|class|session)"\)""")
+# Wide fixtures cheap enough for each worker to build its own: the deploy certificates (0.2 s).
+PER_WORKER = {TESTS / "deploy" / "conftest.py"}
 
 pytestmark = pytest.mark.timeout(30)
 
 
 def _wide_fixture_files() -> list[Path]:
-    return sorted(p for p in TESTS.rglob("*.py") if WIDE.search(p.read_text()))
+    return sorted(
+        p for p in TESTS.rglob("*.py") if WIDE.search(p.read_text()) and p not in PER_WORKER
+    )
 
 
 def test_every_module_with_a_wide_fixture_is_grouped() -> None:
     files = _wide_fixture_files()
-    assert len(files) >= 10  # the scan finds what is there (11 files when this was written)
+    assert len(files) >= 9  # the scan finds what is there (10 files when this was written)
     for path in files:
         users = [path] if path.name != "conftest.py" else sorted(path.parent.glob("test_*.py"))
         for user in users:

@@ -94,7 +94,8 @@ def detection_latency_s(rig: Rig, robot: str, start_t: float, detected: Event) -
     ]
     moving_t = rig.observer.moving_since(robot, start_t, detected.t, _CORE.v_min_mps)
     evidence_t = max([start_t, moving_t or start_t, *(t + RESUME_HOLDOFF_S for t in back)])
-    return detected.t - evidence_t
+    # Plant times are whole ticks: 2.5 - 2.4 must read 0.1, not 0.10000000000000009.
+    return round(detected.t - evidence_t, 6)
 
 
 def events(rig: Rig) -> str:
