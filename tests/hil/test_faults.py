@@ -36,7 +36,10 @@ def test_nominal_formation_converges_without_any_detection(rig: Rig) -> None:
 def test_loe_on_a_follower_is_detected_estimated_and_compensated(rig: Rig) -> None:
     start_pair(rig)
     goal(rig, 4.0, 0.0)
-    wait_status(rig, lambda s: s.robot("F1").v > 0.3, 10.0, "F1 moving")
+    # Cruising, not the first bump: F1 reaches 0.27 m/s at t ≈ 1.8 s, slows to 0.06 m/s (and
+    # on some runs reverses) while it swings into its place, then drives at 0.5 m/s and more
+    # from t ≈ 2.7 s to the end; a loaded machine's CLI may inject a second later.
+    wait_status(rig, lambda s: s.robot("F1").v > 0.5, 10.0, "F1 cruising")
     fault = inject(rig, "F1", "loe", "--gamma", "0.3")
     detected = first_event(rig, "F1", Mode.DETECTED, fault.start_t, 5.0)
     assert detection_latency_s(rig, "F1", fault.start_t, detected) <= 0.1, events(rig)
