@@ -31,7 +31,16 @@ from protocol.session import Role, ZenohSettings, open_session
 from tests.netutil import STOP_ALLOWED_S, endpoint, free_port, wait_for
 
 T = TypeVar("T")
+M = TypeVar("M", Event, RobotTruth)
 MOTION_TICKS = 3000  # 30 s of truths of one robot at 100 Hz
+
+
+def _decoded(sample: zenoh.Sample, cls: type[M]) -> M | None:
+    """A callback's message, or None for bytes that do not decode (the test only listens)."""
+    try:
+        return decode(sample.payload.to_bytes(), cls)
+    except DecodeError:
+        return None
 
 
 @dataclass
@@ -65,18 +74,16 @@ class Observer:
         self._latest_plant: PlantStatus | None = None
 
     def _on_event(self, sample: zenoh.Sample) -> None:
-        try:
-            event = decode(sample.payload.to_bytes(), Event)
-        except DecodeError:
+        event = _decoded(sample, Event)
+        if event is None:
             return
         with self._lock:
             self.events.append(event)
             self.arrivals.append(time.monotonic())
 
     def _on_truth(self, sample: zenoh.Sample) -> None:
-        try:
-            truth = decode(sample.payload.to_bytes(), RobotTruth)
-        except DecodeError:
+        truth = _decoded(sample, RobotTruth)
+        if truth is None:
             return
         with self._lock:
             motion = self._motion.setdefault(truth.robot, deque(maxlen=MOTION_TICKS))
