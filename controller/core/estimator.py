@@ -172,9 +172,9 @@ class LossEstimator:
         return self.onset if found is None else found
 
     def fit_since(self, onset: int) -> Fit:
-        """(slope, standard error, samples) of the loss fitted on the window's samples from index
-        `onset` on, exactly as `restart(onset)` would estimate it, without changing anything:
-        the statistics a detection must stand on before it is declared."""
+        """The loss fitted on the window's samples from index `onset` on (slope, standard error,
+        samples, degrees of freedom), exactly as `restart(onset)` would estimate it, without
+        changing anything: the statistics a detection must stand on before it is declared."""
         segments: dict[int, Segment] = {}
         n = 0
         for d, y, seg_id, idx in self._samples:
