@@ -17,11 +17,9 @@ the reference's by construction, and the fast path is right when it accepts exac
 reference accepts, with equal results: `tests/protocol/test_codec_fast.py` checks both on
 generated, corrupted and truncated messages.
 
-Building without `__init__`: a frozen dataclass's `__init__` assigns through
-`object.__setattr__`, one call per field. The decoder instead fills a plain slotted twin of the
-class (same `__slots__`, so the same memory layout), then sets its `__class__` to the message
-class, which Python allows exactly for identical layouts (checked once, when generated). The
-result is an ordinary frozen instance: same type, equality, hash, repr, and assignment raises.
+Building without `__init__`: each decoder fills a plain slotted twin of the class and then
+sets its `__class__` (protocol.build, which also gives producers `constructor(cls)`, and is
+re-exported here): an ordinary frozen instance, at a fraction of `__init__`'s cost.
 
 Arrays: payloads are unpacked with `use_list=False` (and `strict_map_key=False`: the decoders
 check keys themselves), so a `tuple[...]` field arrives as the tuple the dataclass holds, and is
@@ -41,14 +39,13 @@ import types
 import typing
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any
 
 import msgpack
 
+from protocol.build import constructor, default_of, twin_of
 from protocol.ids import VALID_NAMES, str_name_problem
 from protocol.messages import _checks as checks
-
-T = TypeVar("T")
 
 
 class NotFast(Exception):
@@ -208,7 +205,7 @@ class _Writer:
                 want_type = self.constant(type(value), "type")
                 lines.append(f"{indent}h = {src}[{k!r}]")
                 lines.append(f"{indent}if type(h) is not {want_type} or h != {want}: raise NotFast")
-        required = sum(1 for f in fields if _default(f) is dataclasses.MISSING) + len(head)
+        required = sum(1 for f in fields if default_of(f) is dataclasses.MISSING) + len(head)
         optional = required < len(fields) + len(head)
         if optional:  # counted as they are found; else every key is known in advance
             lines.append(f"{indent}{seen} = {required}")
@@ -216,7 +213,7 @@ class _Writer:
             seen = str(required)
         names = [f"{tag}f{i}" for i in range(len(fields))]
         for f, var in zip(fields, names, strict=True):
-            default = _default(f)
+            default = default_of(f)
             if default is dataclasses.MISSING:  # KeyError when missing: ask the reference
                 lines.append(f"{indent}{var} = {src}[{f.name!r}]")
                 lines += self.check(hints[f.name], var, indent, rules.get(f.name))
@@ -233,42 +230,13 @@ class _Writer:
         # Keys other than the fields are ignored (forward compatibility), but must be strings
         # like every key; when every key is a field's, no scan is needed.
         lines.append(f"{indent}if len({src}) != {seen} and not _keys_are_str({src}): raise NotFast")
-        lines.append(f"{indent}{out} = {self.constant(_twin_of(cls), 'twin')}()")
+        lines.append(f"{indent}{out} = {self.constant(twin_of(cls), 'twin')}()")
         lines += [f"{indent}{out}.{f.name} = {var}" for f, var in zip(fields, names, strict=True)]
         lines.append(f"{indent}{out}.__class__ = {self.constant(cls, 'cls')}")
         post_init = getattr(cls, "__post_init__", None)
         if post_init is not None and not rules:  # rules as data were tested inline above
             lines.append(f"{indent}{self.constant(post_init, 'post_init')}({out})")
         return lines
-
-    # ---- building ------------------------------------------------------------------------
-
-    def constructor(self, cls: type[Any]) -> str:
-        key = ("construct", cls)
-        if key in self.names:
-            return self.names[key]
-        name = self.names[key] = f"_construct{len(self.names)}_{cls.__name__}"
-        fields = dataclasses.fields(cls)
-        params = []
-        for f in fields:
-            default = _default(f)
-            params.append(
-                f.name
-                if default is dataclasses.MISSING
-                else f"{f.name}={self.constant(default, 'd')}"
-            )
-        lines = [
-            f"def {name}({', '.join(params)}):",
-            f"    o = {self.constant(_twin_of(cls), 'twin')}()",
-        ]
-        lines += [f"    o.{f.name} = {f.name}" for f in fields]
-        lines.append(f"    o.__class__ = {self.constant(cls, 'cls')}")
-        post_init = getattr(cls, "__post_init__", None)
-        if post_init is not None:
-            lines.append(f"    {self.constant(post_init, 'post_init')}(o)")
-        lines.append("    return o")
-        self.chunks.append("\n".join(lines))
-        return name
 
     # ---- encoding ------------------------------------------------------------------------
 
@@ -313,12 +281,6 @@ class _Writer:
         self.chunks = []
 
 
-def _default(f: dataclasses.Field[Any]) -> object:
-    if f.default_factory is not dataclasses.MISSING:  # pragma: no cover - none in protocol v1
-        raise TypeError(f"codec cannot handle the default factory of {f.name}")
-    return f.default
-
-
 def _rules_of(cls: type[Any]) -> dict[str, checks.Rule]:
     """The value rules `cls` declares as data (`RULES`), by field. A class that declares them
     validates nothing else (its `__post_init__` is `_checks.validator(RULES)`), so a decoder
@@ -332,24 +294,6 @@ def _rules_of(cls: type[Any]) -> dict[str, checks.Rule]:
 
 def _keys_are_str(m: dict[object, object]) -> bool:
     return all(type(k) is str for k in m)
-
-
-_TWINS: dict[type, type] = {}
-
-
-def _twin_of(cls: type[Any]) -> type:
-    """A plain class with `cls`'s slots; its instances may become instances of `cls`."""
-    cached = _TWINS.get(cls)
-    if cached is not None:
-        return cached
-    slots = cls.__dict__.get("__slots__")
-    if slots is None:  # pragma: no cover - every message dataclass has slots=True
-        raise TypeError(f"{cls.__name__} needs slots=True for the fast decoder")
-    twin = type(f"_{cls.__name__}Twin", (), {"__slots__": tuple(slots)})
-    probe = twin()
-    probe.__class__ = cls  # raises TypeError now, at import, if the layouts ever differ
-    _TWINS[cls] = twin
-    return twin
 
 
 _WRITER = _Writer()
@@ -375,15 +319,6 @@ def decoder(
     name = _WRITER.decoder(cls, head, gate)
     _WRITER.compile()
     return typing.cast(_Fn, _WRITER.namespace[name])
-
-
-def constructor(cls: type[T]) -> Callable[..., T]:
-    """`cls(...)` for a frozen message dataclass, same arguments and same validation (its
-    `__post_init__` runs, raising InvalidMessage), built as the fast decoders build: for
-    producers of the robot streams (the plant builds one RobotState per robot per tick)."""
-    name = _WRITER.constructor(cls)
-    _WRITER.compile()
-    return typing.cast(Callable[..., T], _WRITER.namespace[name])
 
 
 def encoder(cls: type[Any], head: tuple[tuple[str, object], ...] = ()) -> _Fn:

@@ -33,6 +33,7 @@ from controller.core.screen import Exclusion, nearest_neighbours
 from controller.core.settling import SettleTracker
 from controller.core.steering import Steering, clamp_t
 from controller.core.table import CoefficientTable
+from protocol.build import constructor
 from protocol.errors import ConfigError
 from protocol.messages import (
     Command,
@@ -46,6 +47,10 @@ from protocol.messages import (
     Twist,
     Waypoint,
 )
+
+# Per robot per tick: the same validated messages at half the cost of __init__ (protocol.build).
+_command, _twist = constructor(Command), constructor(Twist)
+_robot_status = constructor(RobotStatus)
 
 
 class Controller:
@@ -165,7 +170,8 @@ class Controller:
                 for state in arrived.get(rid, ()):
                     self._ingest(self._robots[rid], state, now, near.get(rid))
         self._check_stale(inputs.plant_alive, now)
-        self._disturb(self._place.set_failed(r for r in self._order if self._failed(r)))
+        failed = (r for r in self._order if self._robots[r].mode is Mode.FAILED)
+        self._disturb(self._place.set_failed(failed))
         if self._place.advance_route(self._pose_of, self.config.law is Law.TRACKING):
             self._disturb(self._order)
         self._place.begin_tick(self._pose_of)
@@ -275,7 +281,7 @@ class Controller:
             v, w = invert(v, w, robot.fault, self.config.limits.track_m)
         v, w = track.limited(v, w)
         seq = track.record(v, w)
-        return Command(robot.id, self.session, seq, answers, Twist(v, w))
+        return _command(robot.id, self.session, seq, answers, _twist(v, w))
 
     def _command_tick(self) -> int:
         newest = -1
@@ -288,7 +294,7 @@ class Controller:
     def _status(self, robot: Robot) -> RobotStatus:
         ref = self._place.ref(robot.id)
         track = robot.ch.track
-        return RobotStatus(
+        return _robot_status(
             robot=robot.id,
             mode=robot.mode,
             ref=None if ref is None else ref.ref,
@@ -318,9 +324,6 @@ class Controller:
     # --- helpers -----------------------------------------------------------------------------
     def _pose_of(self, rid: str) -> Pose2 | None:
         return self._robots[rid].ch.track.pose
-
-    def _failed(self, rid: str) -> bool:
-        return self._robots[rid].mode is Mode.FAILED
 
     def _disturb(self, robots: Iterable[str]) -> None:
         now = self._clock_t()

@@ -53,3 +53,45 @@ class Segment:
         self.spp -= p * p
         self.q0, self.p0 = q + d, p + y
         self.samples -= 1
+
+    def push_pooled(self, tot: list[float], d: float, y: float) -> None:
+        """`push`, keeping `tot[:3]` (the centered sums pooled over segments) and `tot[3]` (the
+        points) current: this segment's centered sums out before, in after. The estimator's
+        hottest call: `centered` and `push` spelled out, with the same arithmetic."""
+        n, sq, sp = self.n, self.sq, self.sp
+        tot[0] -= self.sqq - sq * sq / n
+        tot[1] -= self.sqp - sq * sp / n
+        tot[2] -= self.spp - sp * sp / n
+        q, p = self.q1 + d, self.p1 + y
+        self.q1, self.p1 = q, p
+        self.n = n = n + 1
+        self.sq = sq = sq + q
+        self.sp = sp = sp + p
+        self.sqq += q * q
+        self.sqp += q * p
+        self.spp += p * p
+        self.samples += 1
+        tot[3] += 1
+        tot[0] += self.sqq - sq * sq / n
+        tot[1] += self.sqp - sq * sp / n
+        tot[2] += self.spp - sp * sp / n
+
+    def pop_pooled(self, tot: list[float], d: float, y: float) -> None:
+        """`pop`, keeping `tot` current as `push_pooled` does."""
+        n, sq, sp = self.n, self.sq, self.sp
+        tot[0] -= self.sqq - sq * sq / n
+        tot[1] -= self.sqp - sq * sp / n
+        tot[2] -= self.spp - sp * sp / n
+        q, p = self.q0, self.p0
+        self.n = n = n - 1
+        self.sq = sq = sq - q
+        self.sp = sp = sp - p
+        self.sqq -= q * q
+        self.sqp -= q * p
+        self.spp -= p * p
+        self.q0, self.p0 = q + d, p + y
+        self.samples -= 1
+        tot[3] -= 1
+        tot[0] += self.sqq - sq * sq / n
+        tot[1] += self.sqp - sq * sp / n
+        tot[2] += self.spp - sp * sp / n
