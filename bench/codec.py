@@ -22,6 +22,7 @@ from collections.abc import Callable
 
 import msgpack
 
+from controller.core.formation import default_formation
 from protocol import codec
 from protocol.codec import decode, encode, to_wire
 from protocol.messages import (
@@ -40,7 +41,7 @@ from protocol.messages import (
 )
 
 GOAL_RATIO = 2.0
-ROBOTS = ("L", "F1", "F2", "F3", "F4")
+ROBOTS = default_formation().robots  # the default fleet's, in formation order
 
 
 def samples() -> dict[str, Message]:

@@ -27,6 +27,7 @@ from typing import Any
 import msgpack
 import zenoh
 
+from controller.core.formation import default_formation
 from lab.fleet import BIN, Program, free_port, launch, reap
 from protocol.codec import decode
 from protocol.keys import Keys
@@ -34,7 +35,7 @@ from protocol.messages import Mode, PlantStatus, Status
 from protocol.session import Role, ZenohSettings, open_session
 
 FLEET = "flood"
-ROBOTS = ("L", "F1", "F2", "F3", "F4")
+ROBOTS = default_formation().robots  # the default fleet's, in formation order
 
 
 def payload(size: int) -> bytes:

@@ -31,13 +31,14 @@ from pathlib import Path
 import numpy as np
 import zenoh
 
+from controller.core.formation import default_formation
 from protocol.codec import decode, encode
 from protocol.keys import Keys
 from protocol.messages import Command, Pose, RobotState, Status, TickDone, Twist
 from protocol.session import Role, ZenohSettings, open_session
 
 BIN = Path(sys.executable).parent
-ROBOTS = ("L", "F1", "F2", "F3", "F4")
+ROBOTS = default_formation().robots  # the default fleet's, in formation order
 ECHO = """
 import sys, time, zenoh
 from protocol.session import Role, ZenohSettings, open_session

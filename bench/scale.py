@@ -6,6 +6,12 @@ Formations are binary trees (robot i follows robot (i-1)//2; the places a 1 m gr
 closed loop by a kinematic plant with noisy poses; only `Controller.step` is timed. Prints JSON
 with the median and p99 per size, the cost per robot, and whether 500 robots fit a 10 ms tick.
 Goals: cost grows no faster than linearly; 500 robots within 10 ms.
+
+The steps above run back to back, with the core's code and data hot in the caches. A loop at
+100 Hz idles 10 ms between its ticks, and on a shared machine the caches are others' by then:
+`paced_100hz` times the 5-robot step with a 10 ms sleep before each (untimed), the step as
+`ftc-controller run` at its default rate meets it, and `paced_vs_back_to_back` the ratio of the
+medians.
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ from controller.core.formation import Formation, FormationNode
 from lab.core_bench import step_samples
 
 SIZES = (5, 50, 500)
+PAUSE_S = 0.01  # the idle time of a 100 Hz loop between ticks, near enough
 
 
 def tree(n: int) -> Formation:
@@ -52,11 +59,19 @@ def main() -> None:
             "p99_us": float(np.percentile(us, 99)),
             "median_us_per_robot": float(np.median(us)) / n,
         }
+    paced = np.array(step_samples(tree(SIZES[0]), max(150, args.ticks // 2), pause_s=PAUSE_S))
+    paced_row = {
+        "ticks": len(paced),
+        "median_us": float(np.median(paced)),
+        "p99_us": float(np.percentile(paced, 99)),
+    }
     per_robot = [rows[n]["median_us_per_robot"] for n in SIZES]
     print(
         json.dumps(
             {
                 "sizes": rows,
+                "paced_100hz": {"robots": SIZES[0], **paced_row},
+                "paced_vs_back_to_back": paced_row["median_us"] / rows[SIZES[0]]["median_us"],
                 "growth_500_vs_5_per_robot": per_robot[-1] / per_robot[0],
                 "no_faster_than_linear": per_robot[-1] <= 1.5 * per_robot[0],
                 "fits_10ms_tick_500": rows[500]["p99_us"] <= 10_000.0,

@@ -28,6 +28,7 @@ from typing import Any
 
 import zenoh
 
+from controller.core.formation import default_formation
 from lab.fleet import BIN, Program, free_port, launch, reap
 from protocol.codec import decode
 from protocol.keys import Keys
@@ -35,7 +36,7 @@ from protocol.messages import PlantStatus, Status
 from protocol.session import Role, ZenohSettings, open_session
 
 FLEET = "soak"
-ROBOTS = ("L", "F1", "F2", "F3", "F4")
+ROBOTS = default_formation().robots  # the default fleet's, in formation order
 # Counter-clockwise around a square, always onwards: a route that turned the leader back into
 # its followers would make them collide (pymunk contacts), and collisions read as faults.
 SIDE_M = 6.0

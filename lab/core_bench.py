@@ -29,9 +29,12 @@ CFG = CoreConfig()
 DT = CFG.period_s
 
 
-def step_samples(formation: Formation, ticks: int, seed: int = 1) -> list[float]:
+def step_samples(
+    formation: Formation, ticks: int, seed: int = 1, pause_s: float = 0.0
+) -> list[float]:
     """Closed loop with a minimal kinematic plant (noisy poses); the time of each
-    Controller.step in µs (only the step is timed), after 100 warm-up ticks."""
+    Controller.step in µs (only the step is timed), after 100 warm-up ticks. `pause_s`: sleep
+    that long before each step, untimed, as a fixed-rate loop idles between its ticks."""
     rng = np.random.default_rng(seed)
     spread = 3.0 + math.sqrt(len(formation.robots))
     poses = {
@@ -61,6 +64,8 @@ def step_samples(formation: Formation, ticks: int, seed: int = 1) -> list[float]
             for rid, p in poses.items()
         )
         inp = TickInput(k, k * DT, states, requests=goal if k == 0 else ())
+        if pause_s > 0.0:
+            time.sleep(pause_s)
         t0 = time.perf_counter_ns()
         out = ctl.step(inp)
         samples.append((time.perf_counter_ns() - t0) / 1e3)

@@ -18,11 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controller.core.formation import default_formation
 from lab.closedloop import Scenario, Stall, StallSide
 from protocol.messages import FaultKind, FaultSpec, GoalOp, GoalRequest, Waypoint
 
 PERIOD_S = 0.01
-ROBOTS = ("L", "F1", "F2", "F3", "F4")
+ROBOTS = default_formation().robots  # the default fleet's, in formation order
 ARENA_M = 6.0  # goals stay within ±ARENA_M of the origin
 
 

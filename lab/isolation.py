@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controller.core.formation import default_formation
 from lab.closedloop import Scenario, TickRecord, run_closed_loop
 from protocol.messages import (
     FaultClass,
@@ -29,7 +30,7 @@ from protocol.messages import (
 )
 
 PERIOD_S = 0.01
-ROBOTS = ("L", "F1", "F2", "F3", "F4")
+ROBOTS = default_formation().robots  # the default fleet's, in formation order
 # The classes drawn, and "none" for a fault-free trial.
 CLASSES = (
     FaultClass.LOE,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from typing import Annotated
 
@@ -12,6 +13,7 @@ from rich.live import Live
 
 from controller.cli._output import as_json, print_status, status_view
 from ftccli.exits import NoPeer, guard
+from ftccli.run import StopSignals
 from ftccli.zenoh_flags import zenoh_options
 from protocol.codec import decode
 from protocol.errors import ConfigError, DecodeError
@@ -23,10 +25,13 @@ WAIT_S = 2.0
 
 
 def _next_status(
-    sub: zenoh.Subscriber[zenoh.Handler[zenoh.Sample]], wait_s: float
+    sub: zenoh.Subscriber[zenoh.Handler[zenoh.Sample]],
+    wait_s: float,
+    stop: threading.Event | None = None,
 ) -> Status | None:
+    """The next readable Status within `wait_s`; None if none came, or once `stop` is set."""
     deadline = time.monotonic() + wait_s
-    while time.monotonic() < deadline:
+    while time.monotonic() < deadline and not (stop is not None and stop.is_set()):
         sample = sub.try_recv()
         if sample is None:
             time.sleep(0.01)
@@ -71,16 +76,19 @@ def status(
 def _watch(
     sub: zenoh.Subscriber[zenoh.Handler[zenoh.Sample]], first: Status, json_out: bool
 ) -> None:
-    try:
+    """Until SIGINT, SIGTERM or SIGHUP (then exit 0, the session closed), as `run` stops: by
+    its own handlers, not Python's KeyboardInterrupt, which a shell that starts the watch in
+    the background without job control would have switched off (SIGINT ignored, inherited)."""
+    with StopSignals() as signals:
+        stop = signals.stop
         if json_out:
             current: Status | None = first
             while current is not None:
                 typer.echo(as_json(current))
-                current = _next_status(sub, WAIT_S)
+                current = _next_status(sub, WAIT_S, stop)
         else:
             with Live(status_view(first), console=Console(), refresh_per_second=10) as live:
-                while (current := _next_status(sub, WAIT_S)) is not None:
+                while (current := _next_status(sub, WAIT_S, stop)) is not None:
                     live.update(status_view(current))
-        raise NoPeer("the controller stopped publishing status")
-    except KeyboardInterrupt:
-        return
+        if not stop.is_set():
+            raise NoPeer("the controller stopped publishing status")

@@ -7,12 +7,13 @@ import json
 from collections.abc import Callable
 
 from controller.core.config import CoreConfig
+from controller.core.formation import default_formation
 from protocol.codec import from_plain
 from protocol.messages import ActiveFault, Event, Mode, Status
 from tests.hil.harness import Rig
 from tests.netutil import wait_for
 
-ROBOTS = ("L", "F1", "F2", "F3", "F4")
+ROBOTS = default_formation().robots  # the default fleet's, in formation order
 STARTUP_S = 30.0
 
 

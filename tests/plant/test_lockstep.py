@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from plant.scene import default_scene
 from protocol import Keys, decode, encode
 from protocol.messages import (
     Command,
@@ -28,7 +29,7 @@ from tests.plant.plantproc import running_plant
 pytestmark = [pytest.mark.zenoh, pytest.mark.timeout(120)]
 
 KEYS = Keys()
-ROBOTS = ("L", "F1", "F2", "F3", "F4")
+ROBOTS = default_scene().ids
 TIMEOUT_S = 0.3
 
 

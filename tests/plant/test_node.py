@@ -15,6 +15,7 @@ import msgpack
 import pytest
 import zenoh
 
+from plant.scene import default_scene
 from protocol import DecodeError, Keys, RejectReason, decode, encode, to_wire
 from protocol.messages import (
     Command,
@@ -34,7 +35,7 @@ from tests.plant.plantproc import PlantProcess, cli, running_plant
 pytestmark = [pytest.mark.zenoh, pytest.mark.timeout(120)]
 
 KEYS = Keys()
-ROBOTS = ("L", "F1", "F2", "F3", "F4")
+ROBOTS = default_scene().ids
 
 
 @contextmanager

@@ -10,13 +10,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from controller.core.config import CoreConfig
+from controller.core.formation import default_formation
 from tools.demo.scenario import ROUTE
 
 if TYPE_CHECKING:
     from tools.demo.scenario import DemoRun
     from tools.demo.series import Series
 
-ROBOTS = ("L", "F1", "F2", "F3", "F4")
+ROBOTS = default_formation().robots  # the default fleet's, in formation order
 COLORS = {"L": "black", "F1": "tab:blue", "F2": "tab:orange", "F3": "tab:green", "F4": "tab:red"}
 
 

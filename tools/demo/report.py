@@ -12,12 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
+from controller.core.formation import default_formation
 from controller.service.recorder import Recording
 from protocol.messages import Mode, Trigger
 from tools.demo.scenario import FIGURE_2, ROUTE, DemoRun
 from tools.demo.series import Series
 
-ROBOTS = ("L", "F1", "F2", "F3", "F4")
+ROBOTS = default_formation().robots  # the default fleet's, in formation order
 
 
 @dataclass(frozen=True)
