@@ -3,15 +3,13 @@
 from __future__ import annotations
 
 import logging
-import signal
-import threading
 from pathlib import Path
-from types import FrameType
 from typing import Annotated
 
 import typer
 
 from ftccli.exits import EXIT_REFUSED, EXIT_USAGE, fail
+from ftccli.run import StopSignals
 from ftccli.zenoh_flags import zenoh_options
 from protocol.errors import ConfigError
 from protocol.session import Role, ZenohSettings, build_config, closing, describe, open_session
@@ -78,13 +76,6 @@ def view(
             "(another `ftc-controller view`? choose another --port)",
             EXIT_USAGE,
         ) from None
-    stop = threading.Event()
-
-    def on_signal(signum: int, _frame: FrameType | None) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
 
     def report(stats: ObserverStats) -> None:
         log.info(
@@ -100,28 +91,30 @@ def view(
             stats.late_frames,
         )
 
-    try:
-        with closing(open_session(link, Role.CONNECTOR), "ftc-controller view") as session:
-            observer = Observer(
-                session,
-                link.keys,
-                shape,
-                channels,
-                StatusDocuments(),
-                rate,
-            )
-            log.info(
-                "serving fleet %r on ws://%s:%d for Foxglove (Open connection -> Foxglove "
-                "WebSocket); %s",
-                link.fleet,
-                host,
-                server.port,
-                conf_line,
-            )
-            observer.run(stop, report)
-            report(observer.stats())
-    except ConfigError as exc:
-        raise fail(str(exc), EXIT_USAGE) from None
-    finally:
-        server.stop()
-        channels.close()
+    # SIGINT, SIGTERM and SIGHUP stop it as they stop `run` (ftccli.run.StopSignals).
+    with StopSignals() as signals:
+        try:
+            with closing(open_session(link, Role.CONNECTOR), "ftc-controller view") as session:
+                observer = Observer(
+                    session,
+                    link.keys,
+                    shape,
+                    channels,
+                    StatusDocuments(),
+                    rate,
+                )
+                log.info(
+                    "serving fleet %r on ws://%s:%d for Foxglove (Open connection -> Foxglove "
+                    "WebSocket); %s",
+                    link.fleet,
+                    host,
+                    server.port,
+                    conf_line,
+                )
+                observer.run(signals.stop, report)
+                report(observer.stats())
+        except ConfigError as exc:
+            raise fail(str(exc), EXIT_USAGE) from None
+        finally:
+            server.stop()
+            channels.close()

@@ -1,5 +1,5 @@
-"""`ftc-controller status --watch` stops on SIGINT and SIGTERM, also when started with SIGINT
-ignored (a shell without job control starts background commands so), and exits 0."""
+"""`ftc-controller status --watch` stops on SIGINT, SIGTERM and SIGHUP, also when started with
+SIGINT ignored (a shell without job control starts background commands so), and exits 0."""
 
 from __future__ import annotations
 
@@ -29,7 +29,9 @@ def _status(tick: int) -> Status:
     return Status(1, tick, tick / 100.0, 2, Strategy.TABLE, 6.0, (ROW,), loop, ())
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize(
+    "signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=["SIGINT", "SIGTERM", "SIGHUP"]
+)
 def test_the_watch_stops_on_a_signal_even_with_sigint_ignored(
     signum: signal.Signals, tmp_path: Path
 ) -> None:
