@@ -15,7 +15,7 @@ control steps per second. Wall time is the best of `--repeat` runs: the machine 
 The anchor, measured in the same run: pymunk's own `space.step` on the same world (the bodies
 and joints the run ended with), as many steps as the run made, nothing else; `vs_pymunk` is
 the run's wall time over the anchor's (1.0 would mean the plant's Python costs nothing). The
-stand-in controller builds its commands with `protocol.compiled.constructor(Command)` and
+stand-in controller builds its commands with `protocol.build.constructor(Command)` and
 `(Twist)` (the same validated messages, without the frozen __init__), so that its own cost
 weighs less on the plant's.
 
@@ -48,7 +48,7 @@ import zenoh
 from plant.scene import Scene, default_scene, numbered_scene
 from plant.sim import Simulator
 from protocol import Keys, decode, encode
-from protocol.compiled import constructor
+from protocol.build import constructor
 from protocol.messages import Command, RobotState, Twist
 from protocol.session import Role, ZenohSettings, open_session
 

@@ -44,7 +44,7 @@ from plant.fault_models import FaultedDrive, measure
 from plant.faults import FaultBook
 from plant.scene import Scene, place_robots
 from plant.world import BATCH_MIN_ROBOTS, World
-from protocol.compiled import constructor
+from protocol.build import constructor
 from protocol.errors import ConfigError, RejectReason
 from protocol.messages import (
     ActiveFault,

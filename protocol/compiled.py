@@ -18,8 +18,8 @@ reference accepts, with equal results: `tests/protocol/test_codec_fast.py` check
 generated, corrupted and truncated messages.
 
 Building without `__init__`: each decoder fills a plain slotted twin of the class and then
-sets its `__class__` (protocol.build, which also gives producers `constructor(cls)`, and is
-re-exported here): an ordinary frozen instance, at a fraction of `__init__`'s cost.
+sets its `__class__` (protocol.build, which also gives producers `constructor(cls)`): an
+ordinary frozen instance, at a fraction of `__init__`'s cost.
 
 Arrays: payloads are unpacked with `use_list=False` (and `strict_map_key=False`: the decoders
 check keys themselves), so a `tuple[...]` field arrives as the tuple the dataclass holds, and is
@@ -43,7 +43,7 @@ from typing import Any
 
 import msgpack
 
-from protocol.build import constructor, default_of, twin_of
+from protocol.build import default_of, twin_of
 from protocol.ids import VALID_NAMES, str_name_problem
 from protocol.messages import _checks as checks
 
@@ -334,4 +334,4 @@ def source() -> str:
     return "\n\n".join(_WRITER.source)
 
 
-__all__ = ["NotFast", "constructor", "decoder", "encoder", "source"]
+__all__ = ["NotFast", "decoder", "encoder", "source"]

@@ -230,7 +230,7 @@ class LossEstimator:
             self._segments[self._seg] = Segment()
             self._tot[3] += 1
             self._tot[4] += 1
-        self._segments[self._seg].push_pooled(self._tot, d, y)
+        self._update(self._segments[self._seg], d, y, push=True)
         self._samples.append((d, y, self._seg, idx))
         self.since_restart += 1
         while len(self._samples) > self._window:
@@ -248,10 +248,27 @@ class LossEstimator:
             self._rebuild()
         self._estimate()
 
+    def _update(self, seg: Segment, d: float, y: float, *, push: bool) -> None:
+        tot = self._tot
+        qq, qp, pp = seg.centered()
+        tot[0] -= qq
+        tot[1] -= qp
+        tot[2] -= pp
+        if push:
+            seg.push(d, y)
+            tot[3] += 1
+        else:
+            seg.pop(d, y)
+            tot[3] -= 1
+        qq, qp, pp = seg.centered()
+        tot[0] += qq
+        tot[1] += qp
+        tot[2] += pp
+
     def _drop_oldest(self) -> None:
         d, y, s, _ = self._samples.popleft()
         seg = self._segments[s]
-        seg.pop_pooled(self._tot, d, y)
+        self._update(seg, d, y, push=False)
         if seg.samples == 0:  # only its last point is left: no information
             del self._segments[s]
             self._tot[3] -= 1

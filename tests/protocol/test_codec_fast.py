@@ -18,6 +18,7 @@ from protocol import (
     DecodeError,
     InvalidMessage,
     RejectReason,
+    build,
     codec,
     compiled,
     decode,
@@ -249,7 +250,7 @@ def test_generated_source_is_readable_python() -> None:
 
 
 def test_constructor_builds_and_validates_as_the_class_does() -> None:
-    make_state, make_pose = compiled.constructor(RobotState), compiled.constructor(Pose)
+    make_state, make_pose = build.constructor(RobotState), build.constructor(Pose)
     built = make_state("F1", 7, 3, 3, 0.03, make_pose(1.0, 2.0, 0.5), Twist(0.2, 0.1), 2, 1)
     assert built == STATE and type(built) is RobotState and type(built.pose) is Pose
     assert make_state("F1", 7, 3, 3, 0.03, STATE.pose, STATE.twist, 2).flags == 0  # the default
