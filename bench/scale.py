@@ -12,6 +12,12 @@ The steps above run back to back, with the core's code and data hot in the cache
 `paced_100hz` times the 5-robot step with a 10 ms sleep before each (untimed), the step as
 `ftc-controller run` at its default rate meets it, and `paced_vs_back_to_back` the ratio of the
 medians.
+
+A robot in a fault mode costs more than a nominal one: on every sample its isolation fits run
+on the window since the onset (controller.core.isolation). `faulty`: the 5-robot step, back to
+back, with two followers' drives delivering only 1 − γ of their commands (γ = 0.3) from the
+first tick, timed over the ticks both are in a fault mode (`fault_mode_ticks` of them);
+`faulty_vs_nominal` the ratio of its median to the nominal 5-robot one.
 """
 
 from __future__ import annotations
@@ -22,11 +28,16 @@ import math
 
 import numpy as np
 
+from controller.core.api import TickOutput
 from controller.core.formation import Formation, FormationNode
 from lab.core_bench import step_samples
+from protocol.messages import Mode
 
 SIZES = (5, 50, 500)
 PAUSE_S = 0.01  # the idle time of a 100 Hz loop between ticks, near enough
+FAULTY = ("R2", "R4")  # two followers of tree(5)
+FAULTY_GAMMA = 0.3
+FAULT_MODES = frozenset({Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED})
 
 
 def tree(n: int) -> Formation:
@@ -65,6 +76,23 @@ def main() -> None:
         "median_us": float(np.median(paced)),
         "p99_us": float(np.percentile(paced, 99)),
     }
+    outputs: list[TickOutput] = []
+    faulty_us = step_samples(
+        tree(SIZES[0]), args.ticks, losses=dict.fromkeys(FAULTY, FAULTY_GAMMA), outputs=outputs
+    )
+    in_fault = [
+        us
+        for us, out in zip(faulty_us, outputs, strict=True)
+        if all(r.mode in FAULT_MODES for r in out.robots if r.robot in FAULTY)
+    ]
+    faulty_row = {
+        "robots": SIZES[0],
+        "faulty": list(FAULTY),
+        "gamma": FAULTY_GAMMA,
+        "fault_mode_ticks": len(in_fault),
+        "median_us": float(np.median(in_fault)) if in_fault else math.nan,
+        "p99_us": float(np.percentile(in_fault, 99)) if in_fault else math.nan,
+    }
     per_robot = [rows[n]["median_us_per_robot"] for n in SIZES]
     print(
         json.dumps(
@@ -72,6 +100,8 @@ def main() -> None:
                 "sizes": rows,
                 "paced_100hz": {"robots": SIZES[0], **paced_row},
                 "paced_vs_back_to_back": paced_row["median_us"] / rows[SIZES[0]]["median_us"],
+                "faulty": faulty_row,
+                "faulty_vs_nominal": faulty_row["median_us"] / rows[SIZES[0]]["median_us"],
                 "growth_500_vs_5_per_robot": per_robot[-1] / per_robot[0],
                 "no_faster_than_linear": per_robot[-1] <= 1.5 * per_robot[0],
                 "fits_10ms_tick_500": rows[500]["p99_us"] <= 10_000.0,

@@ -11,10 +11,11 @@ import math
 import statistics
 import sys
 import time
+from collections.abc import Mapping
 
 import numpy as np
 
-from controller.core.api import TickInput
+from controller.core.api import TickInput, TickOutput
 from controller.core.channel import make_estimator
 from controller.core.config import CoreConfig
 from controller.core.controller import Controller
@@ -27,14 +28,24 @@ from protocol.messages import GoalOp, GoalRequest, Pose, RobotState, Twist, Wayp
 
 CFG = CoreConfig()
 DT = CFG.period_s
+WARMUP_TICKS = 100  # step_samples times only the steps after these
 
 
 def step_samples(
-    formation: Formation, ticks: int, seed: int = 1, pause_s: float = 0.0
+    formation: Formation,
+    ticks: int,
+    seed: int = 1,
+    pause_s: float = 0.0,
+    losses: Mapping[str, float] | None = None,
+    outputs: list[TickOutput] | None = None,
 ) -> list[float]:
     """Closed loop with a minimal kinematic plant (noisy poses); the time of each
     Controller.step in µs (only the step is timed), after 100 warm-up ticks. `pause_s`: sleep
-    that long before each step, untimed, as a fixed-rate loop idles between its ticks."""
+    that long before each step, untimed, as a fixed-rate loop idles between its ticks.
+    `losses`: robots whose plant delivers only 1 − γ of every command, from the first tick
+    (a loss of effectiveness, which the controller detects and compensates). `outputs`, when
+    given, receives the TickOutput of every timed step."""
+    keep = {rid: 1.0 - g for rid, g in (losses or {}).items()}
     rng = np.random.default_rng(seed)
     spread = 3.0 + math.sqrt(len(formation.robots))
     poses = {
@@ -69,11 +80,15 @@ def step_samples(
         t0 = time.perf_counter_ns()
         out = ctl.step(inp)
         samples.append((time.perf_counter_ns() - t0) / 1e3)
+        if outputs is not None and k >= WARMUP_TICKS:
+            outputs.append(out)
         for c in out.commands:
-            poses[c.robot] = arc_step(poses[c.robot], c.twist.v, c.twist.w, DT)
-            twists[c.robot] = (c.twist.v, c.twist.w)
+            f = keep.get(c.robot, 1.0)
+            v, w = f * c.twist.v, f * c.twist.w
+            poses[c.robot] = arc_step(poses[c.robot], v, w, DT)
+            twists[c.robot] = (v, w)
             cmd_seq[c.robot] = c.seq
-    return samples[100:]
+    return samples[WARMUP_TICKS:]
 
 
 def step_time(ticks: int = 3000) -> None:

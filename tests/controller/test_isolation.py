@@ -11,7 +11,7 @@ import pytest
 
 from controller.core.accommodate import invert
 from controller.core.classify import Rules, classify
-from controller.core.isolation import Fits, IsolationWindow
+from controller.core.isolation import Fits, Hypothesis, IsolationWindow
 from controller.core.kinematics import Pose2, arc_step
 from controller.core.residual import residual
 from protocol.messages import FaultClass, FaultReport
@@ -166,3 +166,87 @@ def test_a_loe_is_not_inverted_and_a_loss_near_one_is_capped() -> None:
     assert invert(0.5, 0.3, FaultReport(FaultClass.LOE, gamma_v=0.4), L) == (0.5, 0.3)
     v, w = invert(0.0, 1.0, FaultReport(FaultClass.LOE_ROTATION, gamma_w=1.0), L)
     assert (v, w) == (0.0, pytest.approx(10.0))  # the robot's limits apply after this
+
+
+# The matrix formulation the closed forms were derived from (the module docs): g = M·(a_v, a_w).
+_M = {
+    Hypothesis.LOE: np.array([[1.0, 0.0], [0.0, 0.0]]),
+    Hypothesis.LOE_ROTATION: np.array([[0.0, 0.0], [0.0, 1.0]]),
+    Hypothesis.BOTH: np.array([[1.0, 0.0], [0.0, 1.0]]),
+    Hypothesis.WHEEL_LEFT: np.array([[0.5, -0.5], [-0.5, 0.5]]),
+    Hypothesis.WHEEL_RIGHT: np.array([[0.5, 0.5], [0.5, 0.5]]),
+}
+
+
+def _matrix_fits(
+    samples: list[tuple[int, int, float, float, float, float]], since_tick: int
+) -> dict[str, float]:
+    """The fits by least squares on the 4 × 4 scatter of the centred running sums: an oracle
+    written from the definitions, with numpy's general solver for the pairs."""
+    kept = [s for s in samples if s[0] >= since_tick]
+    segs = sorted({s[1] for s in kept})
+    blocks = []
+    for seg in segs:
+        inc = np.array([[s[2], s[4], s[3], s[5]] for s in kept if s[1] == seg])
+        pts = np.vstack([np.zeros(4), np.cumsum(inc, axis=0)])
+        blocks.append(pts - pts.mean(axis=0))
+    x = np.vstack(blocks)
+    c = x.T @ x
+    caa, cap, total = c[:2, :2], c[:2, 2:], float(np.trace(c[2:, 2:]))
+    out = {}
+    for h, m in _M.items():
+        energy, cross = float(np.trace(m @ caa @ m.T)), float(np.trace(m @ cap))
+        out[h.value] = cross / energy
+        out[h.value + "_rss"] = total - cross * cross / energy
+    for name, (m1, m2) in {
+        "axis": (_M[Hypothesis.LOE], _M[Hypothesis.LOE_ROTATION]),
+        "wheels": (_M[Hypothesis.WHEEL_LEFT], _M[Hypothesis.WHEEL_RIGHT]),
+    }.items():
+        gram = np.array([[float(np.trace(a @ caa @ b.T)) for b in (m1, m2)] for a in (m1, m2)])
+        rhs = np.array([float(np.trace(a @ cap)) for a in (m1, m2)])
+        out[name + "_1"], out[name + "_2"] = np.linalg.solve(gram, rhs)
+    out["total"] = total
+    return out
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_the_closed_forms_are_the_least_squares_fits(seed: int) -> None:
+    """Windows of random excitation and loss, with gaps (several segments), a full window
+    (samples dropped off its start) and an onset inside a segment: every fit the window makes
+    is the one the matrix formulation makes."""
+    rng = np.random.default_rng(seed)
+    win = IsolationWindow(60)
+    samples: list[tuple[int, int, float, float, float, float]] = []
+    seg = 0
+    open_ = False
+    g_v, g_w = rng.uniform(0.0, 0.5, 2)
+    for tick in range(int(rng.integers(40, 90))):
+        if rng.random() < 0.06:
+            win.gap()
+            open_ = False
+            continue
+        if not open_:
+            seg, open_ = seg + 1, True
+        a_v, a_w = float(rng.uniform(0.0, 0.008)), float(rng.uniform(-0.004, 0.004))
+        y_v = g_v * a_v + float(rng.normal(0.0, 2e-4))
+        y_w = g_w * a_w + float(rng.normal(0.0, 2e-4))
+        win.add(tick, a_v, y_v, a_w, y_w)
+        samples.append((tick, seg, a_v, y_v, a_w, y_w))
+    samples = samples[-60:]
+    since = samples[int(rng.integers(0, 20))][0]
+    fits = win.fit(since)
+    assert fits is not None
+    want = _matrix_fits(samples, since)
+    close = {"rel": 1e-9, "abs": 1e-15}
+    for h, f in fits.by.items():
+        assert f.gamma == pytest.approx(want[h.value], **close), h
+        assert f.rss_m2 == pytest.approx(max(want[h.value + "_rss"], 0.0), rel=1e-6, abs=1e-15)
+    assert (fits.gamma_v, fits.gamma_w) == pytest.approx((want["axis_1"], want["axis_2"]), **close)
+    assert (fits.gamma_left, fits.gamma_right) == pytest.approx(
+        (want["wheels_1"], want["wheels_2"]), **close
+    )
+    assert fits.total_m2 == pytest.approx(want["total"], **close)
+    kept = [s for s in samples if s[0] >= since]
+    assert fits.samples == len(kept)
+    assert fits.segments == len({s[1] for s in kept})
+    assert fits.points == fits.samples + fits.segments
