@@ -128,35 +128,43 @@ def limit_change(
 
 
 class DriveLimiter:
-    """Steps 1-3 for one robot: keeps the previous step's limited motion (initially at rest)."""
+    """Steps 1-3 for one robot: keeps the previous step's limited motion (initially at rest),
+    as two floats (`previous` is it as a Motion)."""
 
-    __slots__ = ("limits", "_accel_step", "_brake_step", "previous")
+    __slots__ = ("limits", "_accel_step", "_brake_step", "_v_mps", "_w_radps")
 
     def __init__(self, limits: DriveLimits, control_period_s: float) -> None:
         self.limits = limits
         self._accel_step = limits.wheel_accel_limit_radps2 * control_period_s
         self._brake_step = limits.brake_accel_limit_radps2 * control_period_s
-        self.previous = STOP
+        self._v_mps = self._w_radps = 0.0
+
+    @property
+    def previous(self) -> Motion:
+        return Motion(self._v_mps, self._w_radps)
+
+    @previous.setter
+    def previous(self, motion: Motion) -> None:
+        self._v_mps, self._w_radps = motion.v_mps, motion.w_radps
 
     def limit(self, target: Motion, *, braking: bool) -> Motion:
         """The motion the drive can deliver this step toward `target` (before any fault)."""
-        # saturate, then limit_change, written out on floats: this runs per robot and step.
+        return Motion(*self.limit_floats(target.v_mps, target.w_radps, braking))
+
+    def limit_floats(self, v: float, w: float, braking: bool) -> tuple[float, float]:
+        """`limit` on floats: saturate, then limit_change, written out (this runs per robot
+        and step, and a Motion per stage cost more than the arithmetic)."""
         limits = self.limits
-        v, w = target.v_mps, target.w_radps
         speed_scale = _excess(v, w, limits.wheel_speed_limit_radps, limits)
         if speed_scale is not None:
             v, w = v * speed_scale, w * speed_scale
-        previous = self.previous
-        dv, dw = v - previous.v_mps, w - previous.w_radps
+        previous_v, previous_w = self._v_mps, self._w_radps
+        dv, dw = v - previous_v, w - previous_w
         scale = _excess(dv, dw, self._brake_step if braking else self._accel_step, limits)
         if scale is not None:
-            limited = Motion(previous.v_mps + dv * scale, previous.w_radps + dw * scale)
-        elif speed_scale is None:
-            limited = target  # nothing limited it
-        else:
-            limited = Motion(v, w)
-        self.previous = limited
-        return limited
+            v, w = previous_v + dv * scale, previous_w + dw * scale
+        self._v_mps, self._w_radps = v, w
+        return v, w
 
 
 def _peak_array(
@@ -251,16 +259,20 @@ class DriveLimiters:
         self, v_mps: Sequence[float], w_radps: Sequence[float], braking: Sequence[bool] | None
     ) -> tuple[list[float], list[float]]:
         assert self._each is not None
+        out_v: list[float] = []
+        out_w: list[float] = []
         if braking is None:
-            limited = [
-                limiter.limit(Motion(v, w), braking=False)
-                for limiter, v, w in zip(self._each, v_mps, w_radps, strict=True)
-            ]
+            for limiter, v, w in zip(self._each, v_mps, w_radps, strict=True):
+                v, w = limiter.limit_floats(v, w, False)
+                out_v.append(v)
+                out_w.append(w)
         else:
-            limited = [
-                limiter.limit(STOP, braking=True)
-                if stop
-                else limiter.limit(Motion(v, w), braking=False)
-                for limiter, v, w, stop in zip(self._each, v_mps, w_radps, braking, strict=True)
-            ]
-        return [m.v_mps for m in limited], [m.w_radps for m in limited]
+            for limiter, v, w, stop in zip(self._each, v_mps, w_radps, braking, strict=True):
+                v, w = (
+                    limiter.limit_floats(0.0, 0.0, True)
+                    if stop
+                    else limiter.limit_floats(v, w, False)
+                )
+                out_v.append(v)
+                out_w.append(w)
+        return out_v, out_w
