@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
 import types
 import typing
 from collections.abc import Callable
@@ -85,6 +86,13 @@ class _Writer:
         self.namespace[name] = value
         return name
 
+    def literal(self, value: object, stem: str) -> str:
+        """A finite int or float as its literal (a constant the function holds, not a global
+        to look up: `repr` of a float reads back as the same float), anything else by name."""
+        if type(value) is int or (type(value) is float and math.isfinite(value)):
+            return f"({value!r})"
+        return self.constant(value, stem)
+
     # ---- decoding ------------------------------------------------------------------------
 
     def check(
@@ -104,7 +112,7 @@ class _Writer:
                     f"{indent}if {var} not in _valid_names and _name_problem({var}) is not None:",
                     f"{indent}    raise NotFast",
                 ]
-            test = checks.passes(rule, var, lambda value: self.constant(value, "bound"))
+            test = checks.passes(rule, var, lambda value: self.literal(value, "bound"))
             if hint is int:  # one test for the type and the range
                 return [f"{indent}if type({var}) is not _int or not {test}: raise NotFast"]
             return [*lines, f"{indent}if not {test}: raise NotFast"]
@@ -195,8 +203,16 @@ class _Writer:
         fields = dataclasses.fields(cls)
         rules = _rules_of(cls)
         seen = f"{tag}seen"
-        # A gated payload starts like a map, so msgpack made a dict of it: no need to ask.
-        lines = [] if tag == _GATED else [f"{indent}if type({src}) is not _dict: raise NotFast"]
+        required = sum(1 for f in fields if default_of(f) is dataclasses.MISSING) + len(head)
+        # A gated payload starts like a map, so msgpack made a dict of it; any other value
+        # msgpack makes (array, str, bytes, number, nil, ext) fails the first subscript with a
+        # str below (TypeError), which is "not me" like any other exception. Only a map of
+        # optional fields alone, read with `.get`, needs the test.
+        lines = (
+            [f"{indent}if type({src}) is not _dict: raise NotFast"]
+            if tag != _GATED and required == 0
+            else []
+        )
         for k, value in head:  # the envelope: exact type and value
             want = self.constant(value, "head")
             if type(value) is str:  # only a str equals a str
@@ -205,7 +221,6 @@ class _Writer:
                 want_type = self.constant(type(value), "type")
                 lines.append(f"{indent}h = {src}[{k!r}]")
                 lines.append(f"{indent}if type(h) is not {want_type} or h != {want}: raise NotFast")
-        required = sum(1 for f in fields if default_of(f) is dataclasses.MISSING) + len(head)
         optional = required < len(fields) + len(head)
         if optional:  # counted as they are found; else every key is known in advance
             lines.append(f"{indent}{seen} = {required}")
