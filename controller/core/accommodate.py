@@ -16,15 +16,14 @@ messages beyond `FaultReport`.
 
 from __future__ import annotations
 
+from controller.core.effect import kept
 from protocol.messages import FaultClass, FaultReport
 
 INVERTED = frozenset({FaultClass.LOE_ROTATION, FaultClass.WHEEL_LEFT, FaultClass.WHEEL_RIGHT})
-# Never divide by less than this: a loss near 1 is a failure (γ_fail), not something to invert.
-_KEEP_MIN = 0.1
 
 
 def _keep(gamma: float | None) -> float:
-    return max(1.0 - (gamma or 0.0), _KEEP_MIN)
+    return kept(gamma or 0.0)  # never below KEEP_MIN: a loss near 1 is a failure
 
 
 def invert(

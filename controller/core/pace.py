@@ -23,13 +23,13 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from controller.core.accommodate import INVERTED, invert
+from controller.core.effect import kept
 from controller.core.kinematics import RobotLimits
 from protocol.messages import FaultReport
 
 # Below this holder speed its curvature is not measured (a start, a turn on the spot): a place
 # is then taken to move as the holder does, straight.
 CURVATURE_SPEED_MIN_MPS = 0.05
-_KEEP_MIN = 0.05  # a loss near 1 is a failure (γ_fail), not a pace
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,7 +48,7 @@ def _wheel_peak_mps(v_mps: float, w_radps: float, demand: Demand, limits: RobotL
     if fault is not None and fault.fault_class in INVERTED:
         v_mps, w_radps = invert(v_mps, w_radps, fault, limits.track_m)
     else:
-        v_mps /= max(1.0 - demand.loss, _KEEP_MIN)
+        v_mps /= kept(demand.loss)
     half = 0.5 * w_radps * limits.track_m
     return max(abs(v_mps + half), abs(v_mps - half))
 

@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass
 
 from controller.core.config import CoreConfig, Law
+from controller.core.effect import kept
 from controller.core.kinematics import Pose2
 from controller.core.law import LawOutput, control
 from controller.core.tracking_law import TrackingGains, track
@@ -76,8 +77,8 @@ class CommandShaper:
         caps do not apply; the goal holder is capped, at `pace_mps` (delivered) when the
         slowest robot needs it."""
         v, w = out.v_mps, out.w_radps
-        if cancel and loss < 1.0:
-            v /= 1.0 - loss
+        if cancel:
+            v /= kept(loss)
         if not tracking:
             v, w = self._stoppable(v, w, out.distance_m, out.psi_rad, loss)
         cap = self.leader_cap(loss, pace_mps)
@@ -100,7 +101,7 @@ class CommandShaper:
         settled in 4.8 s at x = 3.75 but in 10.6 s at x = 5 and never at x = 6)."""
         lim = self.config.limits
         wheel = lim.wheel_accel_max_radps2 * lim.wheel_radius_m * STOP_MARGIN  # m/s² per wheel
-        v_cap = math.sqrt(2.0 * wheel * distance_m / max(1.0 - loss, 0.05))
+        v_cap = math.sqrt(2.0 * wheel * distance_m / kept(loss))
         if abs(v) > v_cap:
             scale = v_cap / abs(v)
             v, w = v * scale, w * scale
@@ -117,6 +118,5 @@ class CommandShaper:
         cap = self.config.leader_speed_max_mps
         if pace_mps is not None:
             cap = min(cap, pace_mps)
-        if loss < 1.0:
-            cap /= 1.0 - loss
+        cap /= kept(loss)
         return min(cap, self.config.limits.v_max_mps)

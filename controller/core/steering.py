@@ -14,6 +14,7 @@ import math
 from collections.abc import Callable, Mapping
 
 from controller.core.config import CoreConfig, Law
+from controller.core.effect import kept
 from controller.core.kinematics import Pose2
 from controller.core.pace import Demand, pace_mps
 from controller.core.placement import Placement
@@ -130,8 +131,8 @@ class Steering:
             # motion short of it: the table strategy gives a compensated robot its place's
             # speed back (`inverse` divides the whole command instead, in the shaper).
             ff = 1.0
-            if self.config.strategy is Strategy.TABLE and 0.0 < robot.loss < 1.0:
-                ff = 1.0 / (1.0 - robot.loss)
+            if self.config.strategy is Strategy.TABLE and robot.loss > 0.0:
+                ff = 1.0 / kept(robot.loss)
             out = self.shaper.law(pose, target, robot.gain, v_ref, w_ref, ff)
             if not self.shaper.tracks(v_ref):
                 out = self.shaper.law(pose, desired, robot.gain, v_ref, w_ref)
@@ -186,8 +187,7 @@ class Steering:
         # left to the point law: that law drove to the *next* waypoint and its heading, an S
         # round the corner at 1.8 rad/s that moved the places 2 m out backwards at 2 m/s, and
         # every follower hooked round to catch its place (seen in the demo's trajectories).
-        loss = robot.loss
-        keep = 1.0 - loss if loss < 1.0 else 1.0
+        keep = kept(robot.loss)
         # Speeds here are delivered speeds; a compensated holder is commanded 1/(1 − γ̂) more.
         cap = self.shaper.leader_cap(0.0, pace)
         v, w = pursue(
@@ -228,7 +228,7 @@ class Steering:
         for rid in ids:
             robot = self.robots[rid]
             steered = self.config.safety and robot.mode not in (Mode.STALE, Mode.FAILED)
-            keep = 1.0 - robot.loss if robot.loss < 1.0 else 1.0
+            keep = kept(robot.loss)
             state = robot.ch.track.state
             if not steered and state is not None:
                 delivered.append((float(state.twist.v), float(state.twist.w)))
