@@ -17,7 +17,8 @@ forward-invariant by requiring ḣ_ij ≥ −γ·h_ij:
 
 The safe commands minimise Σ ‖u_i − û_i‖² subject to those constraints: a small quadratic
 program, solved by Hildreth's method (dual coordinate ascent over the constraints, in a fixed
-order: deterministic, exact when it converges, and untouched commands when no constraint binds).
+order: deterministic, converged when no sweep moves a multiplier by more than 1e-12 of the
+largest, and untouched commands when no constraint binds).
 A robot that cannot be steered (stopped, stale, failed) keeps its velocity and the whole
 constraint falls on the other. The result goes through the robot's limits afterwards, so the
 predictor still sees exactly the commands sent.
@@ -56,12 +57,18 @@ class _Stop(enum.Enum):
     """Why Hildreth's sweeps stopped."""
 
     BUSY = "its sweeps ran out, still moving"
-    STILL = "a sweep moved nothing"
+    STILL = "a sweep moved no multiplier by more than CONVERGED of the largest"
     NAN = "a sweep's only steps were NaN, which counts as moving nothing"
 
 
 # Up to this many rows they are swept together, as one group: finding the groups costs more.
 _GROUP_MIN_ROWS = 4
+# Hildreth's sweeps have converged when none moves a multiplier by more than this fraction of
+# the largest. Waiting for a sweep that moves nothing at all, as they did, waited on rounding:
+# in crowded groups the steps kept flickering at 1e-16 of the multipliers, with every
+# constraint met to 1e-14 m/s, and such a group ran all its sweeps (one in three at 500 robots,
+# and 1.5 % of the 5-robot steps of lab.core_bench, the slowest of them).
+CONVERGED = 1e-12
 
 
 def _point(p: Pose2, lookahead: float) -> tuple[float, float]:
@@ -126,9 +133,10 @@ def safe_commands(
         _sweep(rows, every, lam, norms, ux, uy, movable, rest)
     # The sweeps of one group of robots linked by rows (through robots that can be steered: a
     # robot that cannot keeps its u) never read another group's u: each group is swept on its
-    # own, in the rows' order, until its own sweep moves nothing. That is what the sweeps over
-    # all rows did to it (a group that stopped moving stays as it is, sweep after sweep), only
-    # a quiet group is not swept again while another still moves.
+    # own, in the rows' order, until its own sweeps have converged. That is what the sweeps
+    # over all rows do to it, to within the convergence test (a group that moves nothing stays
+    # as it is, sweep after sweep), only a converged group is not swept again while another
+    # still moves.
     elif any(
         _sweep(rows, ks, lam, norms, ux, uy, movable, rest) is _Stop.NAN
         for ks in _groups([(i, j) for i, j, *_ in rows], movable, norms)
@@ -185,7 +193,8 @@ def _sweep(
     iterations: int,
 ) -> _Stop:
     """Hildreth's sweeps over rows `ks`, in order, updating `lam`, `ux` and `uy` in place, until
-    one moves nothing or `iterations` are done; why it stopped.
+    one moves no multiplier by more than `CONVERGED` of the largest, or `iterations` are done;
+    why it stopped.
 
     The hottest loop of the core: `max(0.0, t)` and `max(moved, abs(step))` are spelled as the
     comparisons `max` makes (the first argument unless the second is greater), which give the
@@ -193,12 +202,15 @@ def _sweep(
     work = [(k, *rows[k], norms[k], movable[rows[k][0]], movable[rows[k][1]]) for k in ks]
     for _ in range(iterations):
         moved = 0.0
+        largest = 0.0
         changed = False
         for k, i, j, ax, ay, b, norm, move_i, move_j in work:
             g = ax * (ux[j] - ux[i]) + ay * (uy[j] - uy[i]) - b
             lam_k = lam[k]
             t = lam_k + g / norm
             new = t if t > 0.0 else 0.0
+            if new > largest:
+                largest = new
             step = new - lam_k
             if step == 0.0:
                 continue
@@ -215,4 +227,6 @@ def _sweep(
                 uy[j] -= step * ay
         if moved == 0.0:
             return _Stop.NAN if changed else _Stop.STILL
+        if moved <= CONVERGED * largest:
+            return _Stop.STILL
     return _Stop.BUSY

@@ -1,0 +1,84 @@
+"""The safety layer's quadratic program on crowded clusters: Hildreth's sweeps stop once they
+have converged, and what they stop at is the program's answer (controller.core.safety)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from controller.core import safety
+from controller.core.kinematics import Pose2
+from controller.core.safety import SafetySettings, safe_commands
+
+SAFE = SafetySettings(
+    clearance_m=0.5, lookahead_m=0.15, gain_per_s=3.0, sensing_m=2.0, iterations=50
+)
+
+
+def crowd(seed: int, n: int = 14) -> tuple[list[Pose2], list[tuple[float, float]], list[bool]]:
+    """Robots 0.6–1 m apart on a jittered grid, all driving toward its centre: every robot
+    has near neighbours and most barrier constraints bind, through one coupled group."""
+    rng = np.random.default_rng(seed)
+    side = math.ceil(math.sqrt(n))
+    poses, commands = [], []
+    for i in range(n):
+        x, y = (i % side) * 0.8 + rng.uniform(-0.1, 0.1), (i // side) * 0.8 + rng.uniform(-0.1, 0.1)
+        toward = math.atan2(1.2 - y, 1.2 - x) + rng.uniform(-0.3, 0.3)
+        poses.append(Pose2(x, y, toward))
+        commands.append((float(rng.uniform(0.3, 1.0)), float(rng.uniform(-1.0, 1.0))))
+    movable = [True] * n
+    movable[int(rng.integers(n))] = False  # one robot that cannot be steered
+    return poses, commands, movable
+
+
+def _violations(
+    poses: list[Pose2], out: tuple[tuple[float, float], ...], movable: list[bool]
+) -> list[float]:
+    """Each constrained pair's barrier −2 (p_i − p_j)ᵀ(u_i − u_j) − γ h, positive if broken
+    (a pair of which neither robot can be steered is not constrained)."""
+    look, reach = SAFE.lookahead_m, SAFE.clearance_m + 2 * SAFE.lookahead_m
+    pts = [(p.x + look * math.cos(p.theta), p.y + look * math.sin(p.theta)) for p in poses]
+    us = [
+        (math.cos(p.theta) * v - look * math.sin(p.theta) * w,
+         math.sin(p.theta) * v + look * math.cos(p.theta) * w)
+        for p, (v, w) in zip(poses, out, strict=True)
+    ]  # fmt: skip
+    found = []
+    for i in range(len(poses)):
+        for j in range(i + 1, len(poses)):
+            dx, dy = pts[i][0] - pts[j][0], pts[i][1] - pts[j][1]
+            if dx * dx + dy * dy > SAFE.sensing_m**2 or not (movable[i] or movable[j]):
+                continue
+            h = dx * dx + dy * dy - reach * reach
+            du = (us[i][0] - us[j][0], us[i][1] - us[j][1])
+            found.append(-2 * (dx * du[0] + dy * du[1]) - SAFE.gain_per_s * h)
+    return found
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_crowded_sweeps_stop_once_converged_at_the_programs_answer(
+    seed: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Given sweeps enough, a crowd's sweeps stop because they converged, not because their
+    budget ran out: waiting for a sweep that moved nothing at all, 7 of these 8 crowds ran all
+    5000 sweeps on rounding. Where they stop, every constraint holds."""
+    poses, commands, movable = crowd(seed)
+    stops: list[object] = []
+    sweep = safety._sweep
+
+    def counted(*args: object) -> object:
+        stop = sweep(*args)  # type: ignore[arg-type]
+        stops.append(stop)
+        return stop
+
+    monkeypatch.setattr(safety, "_sweep", counted)
+    got = safe_commands(poses, commands, movable, dataclasses.replace(SAFE, iterations=5000))
+    assert got.active > 0  # the constraints bind: there is a program to solve
+    # The first sweep over all rows is one sweep: it "runs out" whenever a row binds.
+    assert len(stops) >= 2 and safety._Stop.BUSY not in stops[1:], stops
+    assert max(_violations(poses, got.commands, movable)) <= 1e-9
+    more = safe_commands(poses, commands, movable, dataclasses.replace(SAFE, iterations=20000))
+    assert more.commands == got.commands  # converged: more sweeps change nothing
