@@ -30,6 +30,7 @@ class Placement:
         "_route",
         "_failed",
         "_refs",
+        "_holder",
         "_order",
         "_memo",
         "_finals",
@@ -44,6 +45,7 @@ class Placement:
         self._route = Route(waypoint_tol_m, initial_goal)
         self._failed: frozenset[str] = frozenset()
         self._refs: dict[str, Reference] = formation.references(self._failed)
+        self._holder = _holder_of(self._refs)
         self._order = _reference_order(self._refs)
         self._memo: dict[str, Pose2 | None] = {}
         self._finals: dict[str, Pose2 | None] = {}
@@ -77,7 +79,7 @@ class Placement:
 
     def holder(self) -> str | None:
         """The robot that drives to the goal itself (None when every robot has FAILED)."""
-        return next((rid for rid, ref in self._refs.items() if ref.ref is None), None)
+        return self._holder
 
     def is_holder(self, rid: str) -> bool:
         ref = self._refs.get(rid)
@@ -95,6 +97,7 @@ class Placement:
         old = self._refs
         self._failed = frozen
         self._refs = self.formation.references(frozen)
+        self._holder = _holder_of(self._refs)
         self._order = _reference_order(self._refs)
         self._finals.clear()
         return [rid for rid, ref in self._refs.items() if old.get(rid) != ref]
@@ -188,3 +191,8 @@ def _reference_order(refs: dict[str, Reference]) -> tuple[str, ...]:
             cur = refs[cur].ref
         order.extend(reversed(path))
     return tuple(order)
+
+
+def _holder_of(refs: dict[str, Reference]) -> str | None:
+    """The robot that references no other (the goal holder), None when every robot FAILED."""
+    return next((rid for rid, ref in refs.items() if ref.ref is None), None)
