@@ -18,7 +18,8 @@ forward-invariant by requiring ḣ_ij ≥ −γ·h_ij:
 The safe commands minimise Σ ‖u_i − û_i‖² subject to those constraints: a small quadratic
 program, solved by Hildreth's method (dual coordinate ascent over the constraints, in a fixed
 order: deterministic, converged when no sweep moves a multiplier by more than 1e-12 of the
-largest, and untouched commands when no constraint binds).
+largest, and untouched commands when no constraint binds), started from the multipliers the
+caller keeps from its last answer (`warm`), near which this one lies.
 A robot that cannot be steered (stopped, stale, failed) keeps its velocity and the whole
 constraint falls on the other. The result goes through the robot's limits afterwards, so the
 predictor still sees exactly the commands sent.
@@ -30,8 +31,8 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 
 from controller.core.kinematics import Pose2
 from controller.core.pairs import closest_distance_m, near_pairs
@@ -51,6 +52,9 @@ class SafetyResult:
     commands: tuple[tuple[float, float], ...]  # (v, ω) per robot, same order
     active: int  # constraints that bound (a robot's command was changed for them)
     min_separation_m: float  # closest pair of centres this tick (inf for fewer than 2 robots)
+    # The multiplier of every constraint that bound, by pair (i, j), i < j: the next tick's
+    # start (`safe_commands`' `warm`).
+    multipliers: Mapping[tuple[int, int], float] = field(default_factory=dict)
 
 
 class _Stop(enum.Enum):
@@ -80,8 +84,12 @@ def safe_commands(
     commands: Sequence[tuple[float, float]],
     movable: Sequence[bool],
     settings: SafetySettings,
+    warm: Mapping[tuple[int, int], float] | None = None,
 ) -> SafetyResult:
-    """The commands closest to `commands` that keep every pair apart (see the module docs)."""
+    """The commands closest to `commands` that keep every pair apart (see the module docs).
+    `warm`: multipliers to start from, by pair (i, j), i < j (the last tick's answer for the
+    same robots: the constraints move little from one tick to the next, and neither does
+    their solution, so the sweeps start near it and converge in a few)."""
     look = settings.lookahead_m
     points = [_point(p, look) for p in poses]
     u = []
@@ -123,6 +131,8 @@ def safe_commands(
     # u as two flat lists of the same float objects (a robot no row moved compares equal to
     # its desired u by identity, as the lists of pairs did, NaN included).
     ux, uy = [q[0] for q in u], [q[1] for q in u]
+    if warm:
+        _start(rows, every, lam, warm, ux, uy, movable)
     # The first sweep over all rows; mostly it moves nothing (no pair near its boundary) and
     # that is the answer.
     first = min(1, settings.iterations)
@@ -146,6 +156,17 @@ def safe_commands(
         ux, uy = [q[0] for q in desired], [q[1] for q in desired]
         lam = [0.0] * len(rows)
         _sweep(rows, every, lam, norms, ux, uy, movable, settings.iterations)
+    # A robot none of whose rows bound keeps its desired u exactly (a multiplier that rose
+    # and fell back to zero leaves rounding behind, and so does a warm start that no longer
+    # binds): its command goes out untouched, bit for bit.
+    bound = set()
+    for k in every:
+        if lam[k] > 0.0:
+            bound.add(rows[k][0])
+            bound.add(rows[k][1])
+    for idx in range(len(poses)):
+        if idx not in bound:
+            ux[idx], uy[idx] = desired[idx]
     out = []
     for idx, p in enumerate(poses):
         if [ux[idx], uy[idx]] == desired[idx]:
@@ -153,8 +174,33 @@ def safe_commands(
             continue
         c, s = math.cos(p.theta), math.sin(p.theta)
         out.append((c * ux[idx] + s * uy[idx], (-s * ux[idx] + c * uy[idx]) / look))
-    active = sum(1 for x in lam if x > 0.0)
-    return SafetyResult(tuple(out), active, min_sep)
+    multipliers = {(i, j): x for (i, j, *_), x in zip(rows, lam, strict=True) if x > 0.0}
+    return SafetyResult(tuple(out), len(multipliers), min_sep, multipliers)
+
+
+def _start(
+    rows: Sequence[tuple[int, int, float, float, float]],
+    ks: Sequence[int],
+    lam: list[float],
+    warm: Mapping[tuple[int, int], float],
+    ux: list[float],
+    uy: list[float],
+    movable: Sequence[bool],
+) -> None:
+    """Start rows `ks` from the multipliers `warm` holds for their pairs: λ_k, and u moved by
+    each as a sweep's step of λ_k would have moved it."""
+    for k in ks:
+        i, j, ax, ay, _ = rows[k]
+        start = warm.get((i, j), 0.0)
+        if not start > 0.0:  # none, or not a multiplier (NaN)
+            continue
+        lam[k] = start
+        if movable[i]:
+            ux[i] += start * ax
+            uy[i] += start * ay
+        if movable[j]:
+            ux[j] -= start * ax
+            uy[j] -= start * ay
 
 
 def _groups(

@@ -57,6 +57,8 @@ class Steering:
             iterations=50,
         )
         self._pace_mps: float | None = None  # the pace last announced
+        # The safety layer's multipliers of the last tick, by pair of robots: this tick's start.
+        self._multipliers: dict[tuple[str, str], float] = {}
 
     def pace(self) -> float | None:
         """The goal holder's delivered-speed cap while a compensated robot could not deliver
@@ -238,7 +240,14 @@ class Steering:
                 delivered.append((v * keep, w))
             movable.append(steered)
             keeps.append(keep)
-        result = safe_commands(poses, delivered, movable, self.safety)
+        index = {rid: i for i, rid in enumerate(ids)}
+        warm = {
+            (index[a], index[b]): lam
+            for (a, b), lam in self._multipliers.items()
+            if a in index and b in index
+        }
+        result = safe_commands(poses, delivered, movable, self.safety, warm)
+        self._multipliers = {(ids[i], ids[j]): lam for (i, j), lam in result.multipliers.items()}
         safe = dict(wanted)
         for rid, steered, keep, (v, w), before in zip(
             ids, movable, keeps, result.commands, delivered, strict=True

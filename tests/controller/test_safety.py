@@ -82,3 +82,29 @@ def test_crowded_sweeps_stop_once_converged_at_the_programs_answer(
     assert max(_violations(poses, got.commands, movable)) <= 1e-9
     more = safe_commands(poses, commands, movable, dataclasses.replace(SAFE, iterations=20000))
     assert more.commands == got.commands  # converged: more sweeps change nothing
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_a_crowd_that_stays_converges_from_the_last_ticks_answer(seed: int) -> None:
+    """Within the 50 sweeps of a tick a crowd of 14 does not converge; started from the last
+    tick's multipliers (as the core does, tick after tick), its answer does within a few."""
+    poses, commands, movable = crowd(seed)
+    cold = safe_commands(poses, commands, movable, SAFE)
+    worst = max(_violations(poses, cold.commands, movable))
+    warm = cold.multipliers
+    for _ in range(8):
+        out = safe_commands(poses, commands, movable, SAFE, warm)
+        now = max(_violations(poses, out.commands, movable))
+        assert now <= worst
+        worst, warm = now, out.multipliers
+    assert worst <= 1e-7
+
+
+def test_a_start_that_no_longer_binds_leaves_the_commands_untouched() -> None:
+    """Two robots within sensing range, driving apart: no constraint binds. Started from a
+    multiplier the last tick had, the sweeps take it back to zero, and both commands go out
+    bit for bit as they came in."""
+    poses = [Pose2(0.0, 0.0, math.pi), Pose2(1.0, 0.0, 0.0)]
+    commands = [(0.37, 0.11), (0.41, -0.23)]
+    out = safe_commands(poses, commands, [True, True], SAFE, {(0, 1): 0.7})
+    assert out.commands == tuple(commands) and out.active == 0 and not out.multipliers
