@@ -14,6 +14,10 @@ apart are never two cells apart, as long as the coordinates are finite and not s
 the cells so small) that the division's rounding approaches the margin. Outside that, every
 pair is returned: slower, never wrong.
 
+`near_pair_arrays` is the same search on numpy arrays, for fleets large enough that the
+loop over every candidate pair costs more than numpy's fixed cost per call: the same pairs in
+the same order, as two index arrays.
+
 This module knows nothing of robots, poses or commands.
 """
 
@@ -21,6 +25,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+IndexArray = npt.NDArray[np.intp]
+FloatArray = npt.NDArray[np.float64]
 
 # Cells this much wider than the distance they must catch: a pair `within_m` apart is at most
 # one cell apart even when both cell indices round the wrong way.
@@ -68,6 +78,56 @@ def _grid_pairs(
         later.sort()
         pairs.extend((i, j) for j in later)
     return pairs
+
+
+def near_pair_arrays(
+    xs: FloatArray, ys: FloatArray, within_m: float
+) -> tuple[IndexArray, IndexArray] | None:
+    """`near_pairs`' answer from the same grid, as index arrays (i, j): i < j, sorted by i,
+    then j; None where the grid is not trusted (the caller then takes `near_pairs`).
+
+    The cell of each point is `floor(x / cell)` as in `_grid_pairs` (the same IEEE division
+    and floor, elementwise); the points are sorted by cell, and every point's partners in the
+    three columns of cells around it are found by binary search, a range per column."""
+    cell = within_m * (1.0 + _MARGIN)
+    if not (math.isfinite(cell) and cell >= _MIN_CELL_M) or len(xs) < 2:
+        return None
+    if not (np.all(np.abs(xs) <= _MAX_COORD_M) and np.all(np.abs(ys) <= _MAX_COORD_M)):
+        return None  # also catches NaN, which no comparison passes
+    kx = np.floor(xs / cell).astype(np.int64)
+    ky = np.floor(ys / cell).astype(np.int64)
+    kx -= kx.min() - 1  # from 1, so that a neighbour's column never wraps into another
+    ky -= ky.min() - 1
+    width = int(ky.max()) + 2
+    ids = kx * width + ky
+    order = np.argsort(ids, kind="stable")
+    sorted_ids = ids[order]
+    n = len(xs)
+    points = np.arange(n)
+    found_i: list[IndexArray] = []
+    found_j: list[IndexArray] = []
+    # The three cells (kx + dx, ky - 1 .. ky + 1) of each column are consecutive ids: one
+    # range of the sorted points each.
+    for dx in (-1, 0, 1):
+        base = ids + dx * width
+        lo = np.searchsorted(sorted_ids, base - 1, side="left")
+        counts = np.searchsorted(sorted_ids, base + 1, side="right") - lo
+        total = int(counts.sum())
+        if total == 0:
+            continue
+        firsts = np.cumsum(counts) - counts  # where each point's run starts among `total`
+        run = np.arange(total) - np.repeat(firsts, counts)
+        i = np.repeat(points, counts)
+        j = order[np.repeat(lo, counts) + run]
+        later = j > i
+        found_i.append(i[later])
+        found_j.append(j[later])
+    if not found_i:
+        empty = np.zeros(0, dtype=np.intp)
+        return empty, empty
+    i_all, j_all = np.concatenate(found_i), np.concatenate(found_j)
+    sort = np.lexsort((j_all, i_all))
+    return i_all[sort].astype(np.intp), j_all[sort].astype(np.intp)
 
 
 def near_pairs(

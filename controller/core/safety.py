@@ -34,8 +34,10 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from controller.core.kinematics import Pose2
-from controller.core.pairs import closest_distance_m, near_pairs
+from controller.core.pairs import closest_distance_m, near_pair_arrays, near_pairs
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,6 +67,11 @@ class _Stop(enum.Enum):
     NAN = "a sweep's only steps were NaN, which counts as moving nothing"
 
 
+# From this many robots the pairs and constraint rows are found on numpy arrays (the same
+# rows, bit for bit): below, numpy's fixed cost per call is more than the loop over the pairs.
+# Measured in bench.scale's formations: even at 64 robots, the barrier 13 % faster at 128, 42 %
+# at 500 (median 6.8 against 11.7 ms a tick).
+ARRAY_MIN_ROBOTS = 64
 # Up to this many rows they are swept together, as one group: finding the groups costs more.
 _GROUP_MIN_ROWS = 4
 # Hildreth's sweeps have converged when none moves a multiplier by more than this fraction of
@@ -105,20 +112,35 @@ def safe_commands(
     # and Hildreth's sweeps over them, are the ones all pairs gave, at a cost linear in the
     # fleet. The same pairs give the closest two centres.
     cx, cy = [p.x for p in poses], [p.y for p in poses]
-    near = near_pairs(cx, cy, settings.sensing_m + 2.0 * look)
-    near_best = math.inf
-    for i, j in near:
-        near_best = min(near_best, math.hypot(cx[i] - cx[j], cy[i] - cy[j]))
-        dx = points[i][0] - points[j][0]
-        dy = points[i][1] - points[j][1]
-        dist2 = dx * dx + dy * dy
-        if dist2 > settings.sensing_m * settings.sensing_m:
-            continue
-        if not (movable[i] or movable[j]):
-            continue
-        h = dist2 - reach * reach
-        rows.append((i, j, 2.0 * dx, 2.0 * dy, settings.gain_per_s * h))
-    min_sep = closest_distance_m(cx, cy, settings.sensing_m + 2.0 * look, near, near_best)
+    within = settings.sensing_m + 2.0 * look
+    on_arrays = (
+        _rows_on_arrays(cx, cy, points, movable, settings, reach)
+        if len(poses) >= ARRAY_MIN_ROBOTS
+        else None
+    )
+    if on_arrays is not None:
+        rows, near_best, near_count = on_arrays
+        every_pair = len(poses) * (len(poses) - 1) // 2
+        min_sep = (
+            near_best
+            if near_best <= within or near_count == every_pair
+            else closest_distance_m(cx, cy, within)
+        )
+    else:
+        near = near_pairs(cx, cy, within)
+        near_best = math.inf
+        for i, j in near:
+            near_best = min(near_best, math.hypot(cx[i] - cx[j], cy[i] - cy[j]))
+            dx = points[i][0] - points[j][0]
+            dy = points[i][1] - points[j][1]
+            dist2 = dx * dx + dy * dy
+            if dist2 > settings.sensing_m * settings.sensing_m:
+                continue
+            if not (movable[i] or movable[j]):
+                continue
+            h = dist2 - reach * reach
+            rows.append((i, j, 2.0 * dx, 2.0 * dy, settings.gain_per_s * h))
+        min_sep = closest_distance_m(cx, cy, within, near, near_best)
     if not rows:
         return SafetyResult(tuple((float(v), float(w)) for v, w in commands), 0, min_sep)
     # Hildreth: λ_k ≥ 0 per row; u = û − Σ λ_k ∂g_k, g_k(u) = a·(u_j − u_i) − b ≤ 0.
@@ -201,6 +223,54 @@ def _start(
         if movable[j]:
             ux[j] -= start * ax
             uy[j] -= start * ay
+
+
+def _rows_on_arrays(
+    cx: list[float],
+    cy: list[float],
+    points: Sequence[tuple[float, float]],
+    movable: Sequence[bool],
+    settings: SafetySettings,
+    reach: float,
+) -> tuple[list[tuple[int, int, float, float, float]], float, int] | None:
+    """The constraint rows, the closest two centres among the near pairs and how many near
+    pairs there were, as the loop over `near_pairs` makes them, from numpy arrays: the same
+    pairs in the same order (pairs.near_pair_arrays), each through the same IEEE operations
+    elementwise. None where the grid is not trusted (then the loop runs).
+
+    The closest two centres are `math.hypot`'s, as the loop's: numpy's hypot rounds otherwise
+    in rare cases, so it is taken only over the pairs whose squared distance is within 1e-9 of
+    the smallest (hypot's rounding is ~1e-16: the pair it finds closest is among them)."""
+    xs, ys = np.array(cx), np.array(cy)
+    found = near_pair_arrays(xs, ys, settings.sensing_m + 2.0 * settings.lookahead_m)
+    if found is None:
+        return None
+    i, j = found
+    if len(i) == 0:
+        return [], math.inf, 0
+    dcx, dcy = xs[i] - xs[j], ys[i] - ys[j]
+    centre2 = dcx * dcx + dcy * dcy
+    closest = np.flatnonzero(centre2 <= centre2.min() * (1.0 + 1e-9))
+    near_best = min(map(math.hypot, dcx[closest].tolist(), dcy[closest].tolist()))
+    pts = np.array(points)
+    dx = pts[i, 0] - pts[j, 0]
+    dy = pts[i, 1] - pts[j, 1]
+    dist2 = dx * dx + dy * dy
+    steerable = np.array(movable, dtype=bool)
+    keep = ~(dist2 > settings.sensing_m * settings.sensing_m) & (steerable[i] | steerable[j])
+    dx, dy, dist2 = dx[keep], dy[keep], dist2[keep]
+    h = dist2 - reach * reach
+    rows = list(
+        zip(
+            i[keep].tolist(),
+            j[keep].tolist(),
+            (2.0 * dx).tolist(),
+            (2.0 * dy).tolist(),
+            (settings.gain_per_s * h).tolist(),
+            strict=True,
+        )
+    )
+    return rows, near_best, len(i)
 
 
 def _groups(

@@ -6,9 +6,10 @@ from __future__ import annotations
 import math
 import random
 
+import numpy as np
 import pytest
 
-from controller.core.pairs import closest_distance_m, near_pairs
+from controller.core.pairs import _grid_pairs, closest_distance_m, near_pair_arrays, near_pairs
 
 
 def _points(seed: int) -> tuple[list[float], list[float], float]:
@@ -40,6 +41,19 @@ def test_the_grid_finds_what_every_pair_finds(seed: int) -> None:
             closest = min(closest, math.hypot(dx, dy))
     assert closest_distance_m(xs, ys, within) == closest
     assert closest_distance_m(xs, ys, within, pairs) == closest
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_the_grid_on_arrays_finds_the_same_pairs_in_the_same_order(seed: int) -> None:
+    xs, ys, within = _points(seed)
+    """The same grid as the loop's (which near_pairs uses from _GRID_MIN_POINTS points on)."""
+    found = near_pair_arrays(np.array(xs), np.array(ys), within)
+    grid = _grid_pairs(xs, ys, within)
+    if found is None:  # not trusted, or fewer than two points
+        assert grid is None or len(xs) < 2
+        return
+    assert grid is not None
+    assert list(zip(found[0].tolist(), found[1].tolist(), strict=True)) == list(grid)
 
 
 def test_far_apart_points_still_give_their_distance() -> None:

@@ -108,3 +108,30 @@ def test_a_start_that_no_longer_binds_leaves_the_commands_untouched() -> None:
     commands = [(0.37, 0.11), (0.41, -0.23)]
     out = safe_commands(poses, commands, [True, True], SAFE, {(0, 1): 0.7})
     assert out.commands == tuple(commands) and out.active == 0 and not out.multipliers
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_large_fleets_find_the_same_rows_on_arrays(
+    seed: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """From ARRAY_MIN_ROBOTS robots the pairs and rows are found with numpy: the answer is
+    the loop's, bit for bit (commands, multipliers and the closest two centres), for fleets
+    spread out, crowded, and with robots on top of each other."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(safety.ARRAY_MIN_ROBOTS, 160))
+    spread = float(rng.choice([3.0, 8.0, 40.0]))
+    xs, ys = rng.uniform(-spread, spread, n), rng.uniform(-spread, spread, n)
+    if seed % 3 == 0:
+        xs[1], ys[1] = xs[0], ys[0]  # two robots in one place
+    poses = [
+        Pose2(float(x), float(y), float(t))
+        for x, y, t in zip(xs, ys, rng.uniform(-math.pi, math.pi, n), strict=True)
+    ]
+    commands = [(float(v), float(w)) for v, w in rng.uniform(-1.0, 1.0, (n, 2))]
+    movable = [bool(m) for m in rng.random(n) > 0.1]
+    warm = {(0, 1): 0.3, (2, 5): 1.0}
+    on_arrays = safe_commands(poses, commands, movable, SAFE, warm)
+    monkeypatch.setattr(safety, "ARRAY_MIN_ROBOTS", 10**9)
+    in_loop = safe_commands(poses, commands, movable, SAFE, warm)
+    assert on_arrays == in_loop
+    assert math.isfinite(on_arrays.min_separation_m)
