@@ -42,6 +42,11 @@ _MAX_COORD_M = 1e6
 _MIN_CELL_M = 1e-2
 # Up to this many points every pair is cheaper than building the grid.
 _GRID_MIN_POINTS = 12
+# From this many points the callers search on arrays (`near_pair_arrays`): below, numpy's fixed
+# cost per call is more than the loop over the pairs. Measured on bench.scale's formations
+# for the safety barrier: even at 64 robots, 13 % faster at 128, 42 % at 500 (6.8 against
+# 11.7 ms a tick).
+ARRAY_MIN_POINTS = 64
 _AROUND = tuple((dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1))
 
 

@@ -37,7 +37,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.core.kinematics import Pose2
-from controller.core.pairs import closest_distance_m, near_pair_arrays, near_pairs
+from controller.core.pairs import (
+    ARRAY_MIN_POINTS,
+    closest_distance_m,
+    near_pair_arrays,
+    near_pairs,
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,11 +72,6 @@ class _Stop(enum.Enum):
     NAN = "a sweep's only steps were NaN, which counts as moving nothing"
 
 
-# From this many robots the pairs and constraint rows are found on numpy arrays (the same
-# rows, bit for bit): below, numpy's fixed cost per call is more than the loop over the pairs.
-# Measured in bench.scale's formations: even at 64 robots, the barrier 13 % faster at 128, 42 %
-# at 500 (median 6.8 against 11.7 ms a tick).
-ARRAY_MIN_ROBOTS = 64
 # Up to this many rows they are swept together, as one group: finding the groups costs more.
 _GROUP_MIN_ROWS = 4
 # Hildreth's sweeps have converged when none moves a multiplier by more than this fraction of
@@ -115,7 +115,7 @@ def safe_commands(
     within = settings.sensing_m + 2.0 * look
     on_arrays = (
         _rows_on_arrays(cx, cy, points, movable, settings, reach)
-        if len(poses) >= ARRAY_MIN_ROBOTS
+        if len(poses) >= ARRAY_MIN_POINTS
         else None
     )
     if on_arrays is not None:

@@ -21,9 +21,12 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
+
+import numpy as np
 
 from controller.core.kinematics import Pose2
+from controller.core.pairs import ARRAY_MIN_POINTS, near_pair_arrays, near_pairs
 
 
 class Exclusion(enum.Enum):
@@ -36,31 +39,39 @@ class Exclusion(enum.Enum):
 
 def nearest_neighbours(poses: Mapping[str, Pose2], within_m: float) -> dict[str, tuple[str, float]]:
     """For each robot with another robot closer than `within_m`: (that robot, distance in m),
-    the nearest one. Linear in the number of robots: a grid of cells `within_m` wide, each
-    robot compared with the robots of its own and the eight neighbouring cells."""
+    the nearest one (the smaller id between two as near). Linear in the number of robots: the
+    pairs that may be that close come from the grid of controller.core.pairs (on numpy arrays
+    from ARRAY_MIN_POINTS robots on), and each is measured once, with `math.hypot`."""
     if within_m <= 0.0 or len(poses) < 2:
         return {}
-    cell = within_m
-    grid: dict[tuple[int, int], list[tuple[str, float, float]]] = {}
-    for rid, p in poses.items():
-        grid.setdefault((math.floor(p.x / cell), math.floor(p.y / cell)), []).append(
-            (rid, p.x, p.y)
-        )
+    ids = list(poses)
+    xs = [p.x for p in poses.values()]
+    ys = [p.y for p in poses.values()]
+    pairs: Iterable[tuple[int, int]] | None = None
+    if len(ids) >= ARRAY_MIN_POINTS:
+        x, y = np.array(xs), np.array(ys)
+        found_pairs = near_pair_arrays(x, y, within_m)
+        if found_pairs is not None:
+            first, second = found_pairs
+            dx, dy = x[second] - x[first], y[second] - y[first]
+            # A superset of the pairs hypot puts within reach (its rounding is ~1e-16).
+            close = dx * dx + dy * dy <= within_m * within_m * (1.0 + 1e-9)
+            pairs = zip(first[close].tolist(), second[close].tolist(), strict=True)
+    if pairs is None:
+        pairs = near_pairs(xs, ys, within_m)
     found: dict[str, tuple[str, float]] = {}
-    for (cx, cy), members in grid.items():
-        near = [
-            m for dx in (-1, 0, 1) for dy in (-1, 0, 1) for m in grid.get((cx + dx, cy + dy), ())
-        ]
-        for rid, x, y in members:
-            for other, ox, oy in near:
-                if other == rid:
-                    continue
-                d = math.hypot(ox - x, oy - y)
-                if d < within_m and (
-                    rid not in found or (d, other) < (found[rid][1], found[rid][0])
-                ):
-                    found[rid] = (other, d)
+    for i, j in pairs:
+        d = math.hypot(xs[j] - xs[i], ys[j] - ys[i])
+        if d < within_m:
+            _offer(found, ids[i], ids[j], d)
+            _offer(found, ids[j], ids[i], d)
     return found
+
+
+def _offer(found: dict[str, tuple[str, float]], rid: str, other: str, d: float) -> None:
+    held = found.get(rid)
+    if held is None or (d, other) < (held[1], held[0]):
+        found[rid] = (other, d)
 
 
 class SampleScreen:

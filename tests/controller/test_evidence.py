@@ -30,13 +30,19 @@ def _brute(poses: dict[str, Pose2], within: float) -> dict[str, tuple[str, float
     return out
 
 
-@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("seed", range(10))
 def test_nearest_neighbours_equal_the_brute_force_answer(seed: int) -> None:
+    """Small fleets and large ones (from ARRAY_MIN_POINTS on the pairs are found on arrays),
+    with robots on top of each other and ties in distance."""
     rng = random.Random(seed)
+    side = 3.0 if seed < 5 else 8.0
     poses = {
-        f"R{i}": Pose2(rng.uniform(-3, 3), rng.uniform(-3, 3), 0.0)
-        for i in range(rng.randint(2, 60))
+        f"R{i}": Pose2(rng.uniform(-side, side), rng.uniform(-side, side), 0.0)
+        for i in range(rng.randint(2, 60) if seed < 5 else rng.randint(64, 250))
     }
+    poses["R1"] = poses["R0"]  # one place, two robots
+    poses["T0"], poses["T1"] = Pose2(20.0, 20.0, 0.0), Pose2(20.3, 20.0, 0.0)
+    poses["T2"] = Pose2(20.6, 20.0, 0.0)  # T1's two neighbours as near: the smaller id wins
     assert nearest_neighbours(poses, 0.45) == _brute(poses, 0.45)
 
 

@@ -114,11 +114,11 @@ def test_a_start_that_no_longer_binds_leaves_the_commands_untouched() -> None:
 def test_large_fleets_find_the_same_rows_on_arrays(
     seed: int, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """From ARRAY_MIN_ROBOTS robots the pairs and rows are found with numpy: the answer is
+    """From ARRAY_MIN_POINTS robots the pairs and rows are found with numpy: the answer is
     the loop's, bit for bit (commands, multipliers and the closest two centres), for fleets
     spread out, crowded, and with robots on top of each other."""
     rng = np.random.default_rng(seed)
-    n = int(rng.integers(safety.ARRAY_MIN_ROBOTS, 160))
+    n = int(rng.integers(safety.ARRAY_MIN_POINTS, 160))
     spread = float(rng.choice([3.0, 8.0, 40.0]))
     xs, ys = rng.uniform(-spread, spread, n), rng.uniform(-spread, spread, n)
     if seed % 3 == 0:
@@ -131,7 +131,7 @@ def test_large_fleets_find_the_same_rows_on_arrays(
     movable = [bool(m) for m in rng.random(n) > 0.1]
     warm = {(0, 1): 0.3, (2, 5): 1.0}
     on_arrays = safe_commands(poses, commands, movable, SAFE, warm)
-    monkeypatch.setattr(safety, "ARRAY_MIN_ROBOTS", 10**9)
+    monkeypatch.setattr(safety, "ARRAY_MIN_POINTS", 10**9)
     in_loop = safe_commands(poses, commands, movable, SAFE, warm)
     assert on_arrays == in_loop
     assert math.isfinite(on_arrays.min_separation_m)
