@@ -69,6 +69,8 @@ def nearest_neighbours(poses: Mapping[str, Pose2], within_m: float) -> dict[str,
 
 
 def _offer(found: dict[str, tuple[str, float]], rid: str, other: str, d: float) -> None:
+    """`other`, `d` away, is `rid`'s nearest if it is nearer than the one held (or as near,
+    with the smaller id): the order in which the pairs come does not change the answer."""
     held = found.get(rid)
     if held is None or (d, other) < (held[1], held[0]):
         found[rid] = (other, d)
