@@ -150,17 +150,23 @@ def closest_distance_m(
     start_m: float,
     near: Sequence[tuple[int, int]] | None = None,
     near_best_m: float | None = None,
+    near_count: int | None = None,
 ) -> float:
     """The smallest `math.hypot(xs[i] - xs[j], ys[i] - ys[j])` over every pair i < j (inf for
     fewer than two points), the same float as the double loop's minimum: over the pairs a grid
     of `start_m` finds (`near`, when the caller has them already, and `near_best_m` their
     minimum, when it has measured them too), the grid doubled until it holds a pair within its
     width (no pair outside it can then be closer) or spans every point (then it holds every
-    pair)."""
+    pair). `near_count` with `near_best_m` and no `near`: the caller measured that many near
+    pairs without listing them (on arrays); they are listed here only if the grid must grow."""
     n = len(xs)
     if n < 2:
         return math.inf
     every = n * (n - 1) // 2
+    if near is None and near_best_m is not None and near_count is not None:
+        if near_best_m <= start_m or near_count == every:
+            return near_best_m
+        near_best_m = None  # the grid must grow: from its first pairs, listed
     within = start_m
     pairs = near_pairs(xs, ys, within) if near is None else near
     best = near_best_m

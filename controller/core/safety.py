@@ -57,11 +57,15 @@ class SafetySettings:
 @dataclass(frozen=True, slots=True)
 class SafetyResult:
     commands: tuple[tuple[float, float], ...]  # (v, ω) per robot, same order
-    active: int  # constraints that bound (a robot's command was changed for them)
     min_separation_m: float  # closest pair of centres this tick (inf for fewer than 2 robots)
     # The multiplier of every constraint that bound, by pair (i, j), i < j: the next tick's
     # start (`safe_commands`' `warm`).
     multipliers: Mapping[tuple[int, int], float] = field(default_factory=dict)
+
+    @property
+    def active(self) -> int:
+        """Constraints that bound (a robot's command was changed for them)."""
+        return len(self.multipliers)
 
 
 class _Stop(enum.Enum):
@@ -114,18 +118,13 @@ def safe_commands(
     cx, cy = [p.x for p in poses], [p.y for p in poses]
     within = settings.sensing_m + 2.0 * look
     on_arrays = (
-        _rows_on_arrays(cx, cy, points, movable, settings, reach)
+        _rows_on_arrays(cx, cy, points, movable, settings, within, reach)
         if len(poses) >= ARRAY_MIN_POINTS
         else None
     )
     if on_arrays is not None:
         rows, near_best, near_count = on_arrays
-        every_pair = len(poses) * (len(poses) - 1) // 2
-        min_sep = (
-            near_best
-            if near_best <= within or near_count == every_pair
-            else closest_distance_m(cx, cy, within)
-        )
+        min_sep = closest_distance_m(cx, cy, within, near_best_m=near_best, near_count=near_count)
     else:
         near = near_pairs(cx, cy, within)
         near_best = math.inf
@@ -142,7 +141,7 @@ def safe_commands(
             rows.append((i, j, 2.0 * dx, 2.0 * dy, settings.gain_per_s * h))
         min_sep = closest_distance_m(cx, cy, within, near, near_best)
     if not rows:
-        return SafetyResult(tuple((float(v), float(w)) for v, w in commands), 0, min_sep)
+        return SafetyResult(tuple((float(v), float(w)) for v, w in commands), min_sep)
     # Hildreth: λ_k ≥ 0 per row; u = û − Σ λ_k ∂g_k, g_k(u) = a·(u_j − u_i) − b ≤ 0.
     lam = [0.0] * len(rows)
     norms = []
@@ -197,7 +196,7 @@ def safe_commands(
         c, s = math.cos(p.theta), math.sin(p.theta)
         out.append((c * ux[idx] + s * uy[idx], (-s * ux[idx] + c * uy[idx]) / look))
     multipliers = {(i, j): x for (i, j, *_), x in zip(rows, lam, strict=True) if x > 0.0}
-    return SafetyResult(tuple(out), len(multipliers), min_sep, multipliers)
+    return SafetyResult(tuple(out), min_sep, multipliers)
 
 
 def _start(
@@ -231,6 +230,7 @@ def _rows_on_arrays(
     points: Sequence[tuple[float, float]],
     movable: Sequence[bool],
     settings: SafetySettings,
+    within: float,
     reach: float,
 ) -> tuple[list[tuple[int, int, float, float, float]], float, int] | None:
     """The constraint rows, the closest two centres among the near pairs and how many near
@@ -242,7 +242,7 @@ def _rows_on_arrays(
     in rare cases, so it is taken only over the pairs whose squared distance is within 1e-9 of
     the smallest (hypot's rounding is ~1e-16: the pair it finds closest is among them)."""
     xs, ys = np.array(cx), np.array(cy)
-    found = near_pair_arrays(xs, ys, settings.sensing_m + 2.0 * settings.lookahead_m)
+    found = near_pair_arrays(xs, ys, within)
     if found is None:
         return None
     i, j = found

@@ -41,6 +41,11 @@ def test_the_grid_finds_what_every_pair_finds(seed: int) -> None:
             closest = min(closest, math.hypot(dx, dy))
     assert closest_distance_m(xs, ys, within) == closest
     assert closest_distance_m(xs, ys, within, pairs) == closest
+    # Measured by the caller, not listed (the safety barrier on arrays): the same float, also
+    # when no near pair is within `within` and the grid must grow.
+    near_best = min((math.hypot(xs[i] - xs[j], ys[i] - ys[j]) for i, j in pairs), default=math.inf)
+    counted = closest_distance_m(xs, ys, within, near_best_m=near_best, near_count=len(pairs))
+    assert counted == closest
 
 
 @pytest.mark.parametrize("seed", range(60))
