@@ -22,11 +22,15 @@ rather than a sum of many. Every sum the fits need is one 4 × 4 scatter matrix 
 sums (A_v, A_w, P_v, P_w); each hypothesis is then a quadratic form of it, O(1).
 
 The fit runs on every sample of a robot in a fault mode, so it is written out in floats: the
-centred products it needs (nine sums, `_Moments`) in one pass over each segment after its mean,
-and each hypothesis from them in closed form (the matrices above reduce to sums and
-differences of A_v and A_w). On 100 samples that is 3.5x faster than numpy's 4 × 4 scatter and
-its small matrix products, whose per-call cost dominated, and it is plain IEEE arithmetic in a
-fixed order: the same bits on every machine, where BLAS may sum in another order.
+centred products it needs (nine sums per segment, `_Segment`, added up by `_Moments`), and each
+hypothesis from them in closed form (the matrices above reduce to sums and differences of A_v
+and A_w). The window keeps each segment's sums up to date as a point joins or leaves (Welford's
+updates), and makes them afresh in two passes (the mean, then the centred products) every
+`window` samples, so that a sample costs O(1) and rounding cannot pile up. A sample and its fit
+cost ~25 µs against ~110 µs summed afresh each time (100 samples, two segments), which was
+itself 3.5x faster than numpy's 4 × 4 scatter and its small matrix products. It is plain IEEE
+arithmetic in a fixed order: the same bits on every machine and every run, where BLAS may sum
+in another order.
 
 This module knows nothing of robots, modes, messages or time beyond plant ticks.
 """
@@ -76,13 +80,32 @@ class Fits:
 
 class IsolationWindow:
     """The last `window` excited samples of one robot, both channels, with their plant ticks.
-    `add` a sample, `gap` at a skipped tick (a new segment starts), `fit(since_tick)`."""
+    `add` a sample, `gap` at a skipped tick (a new segment starts), `fit(since_tick)`.
 
-    __slots__ = ("_samples", "_seg", "_open")
+    The fits run on every sample of a robot in a fault mode, so the window keeps them up to
+    date instead of summing again: each segment's centred sums are updated as a point joins
+    (a sample added) or leaves (a sample older than the window or than the onset), O(1) a
+    sample, and recomputed from the samples, in two passes, every `window` samples so that
+    rounding cannot accumulate (as the estimator does). Only while fits are asked for: a
+    window with no fit for `window` samples (a robot back to NOMINAL) stops updating, and the
+    next fit sums afresh. Plant ticks only grow within a plant session; should they ever step
+    back, every fit is summed afresh until the next `reset`."""
+
+    __slots__ = (
+        *("_window", "_samples", "_segs", "_since", "_held", "_live", "_idle", "_updates"),
+        *("_seg", "_open"),
+    )
 
     def __init__(self, window: int) -> None:
-        # (plant tick, segment, a_v, y_v, a_w, y_w)
-        self._samples: deque[tuple[int, int, float, float, float, float]] = deque(maxlen=window)
+        self._window = window
+        # (plant tick, segment, a_v, y_v, a_w, y_w), oldest first
+        self._samples: deque[tuple[int, int, float, float, float, float]] = deque()
+        self._segs: deque[_Segment] = deque()  # the segments of the samples held, oldest first
+        self._since = 0  # the samples held: those from this plant tick on...
+        self._held = 0  # ...the last `_held` of the window; -1: ticks stepped back
+        self._live = False  # the segments' sums are kept up to date (fits are asked for)
+        self._idle = 0  # samples added since the last fit
+        self._updates = 0  # samples joined since the sums were last recomputed
         self._seg = 0
         self._open = False
 
@@ -91,7 +114,9 @@ class IsolationWindow:
 
     def reset(self) -> None:
         self._samples.clear()
-        self._open = False
+        self._segs.clear()
+        self._since = self._held = self._idle = self._updates = 0
+        self._live = self._open = False
 
     def gap(self) -> None:
         self._open = False
@@ -100,50 +125,47 @@ class IsolationWindow:
         if not self._open:
             self._seg += 1
             self._open = True
-        self._samples.append((tick, self._seg, a_v, y_v, a_w, y_w))
-
-    def turned_m(self, since_tick: int) -> float:
-        """Σ|a_w| since `since_tick`: how much rotation the samples commanded (wheel arc, m)."""
-        return sum(abs(s[4]) for s in self._samples if s[0] >= since_tick)
+        samples = self._samples
+        if self._held >= 0 and samples and tick < samples[-1][0]:
+            self._held = -1  # no longer the window's newest samples: sum every fit afresh
+        self._idle += 1
+        if self._live and (self._held < 0 or self._idle > self._window):
+            self._live = False  # no fit asked for a whole window: stop keeping them
+            self._segs.clear()
+        if len(samples) == self._window:
+            oldest = samples.popleft()
+            if self._live and self._held > len(samples):
+                self._leave(oldest)
+        samples.append((tick, self._seg, a_v, y_v, a_w, y_w))
+        if self._live and tick >= self._since:
+            segs = self._segs
+            if not segs or segs[-1].seg != self._seg:
+                segs.append(_Segment(self._seg))
+            segs[-1].join(a_v, a_w, y_v, y_w)
+            self._held += 1
+            self._updates += 1
 
     def fit(self, since_tick: int) -> Fits | None:
         """Every hypothesis on the samples from plant tick `since_tick` on; None when fewer
         than 3 samples remain."""
-        # Each segment's points: the running sums from the point before its first sample
-        # (zero) on, in samples' order (a segment's samples are consecutive); and their sums.
-        segments: list[tuple[list[tuple[float, float, float, float]], list[float]]] = []
-        points: list[tuple[float, float, float, float]] = []
-        seg_now = None
-        s_av = s_aw = s_yv = s_yw = 0.0
-        t_av = t_aw = t_yv = t_yw = 0.0  # Σ of the open segment's points
-        n = 0
-        for tick, seg, a_v, y_v, a_w, y_w in self._samples:
-            if tick < since_tick:
-                continue
-            if seg != seg_now:
-                if seg_now is not None:
-                    segments.append((points, [t_av, t_aw, t_yv, t_yw]))
-                seg_now = seg
-                s_av = s_aw = s_yv = s_yw = t_av = t_aw = t_yv = t_yw = 0.0
-                points = [(0.0, 0.0, 0.0, 0.0)]
-            s_av += a_v
-            s_aw += a_w
-            s_yv += y_v
-            s_yw += y_w
-            t_av += s_av
-            t_aw += s_aw
-            t_yv += s_yv
-            t_yw += s_yw
-            points.append((s_av, s_aw, s_yv, s_yw))
-            n += 1
+        self._idle = 0
+        if not self._live or since_tick < self._since or self._updates >= self._window:
+            self._recompute(since_tick)
+        else:
+            first = len(self._samples) - self._held
+            while self._held and self._samples[first][0] < since_tick:
+                self._leave(self._samples[first])
+                first += 1
+            self._since = since_tick
+        n = sum(seg.k for seg in self._segs) - len(self._segs)
         if n < 3:
             return None
-        segments.append((points, [t_av, t_aw, t_yv, t_yw]))
         m = _Moments()
-        for seg_points, seg_sums in segments:
-            m.add_centred(seg_points, seg_sums)
-        rows = n + len(segments)
-        dof = max(2 * rows - 2 * len(segments) - 1, 1)
+        for seg in self._segs:
+            m.add(seg)
+        segments = len(self._segs)
+        rows = n + segments
+        dof = max(2 * rows - 2 * segments - 1, 1)
         total = m.total
         by = {
             Hypothesis.LOE: _fit_one(m.aa, m.av_pv, total, dof),
@@ -154,28 +176,78 @@ class IsolationWindow:
         }
         gv, gw, gw_se = _pair(m.aa, m.av_pv, m.ww, m.aw_pw, total, dof)
         gl, gr, _ = _pair(0.5 * m.minus, 0.5 * m.minus_p, 0.5 * m.plus, 0.5 * m.plus_p, total, dof)
-        return Fits(by, gv, gw, gw_se, gl, gr, total, rows, len(segments), n)
+        return Fits(by, gv, gw, gw_se, gl, gr, total, rows, segments, n)
+
+    def _leave(self, sample: tuple[int, int, float, float, float, float]) -> None:
+        """The oldest sample held leaves the fit: its segment's first point goes."""
+        seg = self._segs[0]
+        _, _, a_v, y_v, a_w, y_w = sample
+        seg.leave(a_v, a_w, y_v, y_w)
+        if seg.k == 1:  # its last point alone: no sample of it is left
+            self._segs.popleft()
+        self._held -= 1
+
+    def _recompute(self, since_tick: int) -> None:
+        """Hold the samples from `since_tick` on, every segment's sums made afresh from them."""
+        self._segs.clear()
+        held = 0
+        increments: list[tuple[float, float, float, float]] = []
+        seg_now = None
+        for tick, seg, a_v, y_v, a_w, y_w in self._samples:
+            if tick < since_tick:
+                continue
+            if seg != seg_now:
+                if seg_now is not None:
+                    self._segs.append(_Segment.of(seg_now, increments))
+                seg_now, increments = seg, []
+            increments.append((a_v, a_w, y_v, y_w))
+            held += 1
+        if seg_now is not None:
+            self._segs.append(_Segment.of(seg_now, increments))
+        self._since = since_tick
+        self._updates = 0
+        if self._held >= 0:
+            self._held = held
+            self._live = True
 
 
-class _Moments:
-    """The sums of the centred points' products that the fits need, over every segment: of
-    the regressors (A_v, A_w and, for the wheels, A_v ∓ A_w) with themselves and with the
-    residuals they explain, and Σ|P − P̄|²."""
+class _Segment:
+    """The points of one segment held in the fit: their count, mean and centred sums of
+    products (the ones `_Moments` adds up), updated as a point joins at its end or leaves at
+    its start (Welford's updates), and its first and last points. A point is the running sums
+    (A_v, A_w, P_v, P_w) since the segment's first point held, which starts at zero."""
 
-    __slots__ = ("aa", "ww", "minus", "plus", "av_pv", "aw_pw", "minus_p", "plus_p", "total")
+    __slots__ = (
+        *("seg", "k", "m_av", "m_aw", "m_pv", "m_pw", "first", "last"),
+        *("aa", "ww", "minus", "plus", "av_pv", "aw_pw", "minus_p", "plus_p", "total"),
+    )
 
-    def __init__(self) -> None:
+    def __init__(self, seg: int) -> None:
+        self.seg = seg
+        self.k = 1  # the point before its first sample
+        self.m_av = self.m_aw = self.m_pv = self.m_pw = 0.0
         self.aa = self.ww = self.minus = self.plus = 0.0
         self.av_pv = self.aw_pw = self.minus_p = self.plus_p = self.total = 0.0
+        self.first = (0.0, 0.0, 0.0, 0.0)
+        self.last = (0.0, 0.0, 0.0, 0.0)
 
-    def add_centred(
-        self, points: list[tuple[float, float, float, float]], sums: list[float]
-    ) -> None:
-        """One segment's points, each centred on the segment's mean (`sums` / their count: one
-        intercept per segment and channel) before the products are taken, so that no large sum
-        is subtracted from another."""
-        k = len(points)
-        m_av, m_aw, m_pv, m_pw = sums[0] / k, sums[1] / k, sums[2] / k, sums[3] / k
+    @classmethod
+    def of(cls, seg: int, increments: list[tuple[float, float, float, float]]) -> _Segment:
+        """The segment of these samples (a_v, a_w, y_v, y_w), its sums in two passes: the mean
+        first, then the products of the points centred on it, so that no large sum is
+        subtracted from another."""
+        out = cls(seg)
+        points = [out.first]
+        s_av = s_aw = s_pv = s_pw = 0.0
+        for a_v, a_w, y_v, y_w in increments:
+            s_av, s_aw, s_pv, s_pw = s_av + a_v, s_aw + a_w, s_pv + y_v, s_pw + y_w
+            points.append((s_av, s_aw, s_pv, s_pw))
+        k = out.k = len(points)
+        out.last = points[-1]
+        m_av = out.m_av = math.fsum(p[0] for p in points) / k
+        m_aw = out.m_aw = math.fsum(p[1] for p in points) / k
+        m_pv = out.m_pv = math.fsum(p[2] for p in points) / k
+        m_pw = out.m_pw = math.fsum(p[3] for p in points) / k
         aa = ww = minus = plus = av_pv = aw_pw = minus_p = plus_p = total = 0.0
         for av, aw, pv, pw in points:
             av -= m_av
@@ -192,15 +264,80 @@ class _Moments:
             minus_p += dm * (pv - pw)
             plus_p += dp * (pv + pw)
             total += pv * pv + pw * pw
-        self.aa += aa
-        self.ww += ww
-        self.minus += minus
-        self.plus += plus
-        self.av_pv += av_pv
-        self.aw_pw += aw_pw
-        self.minus_p += minus_p
-        self.plus_p += plus_p
-        self.total += total
+        out.aa, out.ww, out.minus, out.plus = aa, ww, minus, plus
+        out.av_pv, out.aw_pw, out.minus_p, out.plus_p, out.total = (
+            av_pv, aw_pw, minus_p, plus_p, total
+        )  # fmt: skip
+        return out
+
+    def join(self, a_v: float, a_w: float, y_v: float, y_w: float) -> None:
+        """A sample at the end: the point after it joins."""
+        q_av, q_aw, q_pv, q_pw = self.last
+        point = self.last = (q_av + a_v, q_aw + a_w, q_pv + y_v, q_pw + y_w)
+        k = self.k = self.k + 1
+        self._update(point, k, 1.0)
+
+    def leave(self, a_v: float, a_w: float, y_v: float, y_w: float) -> None:
+        """The first sample leaves: the point before it goes; the next point is the first."""
+        point = self.first
+        self.first = (point[0] + a_v, point[1] + a_w, point[2] + y_v, point[3] + y_w)
+        k = self.k = self.k - 1
+        self._update(point, k, -1.0)
+
+    def _update(self, point: tuple[float, float, float, float], k: int, sign: float) -> None:
+        """Welford's update of the mean and of every sum of products for `point` joining
+        (sign 1: k counts it) or leaving (sign −1: k no longer counts it): each sum changes by
+        the product of the point's deviations from the mean without it and with it."""
+        av, aw, pv, pw = point
+        if sign > 0.0:  # the deviations from the mean before (o) and after (n) it joins
+            o_av, o_aw, o_pv, o_pw = av - self.m_av, aw - self.m_aw, pv - self.m_pv, pw - self.m_pw
+            self.m_av += o_av / k
+            self.m_aw += o_aw / k
+            self.m_pv += o_pv / k
+            self.m_pw += o_pw / k
+            n_av, n_aw, n_pv, n_pw = av - self.m_av, aw - self.m_aw, pv - self.m_pv, pw - self.m_pw
+        else:  # from the mean with it (n) and without it (o), as if it joined again
+            n_av, n_aw, n_pv, n_pw = av - self.m_av, aw - self.m_aw, pv - self.m_pv, pw - self.m_pw
+            self.m_av -= n_av / k
+            self.m_aw -= n_aw / k
+            self.m_pv -= n_pv / k
+            self.m_pw -= n_pw / k
+            o_av, o_aw, o_pv, o_pw = av - self.m_av, aw - self.m_aw, pv - self.m_pv, pw - self.m_pw
+        om, op, nm, np_ = o_av - o_aw, o_av + o_aw, n_av - n_aw, n_av + n_aw
+        self.aa += sign * (o_av * n_av)
+        self.ww += sign * (o_aw * n_aw)
+        self.minus += sign * (om * nm)
+        self.plus += sign * (op * np_)
+        self.av_pv += sign * (o_av * n_pv)
+        self.aw_pw += sign * (o_aw * n_pw)
+        self.minus_p += sign * (om * (n_pv - n_pw))
+        self.plus_p += sign * (op * (n_pv + n_pw))
+        self.total += sign * (o_pv * n_pv + o_pw * n_pw)
+
+
+class _Moments:
+    """The sums of the centred points' products that the fits need, over every segment: of
+    the regressors (A_v, A_w and, for the wheels, A_v ∓ A_w) with themselves and with the
+    residuals they explain, and Σ|P − P̄|²."""
+
+    __slots__ = ("aa", "ww", "minus", "plus", "av_pv", "aw_pw", "minus_p", "plus_p", "total")
+
+    def __init__(self) -> None:
+        self.aa = self.ww = self.minus = self.plus = 0.0
+        self.av_pv = self.aw_pw = self.minus_p = self.plus_p = self.total = 0.0
+
+    def add(self, seg: _Segment) -> None:
+        """One segment's sums (each centred on its own mean: one intercept per segment and
+        channel)."""
+        self.aa += seg.aa
+        self.ww += seg.ww
+        self.minus += seg.minus
+        self.plus += seg.plus
+        self.av_pv += seg.av_pv
+        self.aw_pw += seg.aw_pw
+        self.minus_p += seg.minus_p
+        self.plus_p += seg.plus_p
+        self.total += seg.total
 
 
 # Below this a regressor's energy (m²) is no energy: the samples cannot see the hypothesis.

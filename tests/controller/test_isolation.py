@@ -209,6 +209,29 @@ def _matrix_fits(
     return out
 
 
+def _assert_matches(
+    fits: Fits | None, samples: list[tuple[int, int, float, float, float, float]], since: int
+) -> None:
+    """`fits` are the matrix formulation's on the samples from plant tick `since` on."""
+    kept = [s for s in samples if s[0] >= since]
+    if len(kept) < 3:
+        assert fits is None
+        return
+    assert fits is not None
+    want = _matrix_fits(samples, since)
+    close = {"rel": 1e-9, "abs": 1e-15}
+    for h, f in fits.by.items():
+        assert f.gamma == pytest.approx(want[h.value], **close), h
+        assert f.rss_m2 == pytest.approx(max(want[h.value + "_rss"], 0.0), rel=1e-6, abs=1e-15)
+    assert (fits.gamma_v, fits.gamma_w) == pytest.approx((want["axis_1"], want["axis_2"]), **close)
+    assert (fits.gamma_left, fits.gamma_right) == pytest.approx(
+        (want["wheels_1"], want["wheels_2"]), **close
+    )
+    assert fits.total_m2 == pytest.approx(want["total"], **close)
+    assert (fits.samples, fits.segments) == (len(kept), len({s[1] for s in kept}))
+    assert fits.points == fits.samples + fits.segments
+
+
 @pytest.mark.parametrize("seed", range(12))
 def test_the_closed_forms_are_the_least_squares_fits(seed: int) -> None:
     """Windows of random excitation and loss, with gaps (several segments), a full window
@@ -236,17 +259,52 @@ def test_the_closed_forms_are_the_least_squares_fits(seed: int) -> None:
     since = samples[int(rng.integers(0, 20))][0]
     fits = win.fit(since)
     assert fits is not None
-    want = _matrix_fits(samples, since)
-    close = {"rel": 1e-9, "abs": 1e-15}
-    for h, f in fits.by.items():
-        assert f.gamma == pytest.approx(want[h.value], **close), h
-        assert f.rss_m2 == pytest.approx(max(want[h.value + "_rss"], 0.0), rel=1e-6, abs=1e-15)
-    assert (fits.gamma_v, fits.gamma_w) == pytest.approx((want["axis_1"], want["axis_2"]), **close)
-    assert (fits.gamma_left, fits.gamma_right) == pytest.approx(
-        (want["wheels_1"], want["wheels_2"]), **close
-    )
-    assert fits.total_m2 == pytest.approx(want["total"], **close)
-    kept = [s for s in samples if s[0] >= since]
-    assert fits.samples == len(kept)
-    assert fits.segments == len({s[1] for s in kept})
-    assert fits.points == fits.samples + fits.segments
+    _assert_matches(fits, samples, since)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_window_kept_up_to_date_fits_what_it_holds(seed: int) -> None:
+    """The window updates its sums as samples join and leave (the window's length, the onset)
+    instead of summing again: over a long drive, with gaps, onsets moving forward and back, a
+    segment many windows long, resets and a stretch with no fit (the window stops updating),
+    every fit is the matrix formulation's on the samples the window holds."""
+    rng = np.random.default_rng(100 + seed)
+    window = 50
+    win = IsolationWindow(window)
+    samples: list[tuple[int, int, float, float, float, float]] = []
+    seg, open_, since = 0, False, 0
+    for tick in range(1500):
+        if tick == 700:  # a new plant session
+            win.reset()
+            samples, open_, since = [], False, tick
+        elif tick < 400 or rng.random() > 0.04:  # the first 400 ticks: one long segment
+            if not open_:
+                seg, open_ = seg + 1, True
+            a_v, a_w = float(rng.uniform(0.0, 0.01)), float(rng.uniform(-0.005, 0.005))
+            y_v = 0.3 * a_v + float(rng.normal(0.0, 2e-4))
+            y_w = 0.1 * a_w + float(rng.normal(0.0, 2e-4))
+            win.add(tick, a_v, y_v, a_w, y_w)
+            samples = [*samples, (tick, seg, a_v, y_v, a_w, y_w)][-window:]
+        else:
+            win.gap()
+            open_ = False
+        if rng.random() < 0.05:  # an onset somewhere in the window, earlier or later than now
+            since = samples[int(rng.integers(0, len(samples)))][0] if samples else tick
+        if (tick % 7 == 0 and not 1000 <= tick < 1100) or tick > 1480:
+            _assert_matches(win.fit(since), samples, since)
+
+
+def test_ticks_that_step_back_are_fitted_by_tick_as_before() -> None:
+    """Plant ticks only grow within a session; if they did not, the fits still take exactly
+    the samples from the onset's tick on (summed afresh, not kept up to date)."""
+    rng = np.random.default_rng(7)
+    win = IsolationWindow(40)
+    samples = []
+    for k, tick in enumerate([*range(100, 130), *range(110, 125)]):
+        a_v, a_w = float(rng.uniform(0.0, 0.01)), float(rng.uniform(-0.005, 0.005))
+        y_v, y_w = 0.2 * a_v + float(rng.normal(0.0, 2e-4)), float(rng.normal(0.0, 2e-4))
+        win.add(tick, a_v, y_v, a_w, y_w)
+        samples = [*samples, (tick, 1, a_v, y_v, a_w, y_w)][-40:]
+        if k > 5:
+            for since in (0, 112, 120):
+                _assert_matches(win.fit(since), samples, since)
