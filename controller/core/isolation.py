@@ -22,15 +22,14 @@ rather than a sum of many. Every sum the fits need is one 4 × 4 scatter matrix 
 sums (A_v, A_w, P_v, P_w); each hypothesis is then a quadratic form of it, O(1).
 
 The fit runs on every sample of a robot in a fault mode, so it is written out in floats: the
-centred products it needs (nine sums per segment, `_Segment`, added up by `_Moments`), and each
+nine centred sums of products it needs, per segment (controller.core.centred), and each
 hypothesis from them in closed form (the matrices above reduce to sums and differences of A_v
-and A_w). The window keeps each segment's sums up to date as a point joins or leaves (Welford's
-updates), and makes them afresh in two passes (the mean, then the centred products) every
-`window` samples, so that a sample costs O(1) and rounding cannot pile up. A sample and its fit
-cost ~25 µs against ~110 µs summed afresh each time (100 samples, two segments), which was
-itself 3.5x faster than numpy's 4 × 4 scatter and its small matrix products. It is plain IEEE
-arithmetic in a fixed order: the same bits on every machine and every run, where BLAS may sum
-in another order.
+and A_w). The window keeps each segment's sums up to date as a point joins or leaves, and makes
+them afresh every `window` samples, so that a sample costs O(1) and rounding cannot pile up. A
+sample and its fit cost ~25 µs against ~110 µs summed afresh each time (100 samples, two
+segments), which was itself 3.5x faster than numpy's 4 × 4 scatter and its small matrix
+products. It is plain IEEE arithmetic in a fixed order: the same bits on every machine and
+every run, where BLAS may sum in another order.
 
 This module knows nothing of robots, modes, messages or time beyond plant ticks.
 """
@@ -41,6 +40,8 @@ import enum
 import math
 from collections import deque
 from dataclasses import dataclass
+
+from controller.core.centred import Moments, SegmentSums
 
 
 class Hypothesis(enum.Enum):
@@ -100,7 +101,7 @@ class IsolationWindow:
         self._window = window
         # (plant tick, segment, a_v, y_v, a_w, y_w), oldest first
         self._samples: deque[tuple[int, int, float, float, float, float]] = deque()
-        self._segs: deque[_Segment] = deque()  # the segments of the samples held, oldest first
+        self._segs: deque[SegmentSums] = deque()  # the segments of the samples held, oldest first
         self._since = 0  # the samples held: those from this plant tick on...
         self._held = 0  # ...the last `_held` of the window; -1: ticks stepped back
         self._live = False  # the segments' sums are kept up to date (fits are asked for)
@@ -140,7 +141,7 @@ class IsolationWindow:
         if self._live and tick >= self._since:
             segs = self._segs
             if not segs or segs[-1].seg != self._seg:
-                segs.append(_Segment(self._seg))
+                segs.append(SegmentSums(self._seg))
             segs[-1].join(a_v, a_w, y_v, y_w)
             self._held += 1
             self._updates += 1
@@ -160,7 +161,7 @@ class IsolationWindow:
         n = sum(seg.k for seg in self._segs) - len(self._segs)
         if n < 3:
             return None
-        m = _Moments()
+        m = Moments()
         for seg in self._segs:
             m.add(seg)
         segments = len(self._segs)
@@ -198,146 +199,17 @@ class IsolationWindow:
                 continue
             if seg != seg_now:
                 if seg_now is not None:
-                    self._segs.append(_Segment.of(seg_now, increments))
+                    self._segs.append(SegmentSums.of(seg_now, increments))
                 seg_now, increments = seg, []
             increments.append((a_v, a_w, y_v, y_w))
             held += 1
         if seg_now is not None:
-            self._segs.append(_Segment.of(seg_now, increments))
+            self._segs.append(SegmentSums.of(seg_now, increments))
         self._since = since_tick
         self._updates = 0
         if self._held >= 0:
             self._held = held
             self._live = True
-
-
-class _Segment:
-    """The points of one segment held in the fit: their count, mean and centred sums of
-    products (the ones `_Moments` adds up), updated as a point joins at its end or leaves at
-    its start (Welford's updates), and its first and last points. A point is the running sums
-    (A_v, A_w, P_v, P_w) since the segment's first point held, which starts at zero."""
-
-    __slots__ = (
-        *("seg", "k", "m_av", "m_aw", "m_pv", "m_pw", "first", "last"),
-        *("aa", "ww", "minus", "plus", "av_pv", "aw_pw", "minus_p", "plus_p", "total"),
-    )
-
-    def __init__(self, seg: int) -> None:
-        self.seg = seg
-        self.k = 1  # the point before its first sample
-        self.m_av = self.m_aw = self.m_pv = self.m_pw = 0.0
-        self.aa = self.ww = self.minus = self.plus = 0.0
-        self.av_pv = self.aw_pw = self.minus_p = self.plus_p = self.total = 0.0
-        self.first = (0.0, 0.0, 0.0, 0.0)
-        self.last = (0.0, 0.0, 0.0, 0.0)
-
-    @classmethod
-    def of(cls, seg: int, increments: list[tuple[float, float, float, float]]) -> _Segment:
-        """The segment of these samples (a_v, a_w, y_v, y_w), its sums in two passes: the mean
-        first, then the products of the points centred on it, so that no large sum is
-        subtracted from another."""
-        out = cls(seg)
-        points = [out.first]
-        s_av = s_aw = s_pv = s_pw = 0.0
-        for a_v, a_w, y_v, y_w in increments:
-            s_av, s_aw, s_pv, s_pw = s_av + a_v, s_aw + a_w, s_pv + y_v, s_pw + y_w
-            points.append((s_av, s_aw, s_pv, s_pw))
-        k = out.k = len(points)
-        out.last = points[-1]
-        m_av = out.m_av = math.fsum(p[0] for p in points) / k
-        m_aw = out.m_aw = math.fsum(p[1] for p in points) / k
-        m_pv = out.m_pv = math.fsum(p[2] for p in points) / k
-        m_pw = out.m_pw = math.fsum(p[3] for p in points) / k
-        aa = ww = minus = plus = av_pv = aw_pw = minus_p = plus_p = total = 0.0
-        for av, aw, pv, pw in points:
-            av -= m_av
-            aw -= m_aw
-            pv -= m_pv
-            pw -= m_pw
-            dm, dp = av - aw, av + aw
-            aa += av * av
-            ww += aw * aw
-            minus += dm * dm
-            plus += dp * dp
-            av_pv += av * pv
-            aw_pw += aw * pw
-            minus_p += dm * (pv - pw)
-            plus_p += dp * (pv + pw)
-            total += pv * pv + pw * pw
-        out.aa, out.ww, out.minus, out.plus = aa, ww, minus, plus
-        out.av_pv, out.aw_pw, out.minus_p, out.plus_p, out.total = (
-            av_pv, aw_pw, minus_p, plus_p, total
-        )  # fmt: skip
-        return out
-
-    def join(self, a_v: float, a_w: float, y_v: float, y_w: float) -> None:
-        """A sample at the end: the point after it joins."""
-        q_av, q_aw, q_pv, q_pw = self.last
-        point = self.last = (q_av + a_v, q_aw + a_w, q_pv + y_v, q_pw + y_w)
-        k = self.k = self.k + 1
-        self._update(point, k, 1.0)
-
-    def leave(self, a_v: float, a_w: float, y_v: float, y_w: float) -> None:
-        """The first sample leaves: the point before it goes; the next point is the first."""
-        point = self.first
-        self.first = (point[0] + a_v, point[1] + a_w, point[2] + y_v, point[3] + y_w)
-        k = self.k = self.k - 1
-        self._update(point, k, -1.0)
-
-    def _update(self, point: tuple[float, float, float, float], k: int, sign: float) -> None:
-        """Welford's update of the mean and of every sum of products for `point` joining
-        (sign 1: k counts it) or leaving (sign −1: k no longer counts it): each sum changes by
-        the product of the point's deviations from the mean without it and with it."""
-        av, aw, pv, pw = point
-        if sign > 0.0:  # the deviations from the mean before (o) and after (n) it joins
-            o_av, o_aw, o_pv, o_pw = av - self.m_av, aw - self.m_aw, pv - self.m_pv, pw - self.m_pw
-            self.m_av += o_av / k
-            self.m_aw += o_aw / k
-            self.m_pv += o_pv / k
-            self.m_pw += o_pw / k
-            n_av, n_aw, n_pv, n_pw = av - self.m_av, aw - self.m_aw, pv - self.m_pv, pw - self.m_pw
-        else:  # from the mean with it (n) and without it (o), as if it joined again
-            n_av, n_aw, n_pv, n_pw = av - self.m_av, aw - self.m_aw, pv - self.m_pv, pw - self.m_pw
-            self.m_av -= n_av / k
-            self.m_aw -= n_aw / k
-            self.m_pv -= n_pv / k
-            self.m_pw -= n_pw / k
-            o_av, o_aw, o_pv, o_pw = av - self.m_av, aw - self.m_aw, pv - self.m_pv, pw - self.m_pw
-        om, op, nm, np_ = o_av - o_aw, o_av + o_aw, n_av - n_aw, n_av + n_aw
-        self.aa += sign * (o_av * n_av)
-        self.ww += sign * (o_aw * n_aw)
-        self.minus += sign * (om * nm)
-        self.plus += sign * (op * np_)
-        self.av_pv += sign * (o_av * n_pv)
-        self.aw_pw += sign * (o_aw * n_pw)
-        self.minus_p += sign * (om * (n_pv - n_pw))
-        self.plus_p += sign * (op * (n_pv + n_pw))
-        self.total += sign * (o_pv * n_pv + o_pw * n_pw)
-
-
-class _Moments:
-    """The sums of the centred points' products that the fits need, over every segment: of
-    the regressors (A_v, A_w and, for the wheels, A_v ∓ A_w) with themselves and with the
-    residuals they explain, and Σ|P − P̄|²."""
-
-    __slots__ = ("aa", "ww", "minus", "plus", "av_pv", "aw_pw", "minus_p", "plus_p", "total")
-
-    def __init__(self) -> None:
-        self.aa = self.ww = self.minus = self.plus = 0.0
-        self.av_pv = self.aw_pw = self.minus_p = self.plus_p = self.total = 0.0
-
-    def add(self, seg: _Segment) -> None:
-        """One segment's sums (each centred on its own mean: one intercept per segment and
-        channel)."""
-        self.aa += seg.aa
-        self.ww += seg.ww
-        self.minus += seg.minus
-        self.plus += seg.plus
-        self.av_pv += seg.av_pv
-        self.aw_pw += seg.aw_pw
-        self.minus_p += seg.minus_p
-        self.plus_p += seg.plus_p
-        self.total += seg.total
 
 
 # Below this a regressor's energy (m²) is no energy: the samples cannot see the hypothesis.
