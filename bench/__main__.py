@@ -21,6 +21,10 @@ import time
 BENCHES: dict[str, tuple[list[str], list[str]]] = {
     "codec": (["-m", "bench.codec"], ["-m", "bench.codec", "--rounds", "5", "--number", "500"]),
     "scale": (["-m", "bench.scale"], ["-m", "bench.scale", "--ticks", "200"]),
+    "instructions": (
+        ["-m", "bench.instructions"],
+        ["-m", "bench.instructions", "--ticks", "150"],
+    ),
     "plant_rtf": (["-m", "bench.plant_rtf"], ["-m", "bench.plant_rtf", "--seconds", "3"]),
     "latency": (["bench/latency.py"], ["bench/latency.py", "--ticks", "500"]),
     "loop_jitter": (

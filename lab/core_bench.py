@@ -31,6 +31,11 @@ DT = CFG.period_s
 WARMUP_TICKS = 100  # step_samples times only the steps after these
 
 
+def make_controller(formation: Formation) -> Controller:
+    """The controller `step_samples` drives: default settings, the built-in table."""
+    return Controller(CFG, formation, builtin_table(), session=1)
+
+
 def step_samples(
     formation: Formation,
     ticks: int,
@@ -38,13 +43,15 @@ def step_samples(
     pause_s: float = 0.0,
     losses: Mapping[str, float] | None = None,
     outputs: list[TickOutput] | None = None,
+    inputs: list[TickInput] | None = None,
 ) -> list[float]:
     """Closed loop with a minimal kinematic plant (noisy poses); the time of each
     Controller.step in µs (only the step is timed), after 100 warm-up ticks. `pause_s`: sleep
     that long before each step, untimed, as a fixed-rate loop idles between its ticks.
     `losses`: robots whose plant delivers only 1 − γ of every command, from the first tick
     (a loss of effectiveness, which the controller detects and compensates). `outputs`, when
-    given, receives the TickOutput of every timed step."""
+    given, receives the TickOutput of every timed step; `inputs` the TickInput of every step,
+    warm-up included (fed to a fresh `make_controller`, they give the same outputs)."""
     keep = {rid: 1.0 - g for rid, g in (losses or {}).items()}
     rng = np.random.default_rng(seed)
     spread = 3.0 + math.sqrt(len(formation.robots))
@@ -52,7 +59,7 @@ def step_samples(
         rid: Pose2(*(float(u) for u in rng.uniform(-spread, spread, 3))) for rid in formation.robots
     }
     twists = {rid: (0.0, 0.0) for rid in formation.robots}
-    ctl = Controller(CFG, formation, builtin_table(), session=1)
+    ctl = make_controller(formation)
     goal = (GoalRequest(GoalOp.GOAL, (Waypoint(40.0, 5.0),)),)
     cmd_seq = {rid: -1 for rid in formation.robots}
     samples = []
@@ -75,6 +82,8 @@ def step_samples(
             for rid, p in poses.items()
         )
         inp = TickInput(k, k * DT, states, requests=goal if k == 0 else ())
+        if inputs is not None:
+            inputs.append(inp)
         if pause_s > 0.0:
             time.sleep(pause_s)
         t0 = time.perf_counter_ns()

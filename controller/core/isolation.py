@@ -90,7 +90,7 @@ class IsolationWindow:
     rounding cannot accumulate (as the estimator does). Only while fits are asked for: a
     window with no fit for `window` samples (a robot back to NOMINAL) stops updating, and the
     next fit sums afresh. Plant ticks only grow within a plant session; should they ever step
-    back, every fit is summed afresh until the next `reset`."""
+    back, every fit is summed afresh while the window holds such samples."""
 
     __slots__ = (
         *("_window", "_samples", "_segs", "_since", "_held", "_live", "_idle", "_updates"),
@@ -103,7 +103,7 @@ class IsolationWindow:
         self._samples: deque[tuple[int, int, float, float, float, float]] = deque()
         self._segs: deque[SegmentSums] = deque()  # the segments of the samples held, oldest first
         self._since = 0  # the samples held: those from this plant tick on...
-        self._held = 0  # ...the last `_held` of the window; -1: ticks stepped back
+        self._held = 0  # ...the last `_held` of the window, while `_live`
         self._live = False  # the segments' sums are kept up to date (fits are asked for)
         self._idle = 0  # samples added since the last fit
         self._updates = 0  # samples joined since the sums were last recomputed
@@ -127,18 +127,20 @@ class IsolationWindow:
             self._seg += 1
             self._open = True
         samples = self._samples
-        if self._held >= 0 and samples and tick < samples[-1][0]:
-            self._held = -1  # no longer the window's newest samples: sum every fit afresh
-        self._idle += 1
-        if self._live and (self._held < 0 or self._idle > self._window):
-            self._live = False  # no fit asked for a whole window: stop keeping them
-            self._segs.clear()
+        live = self._live
+        if live:
+            self._idle += 1
+            # No fit asked for a whole window (a robot back to NOMINAL), or a tick that steps
+            # back (the held samples would no longer be the newest): stop keeping the sums.
+            if self._idle > self._window or (samples and tick < samples[-1][0]):
+                live = self._live = False
+                self._segs.clear()
         if len(samples) == self._window:
             oldest = samples.popleft()
-            if self._live and self._held > len(samples):
+            if live and self._held > len(samples):
                 self._leave(oldest)
         samples.append((tick, self._seg, a_v, y_v, a_w, y_w))
-        if self._live and tick >= self._since:
+        if live and tick >= self._since:
             segs = self._segs
             if not segs or segs[-1].seg != self._seg:
                 segs.append(SegmentSums(self._seg))
@@ -189,12 +191,17 @@ class IsolationWindow:
         self._held -= 1
 
     def _recompute(self, since_tick: int) -> None:
-        """Hold the samples from `since_tick` on, every segment's sums made afresh from them."""
+        """Hold the samples from `since_tick` on, every segment's sums made afresh from them;
+        kept up to date from now on if the window's ticks never step back."""
         self._segs.clear()
         held = 0
         increments: list[tuple[float, float, float, float]] = []
         seg_now = None
+        last_tick = None
+        growing = True
         for tick, seg, a_v, y_v, a_w, y_w in self._samples:
+            growing = growing and (last_tick is None or tick >= last_tick)
+            last_tick = tick
             if tick < since_tick:
                 continue
             if seg != seg_now:
@@ -207,9 +214,8 @@ class IsolationWindow:
             self._segs.append(SegmentSums.of(seg_now, increments))
         self._since = since_tick
         self._updates = 0
-        if self._held >= 0:
-            self._held = held
-            self._live = True
+        self._held = held
+        self._live = growing  # else the samples held are not the last ones: afresh every fit
 
 
 # Below this a regressor's energy (m²) is no energy: the samples cannot see the hypothesis.

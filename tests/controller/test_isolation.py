@@ -296,15 +296,17 @@ def test_the_window_kept_up_to_date_fits_what_it_holds(seed: int) -> None:
 
 def test_ticks_that_step_back_are_fitted_by_tick_as_before() -> None:
     """Plant ticks only grow within a session; if they did not, the fits still take exactly
-    the samples from the onset's tick on (summed afresh, not kept up to date)."""
+    the samples from the onset's tick on (summed afresh, not kept up to date): with onsets
+    fixed or moving forward, the ones the window would keep up to date."""
     rng = np.random.default_rng(7)
-    win = IsolationWindow(40)
-    samples = []
-    for k, tick in enumerate([*range(100, 130), *range(110, 125)]):
-        a_v, a_w = float(rng.uniform(0.0, 0.01)), float(rng.uniform(-0.005, 0.005))
-        y_v, y_w = 0.2 * a_v + float(rng.normal(0.0, 2e-4)), float(rng.normal(0.0, 2e-4))
-        win.add(tick, a_v, y_v, a_w, y_w)
-        samples = [*samples, (tick, 1, a_v, y_v, a_w, y_w)][-40:]
-        if k > 5:
-            for since in (0, 112, 120):
+    for onsets in ((0,), (112,), (112, 116), (0, 112, 120)):
+        win = IsolationWindow(40)
+        samples: list[tuple[int, int, float, float, float, float]] = []
+        for k, tick in enumerate([*range(100, 130), *range(110, 125)]):
+            a_v, a_w = float(rng.uniform(0.0, 0.01)), float(rng.uniform(-0.005, 0.005))
+            y_v, y_w = 0.2 * a_v + float(rng.normal(0.0, 2e-4)), float(rng.normal(0.0, 2e-4))
+            win.add(tick, a_v, y_v, a_w, y_w)
+            samples = [*samples, (tick, 1, a_v, y_v, a_w, y_w)][-40:]
+            since = onsets[min(k * len(onsets) // 45, len(onsets) - 1)]
+            if k > 5:
                 _assert_matches(win.fit(since), samples, since)
