@@ -7,7 +7,9 @@ On these shared virtual machines the wall time of the same 5-robot step moves by
 run to the next (0.43 against 0.80 ms median, minutes apart), so a change of a few per cent
 cannot be seen in `bench.scale`. The instructions a CPU executes for the same work do not
 depend on the load: counted by `valgrind --tool=callgrind` as below, two runs of the same code
-give the same count, to the instruction.
+from the same environment give the same count, to the instruction (from another environment,
+within 0.02 %: its size moves the heap's addresses, and with them what objects hashed by
+identity collide with).
 
 For each case (the 5-robot formation of `bench.scale`, and the same with two followers
 compensating a loss of 0.3, its `faulty` row), a child process under callgrind records the
