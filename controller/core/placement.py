@@ -34,6 +34,7 @@ class Placement:
         "_order",
         "_memo",
         "_finals",
+        "_finals_to",
         "_pose_of",
         "reach_m",
     )
@@ -49,6 +50,7 @@ class Placement:
         self._order = _reference_order(self._refs)
         self._memo: dict[str, Pose2 | None] = {}
         self._finals: dict[str, Pose2 | None] = {}
+        self._finals_to: Waypoint | None = None  # the last waypoint `_finals` were made for
         self._pose_of: PoseOf = lambda _rid: None
         # The farthest any place is from the root's: how fast a turn of the root moves it.
         places = formation.placements().values()
@@ -112,7 +114,6 @@ class Placement:
         """Desired poses are computed afresh each tick from these measured poses, each robot's
         after its reference's (so a chain of any depth costs no recursion)."""
         self._memo.clear()
-        self._finals.clear()  # the route may have advanced, or its hold been set
         self._pose_of = pose_of
         for rid in self._order:
             self.desired(rid)
@@ -137,18 +138,23 @@ class Placement:
     def final(self, rid: str) -> Pose2 | None:
         """Where `rid` ends when the route is driven: the last waypoint, carried through the
         references' offsets (None without a route or a reference). What settling is measured
-        to: a follower that keeps up with its moving place has not arrived. Memoised, and
-        walked up the chain without recursion (a chain may be a thousand robots deep)."""
+        to: a follower that keeps up with its moving place has not arrived. Memoised until the
+        route's end or the references change (not per tick: the route advancing leaves its end
+        where it is), and walked up the chain without recursion (a chain may be a thousand
+        robots deep)."""
+        last = self._route.last
         memo = self._finals
+        if last is not self._finals_to:  # the route's end moved (a new route, or a hold set)
+            memo.clear()
+            self._finals_to = last
         path: list[str] = []
         cur = rid
         while cur not in memo:
             ref = self._refs.get(cur)
-            route = self._route.waypoints
-            if ref is None or not route:
+            if ref is None or last is None:
                 memo[cur] = None
             elif ref.ref is None:
-                memo[cur] = Pose2(route[-1].x, route[-1].y, route[-1].theta)
+                memo[cur] = Pose2(last.x, last.y, last.theta)
             else:
                 path.append(cur)
                 cur = ref.ref

@@ -37,6 +37,11 @@ class Route:
         return tuple(self._waypoints)
 
     @property
+    def last(self) -> Waypoint | None:
+        """The final waypoint (None before any goal): where the route ends."""
+        return self._waypoints[-1] if self._waypoints else None
+
+    @property
     def goal(self) -> Pose2 | None:
         """The current waypoint as a desired pose; None before any goal or pose is known."""
         if not self._waypoints:

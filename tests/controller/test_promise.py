@@ -68,3 +68,23 @@ def test_settling_is_measured_to_where_the_route_ends_for_each_robot() -> None:
     place.set_failed(["F1"])  # F3 re-references to L: its place, and so its end, is the same
     got = place.final("F3")
     assert got is not None and got.x == pytest.approx(compose(end, F.relative("L", "F3")).x)
+
+
+def test_where_the_route_ends_follows_a_hold_an_advance_and_a_new_route() -> None:
+    """`final` is kept from tick to tick: it must still move with the route's end."""
+    place = Placement(formation=F, waypoint_tol_m=0.05, initial_goal=None)
+    assert place.final("L") is None
+    # No goal: the holder holds where it is, and that is where the route ends.
+    place.advance_route(lambda rid: Pose2(0.5, -0.5, 0.25) if rid == "L" else None)
+    assert place.final("L") == Pose2(0.5, -0.5, 0.25)
+    place.replace_route((Waypoint(1.0, 0.0, 0.0), Waypoint(3.0, 1.0, 0.5)))
+    before = {rid: place.final(rid) for rid in F.robots}
+    assert before["L"] == Pose2(3.0, 1.0, 0.5)
+    assert place.advance_route(lambda rid: Pose2(1.0, 0.0, 0.0) if rid == "L" else None)
+    assert place.route == (Waypoint(3.0, 1.0, 0.5),)  # advanced; its end stays where it was
+    assert {rid: place.final(rid) for rid in F.robots} == before
+    place.replace_route((Waypoint(-2.0, 4.0, 1.0),))
+    assert place.final("L") == Pose2(-2.0, 4.0, 1.0)
+    want = compose(Pose2(-2.0, 4.0, 1.0), F.relative(F.root, "F3"))
+    got = place.final("F3")
+    assert got is not None and (got.x, got.y) == pytest.approx((want.x, want.y))
