@@ -188,7 +188,7 @@ class LossEstimator:
         sqq = sqp = spp = 0.0
         points = 0
         for seg in segments.values():
-            qq, qp, pp = seg.centered()
+            qq, qp, pp = seg.centered
             sqq, sqp, spp = sqq + qq, sqp + qp, spp + pp
             points += seg.n
         if sqq <= 1e-300:
@@ -250,7 +250,7 @@ class LossEstimator:
 
     def _update(self, seg: Segment, d: float, y: float, *, push: bool) -> None:
         tot = self._tot
-        qq, qp, pp = seg.centered()
+        qq, qp, pp = seg.centered
         tot[0] -= qq
         tot[1] -= qp
         tot[2] -= pp
@@ -260,7 +260,7 @@ class LossEstimator:
         else:
             seg.pop(d, y)
             tot[3] -= 1
-        qq, qp, pp = seg.centered()
+        qq, qp, pp = seg.centered
         tot[0] += qq
         tot[1] += qp
         tot[2] += pp
@@ -291,7 +291,7 @@ class LossEstimator:
             seg.push(d, y)
             tot[3] += 1
         for seg in self._segments.values():
-            qq, qp, pp = seg.centered()
+            qq, qp, pp = seg.centered
             tot[0] += qq
             tot[1] += qp
             tot[2] += pp

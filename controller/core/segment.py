@@ -14,7 +14,10 @@ class Segment:
     A segment of m samples in the window has m + 1 points: the running sums before its first
     sample in the window, then after each sample. Q = Σ|chord|, P = Σ(missing motion)."""
 
-    __slots__ = ("n", "sq", "sp", "sqq", "sqp", "spp", "q0", "p0", "q1", "p1", "samples")
+    __slots__ = (
+        *("n", "sq", "sp", "sqq", "sqp", "spp", "q0", "p0", "q1", "p1", "samples"),
+        "centered",
+    )
 
     def __init__(self, q: float = 0.0, p: float = 0.0) -> None:
         self.n = 1
@@ -23,10 +26,13 @@ class Segment:
         self.q0, self.p0 = q, p  # first point
         self.q1, self.p1 = q, p  # last point
         self.samples = 0
+        self._centre()
 
-    def centered(self) -> tuple[float, float, float]:
+    def _centre(self) -> None:
+        # The centred sums (qq, qp, pp), kept as an attribute: the estimator reads them before
+        # and after every push and pop (its totals are their sum over the segments).
         n = self.n
-        return (
+        self.centered = (
             self.sqq - self.sq * self.sq / n,
             self.sqp - self.sq * self.sp / n,
             self.spp - self.sp * self.sp / n,
@@ -42,6 +48,7 @@ class Segment:
         self.sqp += q * p
         self.spp += p * p
         self.samples += 1
+        self._centre()
 
     def pop(self, d: float, y: float) -> None:
         q, p = self.q0, self.p0
@@ -53,3 +60,4 @@ class Segment:
         self.spp -= p * p
         self.q0, self.p0 = q + d, p + y
         self.samples -= 1
+        self._centre()
