@@ -85,6 +85,8 @@ def counted(case: str, ticks: int) -> int:
     found = _COLLECTED.search(proc.stderr)
     if proc.returncode != 0 or found is None:
         raise SystemExit(f"callgrind run of {case} failed: {proc.stderr[-1500:]}")
+    if int(found.group(1)) == 0:  # the symbol was not found: nothing was counted
+        raise SystemExit("callgrind counted nothing in functools_reduce: no symbols for Python?")
     return int(found.group(1))
 
 
