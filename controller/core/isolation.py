@@ -103,7 +103,7 @@ class IsolationWindow:
         self._samples: deque[tuple[int, int, float, float, float, float]] = deque()
         self._segs: deque[SegmentSums] = deque()  # the segments of the samples held, oldest first
         self._since = 0  # the samples held: those from this plant tick on...
-        self._held = 0  # ...the last `_held` of the window, while `_live`
+        self._held = 0  # ...`_held` of them (while `_live`, the last `_held` of the window)
         self._live = False  # the segments' sums are kept up to date (fits are asked for)
         self._idle = 0  # samples added since the last fit
         self._updates = 0  # samples joined since the sums were last recomputed
@@ -160,7 +160,7 @@ class IsolationWindow:
                 self._leave(self._samples[first])
                 first += 1
             self._since = since_tick
-        n = sum(seg.k for seg in self._segs) - len(self._segs)
+        n = self._held
         if n < 3:
             return None
         m = Moments()

@@ -50,8 +50,8 @@ def test_the_grid_finds_what_every_pair_finds(seed: int) -> None:
 
 @pytest.mark.parametrize("seed", range(60))
 def test_the_grid_on_arrays_finds_the_same_pairs_in_the_same_order(seed: int) -> None:
-    xs, ys, within = _points(seed)
     """The same grid as the loop's (which near_pairs uses from _GRID_MIN_POINTS points on)."""
+    xs, ys, within = _points(seed)
     found = near_pair_arrays(np.array(xs), np.array(ys), within)
     grid = _grid_pairs(xs, ys, within)
     if found is None:  # not trusted, or fewer than two points

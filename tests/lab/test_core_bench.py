@@ -8,6 +8,7 @@ import pytest
 from bench.scale import FAULTY, FAULTY_GAMMA, tree
 from controller.core.api import TickInput, TickOutput
 from lab.core_bench import WARMUP_TICKS, make_controller, step_samples
+from protocol.messages import Mode
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -25,5 +26,5 @@ def test_the_recorded_inputs_replay_to_the_loops_outputs(losses: dict[str, float
     replayed = [ctl.step(inp) for inp in inputs][WARMUP_TICKS:]
     assert replayed == outputs
     if losses:  # the faulty case reaches the fault modes within the ticks measured
-        modes = {r.robot: r.mode.value for r in outputs[-1].robots}
-        assert all(modes[rid] != "nominal" for rid in FAULTY), modes
+        modes = {r.robot: r.mode for r in outputs[-1].robots}
+        assert all(modes[rid] is not Mode.NOMINAL for rid in FAULTY), modes
