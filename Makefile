@@ -9,7 +9,7 @@ ARGS   ?=
 # Names and addresses the trial certificates are valid for (every host a peer dials by).
 CERT_HOSTS ?= localhost 127.0.0.1
 
-.PHONY: demo test lint typecheck unit bench certs clean stress
+.PHONY: demo test lint typecheck unit bench certs clean stress native
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "ftc needs Python >= 3.11, found " + sys.version.split()[0])'
@@ -19,7 +19,13 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 demo: $(STAMP)
+	-@$(BIN)/python -m tools.native || echo "(the demo runs on the core's Python source)"
 	$(BIN)/python -m tools.demo $(ARGS)
+
+# The controller core compiled with mypyc into build/native/ (tools/native.py): rebuilt when
+# a core module changed, used only while it is the source's build (controller/native.py).
+native: $(STAMP)
+	@$(BIN)/python -m tools.native
 
 # A throw-away CA and certificates for plant, controller, operator and guest in deploy/certs/
 # (git-ignored), for trials of the configs in deploy/ (docs/DEPLOY.md). Replaces any there.
@@ -42,15 +48,18 @@ typecheck: $(STAMP)
 TIMELESS := tests/controller tests/calibration tests/lab tests/integration tests/protocol \
             tests/test_cli_help.py tests/test_cli_edges.py tests/test_layers.py \
             tests/test_suite_groups.py
-unit: $(STAMP)
+unit: native
 	$(BIN)/pytest -n 2 --durations=10 $(TIMELESS)
 	$(BIN)/pytest -n 2 --dist loadgroup --durations=10 $(foreach t,$(TIMELESS),--ignore=$(t))
 
-test: lint typecheck unit
+# The checks and the core's build side by side (two cores), then the tests, on the build.
+test: $(STAMP)
+	@$(MAKE) --no-print-directory -j2 lint typecheck native
+	@$(MAKE) --no-print-directory unit
 
 # Every benchmark and one JSON summary (bench/__main__.py); BENCH_ARGS=--quick for a smoke run.
 BENCH_ARGS ?=
-bench: $(STAMP)
+bench: native
 	$(BIN)/python -m bench $(BENCH_ARGS)
 
 # Run tests many times, optionally beside CPU-bound load, and report every failure with its
@@ -62,4 +71,4 @@ stress: $(STAMP)
 	$(BIN)/python -m tools.stress $(TESTS) -n $(N) --load $(LOAD)
 
 clean:
-	rm -rf $(VENV) .mypy_cache .pytest_cache .ruff_cache .hypothesis
+	rm -rf $(VENV) .mypy_cache .pytest_cache .ruff_cache .hypothesis build/native

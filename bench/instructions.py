@@ -38,6 +38,7 @@ import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 
+from bench.cores import core_in_use
 from bench.scale import FAULTY, FAULTY_GAMMA, tree
 from controller.core.api import TickInput
 from lab.core_bench import WARMUP_TICKS, make_controller, step_samples
@@ -116,7 +117,13 @@ def main() -> int:
         for case, n in counts.items()
     }
     took = round(time.monotonic() - start, 1)
-    out = {"robots": ROBOTS, "ticks_measured": measured, "cases": rows, "callgrind_wall_s": took}
+    out = {
+        "core": core_in_use(),  # the child's: it inherits this environment, FTC_CORE included
+        "robots": ROBOTS,
+        "ticks_measured": measured,
+        "cases": rows,
+        "callgrind_wall_s": took,
+    }
     print(json.dumps(out, indent=2))
     return 0
 

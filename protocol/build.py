@@ -48,7 +48,12 @@ def default_of(f: dataclasses.Field[Any]) -> object:
 
 def constructor(cls: type[T]) -> Callable[..., T]:
     """`cls(...)` for a frozen message dataclass: same arguments, same validation (see the
-    module docs). Generated once per call: keep the function, not the call, on a hot path."""
+    module docs). Generated once per call: keep the function, not the call, on a hot path.
+
+    A class compiled by mypyc (the controller's compiled core, controller.native) is returned
+    as it is: its constructor is C already, and its layout is not the twin's."""
+    if "__mypyc_attrs__" in cls.__dict__:
+        return cls
     namespace: dict[str, object] = {"_twin": twin_of(cls), "_cls": cls}
     fields = dataclasses.fields(cls)  # type: ignore[arg-type]  # T is a dataclass, unsaid
     params = []

@@ -19,6 +19,7 @@ from typing import Annotated
 import typer
 import zenoh
 
+import controller
 from controller.cli._options import LawOption, TableOption
 from controller.cli.goal import load_route
 from controller.core.config import Law
@@ -168,7 +169,7 @@ def run(
                 session, link.keys, setup.build(), session_id, options, sink=recorder
             )
             log.info(
-                "session %016x, %d robots %s, %g Hz%s%s; %s",
+                "session %016x, %d robots %s, %g Hz%s%s; %s; core: %s",
                 session_id,
                 len(setup.formation.robots),
                 ",".join(setup.formation.robots),
@@ -176,6 +177,7 @@ def run(
                 " lockstep" if lockstep else "",
                 f", took over from {predecessor:016x}" if predecessor is not None else "",
                 conf_line,
+                "compiled" if controller.CORE.native else f"the source ({controller.CORE.reason})",
             )
             summary = node.run(stop)
             log.info(

@@ -102,6 +102,20 @@ class RobotLimits:
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ConfigError(f"limits.{name} must be a finite number > 0, got {value!r}")
 
+    def __reduce__(self) -> tuple[type[RobotLimits], tuple[float, float, float, float]]:
+        # Rebuilt through __init__ and its checks: pickle's default sets the fields one by one,
+        # which a frozen class compiled by mypyc (controller.native) refuses. The calibration
+        # hands its workers configurations, limits included.
+        return (
+            RobotLimits,
+            (
+                self.wheel_radius_m,
+                self.track_m,
+                self.wheel_speed_max_radps,
+                self.wheel_accel_max_radps2,
+            ),
+        )
+
     @property
     def v_max_mps(self) -> float:
         """Top forward speed, driving straight."""

@@ -11,6 +11,8 @@ import pytest
 
 from controller.core.api import TickInput
 from controller.core.config import Law
+from controller.core.controller import Controller
+from controller.core.formation import Formation, FormationNode
 from controller.core.kinematics import Pose2
 from controller.core.screen import Exclusion, SampleScreen, nearest_neighbours
 from controller.core.stuck import StuckTest
@@ -80,13 +82,11 @@ def test_robots_driving_through_each_other_are_not_faulty() -> None:
     ctl, plant = solo(goal=Waypoint(3.0, 0.0), safety=False, law=Law.PAPER)
     # A second robot is not in the formation: its pose reaches the core only through the
     # states, so build a two-robot formation instead.
-    from controller.core.formation import Formation, FormationNode
-
-    ctl.__init__(  # type: ignore[misc]
+    ctl = Controller(
         ctl.config,
         Formation((FormationNode("R"), FormationNode("S", "R", dx=-3.0, dy=0.0))),
         ctl.table,
-        99,
+        session=99,
     )
     plant = KinematicPlant(
         {"R": Pose2(0, 0, 0), "S": Pose2(3.0, 0.0, math.pi)}, limits=plant.limits

@@ -11,7 +11,8 @@ import pytest
 
 from controller.core import safety
 from controller.core.kinematics import Pose2
-from controller.core.safety import SafetySettings, safe_commands
+from controller.core.safety import SafetyResult, SafetySettings, safe_commands
+from tests.controller.source import from_source
 
 SAFE = SafetySettings(
     clearance_m=0.5, lookahead_m=0.15, gain_per_s=3.0, sensing_m=2.0, iterations=50
@@ -58,6 +59,12 @@ def _violations(
     return found
 
 
+def _answer(result: object) -> tuple[object, ...]:
+    """A SafetyResult's fields, comparable across the process's module and `from_source`'s
+    (two classes, whose instances never compare equal)."""
+    return tuple(getattr(result, f.name) for f in dataclasses.fields(SafetyResult))
+
+
 @pytest.mark.parametrize("seed", range(8))
 def test_crowded_sweeps_stop_once_converged_at_the_programs_answer(
     seed: int, monkeypatch: pytest.MonkeyPatch
@@ -67,18 +74,21 @@ def test_crowded_sweeps_stop_once_converged_at_the_programs_answer(
     5000 sweeps on rounding. Where they stop, every constraint holds."""
     poses, commands, movable = crowd(seed)
     stops: list[object] = []
-    sweep = safety._sweep
+    source = from_source("safety")  # its _sweep can be replaced, compiled core or not
+    sweep = source._sweep
 
     def counted(*args: object) -> object:
-        stop = sweep(*args)  # type: ignore[arg-type]
+        stop = sweep(*args)
         stops.append(stop)
         return stop
 
-    monkeypatch.setattr(safety, "_sweep", counted)
-    got = safe_commands(poses, commands, movable, dataclasses.replace(SAFE, iterations=5000))
+    monkeypatch.setattr(source, "_sweep", counted)
+    many = dataclasses.replace(SAFE, iterations=5000)
+    got = source.safe_commands(poses, commands, movable, many)
+    assert _answer(got) == _answer(safe_commands(poses, commands, movable, many))
     assert got.active > 0  # the constraints bind: there is a program to solve
     # The first sweep over all rows is one sweep: it "runs out" whenever a row binds.
-    assert len(stops) >= 2 and safety._Stop.BUSY not in stops[1:], stops
+    assert len(stops) >= 2 and source._Stop.BUSY not in stops[1:], stops
     assert max(_violations(poses, got.commands, movable)) <= 1e-9
     more = safe_commands(poses, commands, movable, dataclasses.replace(SAFE, iterations=20000))
     assert more.commands == got.commands  # converged: more sweeps change nothing
@@ -131,7 +141,8 @@ def test_large_fleets_find_the_same_rows_on_arrays(
     movable = [bool(m) for m in rng.random(n) > 0.1]
     warm = {(0, 1): 0.3, (2, 5): 1.0}
     on_arrays = safe_commands(poses, commands, movable, SAFE, warm)
-    monkeypatch.setattr(safety, "ARRAY_MIN_POINTS", 10**9)
-    in_loop = safe_commands(poses, commands, movable, SAFE, warm)
-    assert on_arrays == in_loop
+    source = from_source("safety")  # its threshold can be raised, compiled core or not
+    monkeypatch.setattr(source, "ARRAY_MIN_POINTS", 10**9)
+    in_loop = source.safe_commands(poses, commands, movable, SAFE, warm)
+    assert _answer(on_arrays) == _answer(in_loop)
     assert math.isfinite(on_arrays.min_separation_m)

@@ -1,0 +1,137 @@
+"""The compiled core (controller.native, built by `make native`): the same bits as the source,
+chosen only while it is the source's build.
+
+`make test` builds it first, so that the rest of the suite runs on it; here a closed-loop
+workload runs in two processes, one on each core, and every output must agree.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import controller
+from controller import native
+
+pytestmark = pytest.mark.timeout(300)
+
+# Every TickOutput of: the 5-robot tree nominal and with two losses (estimator, isolation fits,
+# compensation), 80 robots (the pairs and barrier rows on arrays), and closed-loop isolation
+# trials of several fault classes on the kinematic plant; each process prints one digest.
+WORKLOAD = """
+import hashlib, sys
+import controller
+from bench.scale import tree
+from lab.core_bench import step_samples
+from lab.isolation import run_trial
+from protocol.messages import FaultClass
+
+digest = hashlib.sha256()
+for formation, ticks, losses in (
+    (tree(5), 300, None), (tree(5), 700, {"R2": 0.3, "R4": 0.3}), (tree(80), 130, None),
+):
+    outputs = []
+    step_samples(formation, ticks, losses=losses, outputs=outputs)
+    for out in outputs:
+        digest.update(repr(out).encode())
+for seed, truth in enumerate((FaultClass.LOE, FaultClass.WHEEL_LEFT, FaultClass.SENSOR_BIAS)):
+    digest.update(repr(run_trial(200 + seed, truth, after_s=3.0)).encode())
+print(controller.CORE.native, digest.hexdigest())
+"""
+
+
+def _run(core: str) -> tuple[str, str]:
+    env = {**os.environ, native.ENV: core}
+    done = subprocess.run(
+        [sys.executable, "-c", WORKLOAD],
+        cwd=native.ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=240,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    flag, digest = done.stdout.split()
+    return flag, digest
+
+
+def test_the_suite_runs_on_the_compiled_core() -> None:
+    """`make test` builds the core before the tests; a stale or missing build would leave the
+    suite testing only the source."""
+    assert controller.CORE.native, f"{controller.CORE.reason}: run `make native`"
+
+
+def test_the_compiled_core_gives_the_sources_bits() -> None:
+    assert native.stale() is None, "no fresh compiled core: run `make native`"
+    source, compiled = _run("python"), _run("native")
+    assert source[0] == "False" and compiled[0] == "True"
+    assert compiled[1] == source[1]
+
+
+def _manifest(tmp_path: Path, **changes: object) -> Path:
+    recorded = {
+        "interpreter": native.interpreter(),
+        "modules": {m: native.digest(native.source_path(m)) for m in native.MODULES},
+    }
+    recorded.update(changes)
+    path = tmp_path / "manifest.json"
+    path.write_text(json.dumps(recorded), encoding="utf-8")
+    return path
+
+
+def test_a_build_is_used_only_while_it_is_the_sources(tmp_path: Path) -> None:
+    assert native.stale(_manifest(tmp_path)) is None
+    hashes = {m: native.digest(native.source_path(m)) for m in native.MODULES}
+    edited = {**hashes, "estimator": hashlib.sha256(b"an older estimator").hexdigest()}
+    assert native.stale(_manifest(tmp_path, modules=edited)) == (
+        "controller.core.estimator changed since the build"
+    )
+    fewer = {m: h for m, h in hashes.items() if m != "safety"}
+    assert native.stale(_manifest(tmp_path, modules=fewer)) == "built from another list of modules"
+    assert native.stale(_manifest(tmp_path, interpreter="3.10.0 .so")) == (
+        "built for another interpreter"
+    )
+    assert native.stale(tmp_path / "none.json") == "no build (make native)"
+    (tmp_path / "bad.json").write_text("{", encoding="utf-8")
+    assert (native.stale(tmp_path / "bad.json") or "").startswith("unreadable manifest")
+
+
+def test_ftc_core_chooses_or_refuses(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(native.ENV, "python")
+    assert native.select() == native.Choice(False, "FTC_CORE=python")
+    monkeypatch.setenv(native.ENV, "fast")
+    with pytest.raises(ImportError, match="FTC_CORE must be 'python' or 'native', not 'fast'"):
+        native.select()
+    monkeypatch.setenv(native.ENV, "native")
+    monkeypatch.setattr(native, "MANIFEST", tmp_path / "none.json")
+    with pytest.raises(ImportError, match="cannot run: no build"):
+        native.select()
+    monkeypatch.delenv(native.ENV)
+    assert native.select() == native.Choice(False, "no build (make native)")
+
+
+def test_the_source_runs_when_asked() -> None:
+    """Under FTC_CORE=python every core module is its .py file, compiled or not."""
+    probe = (
+        "import controller, controller.core.estimator as m\n"
+        "print(controller.CORE.native, m.__file__)"
+    )
+    for core, flag, suffix in (("python", "False", ".py"), ("native", "True", ".so")):
+        done = subprocess.run(
+            [sys.executable, "-c", probe],
+            cwd=native.ROOT,
+            env={**os.environ, native.ENV: core},
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=True,
+        )
+        got_flag, path = done.stdout.split()
+        assert got_flag == flag and path.endswith(suffix), done.stdout
