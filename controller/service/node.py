@@ -47,6 +47,7 @@ from protocol.messages import (
 from protocol.query import ENCODING
 from protocol.receive import RejectCounters
 
+_CMD_TIMEOUT = int(StateFlag.CMD_TIMEOUT)
 log = logging.getLogger(__name__)
 
 
@@ -365,8 +366,10 @@ class ControllerNode:
                         f"{self._inbox.plant_session:016x}" if self._inbox.plant_session else "?",
                         ", ".join(sorted(seen)) or "nothing",
                     )
-        for state in states:
-            if state.state_flags & StateFlag.CMD_TIMEOUT and self._stats.ticks > 50:
+        if self._stats.ticks <= 50:
+            return
+        for state in states:  # the bit itself: `state_flags` builds two enums per state
+            if state.flags & _CMD_TIMEOUT:
                 self._timeout_log.warn(
                     f"{state.robot} reports a command timeout: our commands do not reach it "
                     "(lost on the way, or refused by the plant: another controller in charge?)"
