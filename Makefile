@@ -19,7 +19,7 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	-@$(BIN)/python -m tools.native || echo "(the demo runs on the core's Python source)"
+	@$(BIN)/python -m tools.native || echo "(the demo runs on the core's Python source)"
 	$(BIN)/python -m tools.demo $(ARGS)
 
 # The controller core compiled with mypyc into build/native/ (tools/native.py): rebuilt when

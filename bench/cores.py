@@ -7,6 +7,6 @@ import controller
 
 
 def core_in_use() -> str:
-    """ "compiled", or "python: <why the compiled core is not in use>"."""
+    """`compiled`, or `python: ` and why the compiled core is not in use."""
     core = controller.CORE
     return "compiled" if core.native else f"python: {core.reason}"

@@ -144,6 +144,23 @@ def inject_fault(z: zenoh.Session, fleet: str) -> tuple[float, float]:
     return replied, max(0.0, reply.fault.start_t - reply.t)
 
 
+# An overloaded machine (the point of this bench) starves the one-shot `ftc-controller goal`
+# clients too: seen here, one took over a minute to exit after its goal had been answered (it
+# was in the interpreter's final garbage collection). A client not done by then is stopped and
+# counted with the refused goals, instead of ending the run and its measurements.
+GOAL_CLIENT_S = 90.0
+
+
+def _finished(proc: subprocess.Popen[bytes], timeout_s: float) -> int:
+    """The client's exit code, or -9 once it was killed for taking longer than `timeout_s`."""
+    try:
+        return proc.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(timeout=10)
+        return -9
+
+
 def measure(fleets: int, seconds: float, rate_hz: float, workdir: Path) -> dict[str, object]:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     names = [f"f{i}" for i in range(fleets)]
@@ -195,7 +212,7 @@ def measure(fleets: int, seconds: float, rate_hz: float, workdir: Path) -> dict[
                 )
                 for n in names
             ]
-            goal_failures = sum(1 for proc in goals if proc.wait(timeout=60) != 0)
+            goal_failures = sum(1 for proc in goals if _finished(proc, GOAL_CLIENT_S) != 0)
             time.sleep(1.0)
             with watch.lock:
                 before = {n: watch.status[n].loop for n in names}

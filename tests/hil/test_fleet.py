@@ -336,6 +336,8 @@ def test_sighup_stops_both_programs_in_order(rig: Rig) -> None:
     assert all(c.twist.v == 0.0 and c.twist.w == 0.0 for c in last.values())  # zero, last
     tail = controller.tail(20)
     assert "session closed (stopped by SIGHUP)" in tail and "every robot commanded" in tail
+    # The program ran on the compiled core that `make test` built (controller.native).
+    assert "; core: compiled" in controller.log.read_text(errors="replace")
     for plant in [p for p in rig.programs if p.name == "plant" and p.alive()]:
         plant.proc.send_signal(signal.SIGHUP)
         assert plant.proc.wait(timeout=STOP_BOUND_S + 3) == 0
