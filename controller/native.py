@@ -20,6 +20,9 @@ Which modules: the per-tick numerics. Left as Python:
   protocol.codec.plain, which reads the class's annotations, and mypyc keeps `int | None` there
   as `type`;
 - the API types, which the service records and replays the same way.
+A module added to `MODULES` must not validate what users write, be pickled, or have its
+annotations read at run time, unless it allows for mypyc as `kinematics.RobotLimits` does (its
+`__reduce__`); tests that replace one of its globals patch `tests/controller/source.py`'s copy.
 
 This module knows the file system and the environment; the core knows nothing of it.
 """
