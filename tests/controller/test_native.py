@@ -23,7 +23,7 @@ pytestmark = pytest.mark.timeout(300)
 
 # Every TickOutput of: the 5-robot tree nominal and with two losses (estimator, isolation fits,
 # compensation), 80 robots (the pairs and barrier rows on arrays), and closed-loop isolation
-# trials of several fault classes on the kinematic plant; each process prints one digest.
+# trials of several fault classes on the pymunk plant, in lockstep; each process prints one digest.
 WORKLOAD = """
 import hashlib, sys
 import controller
