@@ -38,7 +38,7 @@ import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 
-from bench.cores import core_in_use
+import controller
 from bench.scale import FAULTY, FAULTY_GAMMA, tree
 from controller.core.api import TickInput
 from lab.core_bench import WARMUP_TICKS, make_controller, step_samples
@@ -118,7 +118,7 @@ def main() -> int:
     }
     took = round(time.monotonic() - start, 1)
     out = {
-        "core": core_in_use(),  # the child's: it inherits this environment, FTC_CORE included
+        "core": controller.CORE.label,  # the child inherits this environment, FTC_CORE too
         "robots": ROBOTS,
         "ticks_measured": measured,
         "cases": rows,

@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from bench.cores import core_in_use
+import controller
 from controller.core.api import TickOutput
 from controller.core.formation import Formation, FormationNode
 from lab.core_bench import step_samples
@@ -98,7 +98,7 @@ def main() -> None:
     print(
         json.dumps(
             {
-                "core": core_in_use(),
+                "core": controller.CORE.label,
                 "sizes": rows,
                 "paced_100hz": {"robots": SIZES[0], **paced_row},
                 "paced_vs_back_to_back": paced_row["median_us"] / rows[SIZES[0]]["median_us"],

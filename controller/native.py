@@ -62,6 +62,11 @@ class Choice:
     native: bool
     reason: str
 
+    @property
+    def label(self) -> str:
+        """`compiled`, or `python (why not)`: what the logs and the benchmarks' JSON say."""
+        return "compiled" if self.native else f"python ({self.reason})"
+
 
 def source_path(module: str) -> Path:
     return ROOT / "controller" / "core" / f"{module}.py"

@@ -100,6 +100,13 @@ class _Writer:
     ) -> list[str]:
         """Lines that check (and convert, for int -> float) the value in local `var`, and that
         it keeps its field's value `rule`, if any."""
+        args = typing.get_args(hint)
+        if rule is not None and isinstance(hint, types.UnionType):  # `X | None`, `optional` rule
+            inner = next(a for a in args if a is not type(None))
+            if len(args) != 2 or type(None) not in args or not getattr(rule, "optional", False):
+                raise TypeError(f"rule {rule!r} on a field of type {hint!r}")  # pragma: no cover
+            inside = self.check(inner, var, indent + "    ", rule)
+            return [f"{indent}if {var} is not None:", *inside]
         if rule is not None:
             if hint not in (float, int, str):  # pragma: no cover - a declaration mistake
                 raise TypeError(f"rule {rule!r} on a field of type {hint!r}")
@@ -116,7 +123,6 @@ class _Writer:
             if hint is int:  # one test for the type and the range
                 return [f"{indent}if type({var}) is not _int or not {test}: raise NotFast"]
             return [*lines, f"{indent}if not {test}: raise NotFast"]
-        args = typing.get_args(hint)
         if hint is bool:
             return [f"{indent}if type({var}) is not _bool: raise NotFast"]
         if hint is int:

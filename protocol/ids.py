@@ -19,7 +19,7 @@ def name_problem(name: object) -> str | None:
     """Return why `name` is not a valid fleet name or robot id, or None when it is valid."""
     if not isinstance(name, str):
         return f"must be a string, got {type(name).__name__}"
-    return str_name_problem(name)
+    return _str_problem(name)
 
 
 # Every message validates its robot id: the handful of ids a fleet has are checked once.

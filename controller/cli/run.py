@@ -177,7 +177,7 @@ def run(
                 " lockstep" if lockstep else "",
                 f", took over from {predecessor:016x}" if predecessor is not None else "",
                 conf_line,
-                "compiled" if controller.CORE.native else f"the source ({controller.CORE.reason})",
+                controller.CORE.label,
             )
             summary = node.run(stop)
             log.info(

@@ -81,6 +81,7 @@ class Finite:
     field: str
     lo: float = -math.inf
     hi: float = math.inf
+    optional: bool = False  # None passes too (a `float | None` field)
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,6 +98,7 @@ class Name:
     """A str field that is a valid robot id (protocol.ids; OUT_OF_RANGE)."""
 
     field: str
+    optional: bool = False  # None passes too (a `str | None` field)
 
 
 Rule = Finite | Between | Name
@@ -106,6 +108,8 @@ def enforce(obj: object, rules: Sequence[Rule]) -> None:
     """Raise InvalidMessage for the first of `rules` that `obj` breaks, in their order."""
     for rule in rules:
         value = getattr(obj, rule.field)
+        if value is None and not isinstance(rule, Between) and rule.optional:
+            continue
         if isinstance(rule, Finite):
             finite(rule.field, value, rule.lo, rule.hi)
         elif isinstance(rule, Between):
@@ -120,12 +124,15 @@ def passes(rule: Rule, expr: str, constant: Callable[[object], str]) -> str:
     `_str`, `_valid_names` and `_name_problem` for str, protocol.ids.VALID_NAMES and
     protocol.ids.str_name_problem must be there)."""
     if isinstance(rule, Name):
-        return (
+        test = (
             f"(type({expr}) is _str and ({expr} in _valid_names or _name_problem({expr}) is None))"
         )
-    test = f"({constant(rule.lo)} <= {expr} <= {constant(rule.hi)})"
-    if isinstance(rule, Finite) and not (math.isfinite(rule.lo) and math.isfinite(rule.hi)):
-        test = f"({test} and {expr} - {expr} == 0.0)"  # inf passes an infinite bound
+    else:
+        test = f"({constant(rule.lo)} <= {expr} <= {constant(rule.hi)})"
+        if isinstance(rule, Finite) and not (math.isfinite(rule.lo) and math.isfinite(rule.hi)):
+            test = f"({test} and {expr} - {expr} == 0.0)"  # inf passes an infinite bound
+    if not isinstance(rule, Between) and rule.optional:
+        test = f"({expr} is None or {test})"
     return test
 
 

@@ -7,11 +7,8 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from protocol.errors import RejectReason
-from protocol.ids import VALID_NAMES
 from protocol.messages import _checks as check
 from protocol.messages.diagnosis import FaultReport
-
-_FLOAT_MAX = 1.7976931348623157e308  # sys.float_info.max: the largest finite float
 
 
 class Mode(enum.StrEnum):
@@ -88,36 +85,25 @@ class RobotStatus:
     # controller).
     fault: FaultReport | None = None
 
+    # The core builds one per robot and tick: as data, its rules are tested in one expression
+    # (protocol.messages._checks.validator), and inline by the codec's fast decoders.
+    RULES = (
+        check.Name("robot"),
+        check.Name("ref", optional=True),
+        check.Finite("gamma_est", 0.0, 1.0),
+        check.Finite("gain", 0.0, 1.0e6),
+        check.Finite("residual", 0.0),
+        check.Finite("error_m", 0.0),
+        check.Finite("v", -check.SPEED_LIMIT_MPS, check.SPEED_LIMIT_MPS),
+        check.Finite("w", -check.TURN_RATE_LIMIT_RADPS, check.TURN_RATE_LIMIT_RADPS),
+        check.Finite("predicted_settling_s", 0.0, optional=True),
+    )
+
     def __post_init__(self) -> None:
-        # The core builds one per robot and tick, and its values pass this one chained test:
-        # every bound is the check's below, a float beyond FLOAT_MAX (inf) or NaN fails it, and
-        # a name is in VALID_NAMES only once found valid. Any other status is checked field by
-        # field, for the field and the reason its refusal names.
-        if (
-            0.0 <= self.gamma_est <= 1.0
-            and 0.0 <= self.gain <= 1.0e6
-            and 0.0 <= self.residual <= _FLOAT_MAX
-            and 0.0 <= self.error_m <= _FLOAT_MAX
-            and -check.SPEED_LIMIT_MPS <= self.v <= check.SPEED_LIMIT_MPS
-            and -check.TURN_RATE_LIMIT_RADPS <= self.w <= check.TURN_RATE_LIMIT_RADPS
-            and (
-                self.predicted_settling_s is None or 0.0 <= self.predicted_settling_s <= _FLOAT_MAX
-            )
-            and type(self.robot) is str
-            and self.robot in VALID_NAMES
-            and (self.ref is None or (type(self.ref) is str and self.ref in VALID_NAMES))
-        ):
-            return
-        check.name("robot", self.robot)
-        if self.ref is not None:
-            check.name("ref", self.ref)
-        check.finite("gamma_est", self.gamma_est, 0.0, 1.0)
-        check.finite("gain", self.gain, 0.0, 1.0e6)
-        check.finite("residual", self.residual, 0.0)
-        check.finite("error_m", self.error_m, 0.0)
-        check.finite("v", self.v, -check.SPEED_LIMIT_MPS, check.SPEED_LIMIT_MPS)
-        check.finite("w", self.w, -check.TURN_RATE_LIMIT_RADPS, check.TURN_RATE_LIMIT_RADPS)
-        check.optional_finite("predicted_settling_s", self.predicted_settling_s, 0.0)
+        _check_robot_status(self)
+
+
+_check_robot_status = check.validator(RobotStatus.RULES)
 
 
 @dataclass(frozen=True, slots=True)
