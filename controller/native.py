@@ -8,6 +8,10 @@ compiled modules are put ahead of the source on `controller.core.__path__`; othe
 runs as Python. So an edited module is never shadowed by a stale build: the build is simply not
 used until it is rebuilt. Both give the same bits (tests/controller/test_native.py).
 
+What mypyc compiles is a copy of the source in which tools/inits.py has written out each
+dataclass's `__init__` (the one `dataclasses` writes would run interpreted), on a line that was
+blank; the manifest holds the hashes of the source itself.
+
 `FTC_CORE=python` runs the source even when a fresh build exists, `FTC_CORE=native` refuses to
 start without one (ImportError naming why); unset, whichever is available.
 

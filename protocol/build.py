@@ -51,7 +51,8 @@ def constructor(cls: type[T]) -> Callable[..., T]:
     module docs). Generated once per call: keep the function, not the call, on a hot path.
 
     A class compiled by mypyc (the controller's compiled core, controller.native) is returned
-    as it is: its constructor is C already, and its layout is not the twin's."""
+    as it is: its layout is not the twin's. Its `__init__` is C only where its source writes it
+    out (the one dataclasses writes runs interpreted): the per-tick records do."""
     if "__mypyc_attrs__" in cls.__dict__:
         return cls
     namespace: dict[str, object] = {"_twin": twin_of(cls), "_cls": cls}

@@ -5,7 +5,9 @@
     .venv/bin/python -m tools.native --force   # rebuild
 
 The modules of `controller.native.MODULES`, from their Python source, as one mypyc group
-(calls between them are C calls), compiled with gcc into a temporary folder; only a complete
+(calls between them are C calls), compiled with gcc into a temporary folder. mypyc reads a copy
+of the packages the core imports, in which tools/inits.py has written out the compiled modules'
+dataclass `__init__`s (the one `dataclasses` writes would run interpreted); only a complete
 build replaces build/native/, with a manifest of every module's SHA-256 and the interpreter it
 was built for, written last. `controller.native.select` uses the build only while that manifest
 matches the source (docs/CONTROLLER.md, "The compiled core").
@@ -35,8 +37,10 @@ from controller.native import (
     source_path,
     stale,
 )
+from tools.inits import written_out
 
 LOG = NATIVE_DIR.parent / "native.log"
+PACKAGES = ("controller", "protocol")  # what the core imports of the repository
 
 
 @contextmanager
@@ -73,6 +77,22 @@ def build() -> float:
         raise
 
 
+def _mirror(folder: Path) -> Path:
+    """The source mypyc compiles: the core's packages and mypy's settings, copied into
+    `folder`, with the compiled modules' dataclass __init__s written out (tools/inits.py).
+    The same relative paths as in the repository, so that tracebacks name the source."""
+    for package in PACKAGES:
+        shutil.copytree(
+            ROOT / package, folder / package, ignore=shutil.ignore_patterns("__pycache__")
+        )
+    shutil.copy2(ROOT / "pyproject.toml", folder / "pyproject.toml")
+    for module in MODULES:
+        path = folder / source_path(module).relative_to(ROOT)
+        text, _ = written_out(path.read_text(encoding="utf-8"))
+        path.write_text(text, encoding="utf-8")
+    return folder
+
+
 def _build() -> float:
     from mypyc.build import mypycify  # the dev extra's mypy: a build tool, not a dependency
     from setuptools import Distribution
@@ -82,9 +102,9 @@ def _build() -> float:
     try:
         out = work / "out"
         here = Path.cwd()
-        os.chdir(ROOT)  # mypy resolves the core's imports from the repository's root
+        hashes = {m: digest(source_path(m)) for m in MODULES}
+        os.chdir(_mirror(work / "src"))  # mypy resolves the core's imports from there
         try:
-            hashes = {m: digest(source_path(m)) for m in MODULES}
             paths = [str(source_path(m).relative_to(ROOT)) for m in MODULES]
             extensions = mypycify(
                 paths,

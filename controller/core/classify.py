@@ -33,6 +33,7 @@ _CLASS = {
     Hypothesis.WHEEL_LEFT: FaultClass.WHEEL_LEFT,
     Hypothesis.WHEEL_RIGHT: FaultClass.WHEEL_RIGHT,
 }
+_TIE_BREAK = {h: h.value for h in Hypothesis}  # equal fits: the first by name, reproducibly
 # Below this a per-point variance is floating point or physics-engine noise (1 µm).
 _FLOOR_M = 1.0e-6
 
@@ -63,7 +64,7 @@ def classify(fits: Fits, noise_floor_m: float, rules: Rules) -> FaultReport:
     seen = {h: f for h, f in fits.by.items() if f.energy_m2 > 0.0}
     if not seen:
         return FaultReport(FaultClass.UNKNOWN)
-    best_h = min(seen, key=lambda h: (seen[h].rss_m2, h.value))
+    best_h = min(seen, key=lambda h: (seen[h].rss_m2, _TIE_BREAK[h]))
     best = seen[best_h]
     noise_var = max(noise_floor_m, _FLOOR_M) ** 2
     point_var = max(best.rss_m2 / dof, noise_var)

@@ -51,6 +51,10 @@ class Hypothesis(enum.Enum):
     WHEEL_LEFT = "wheel_left"
     WHEEL_RIGHT = "wheel_right"
 
+    # By identity, in C: Enum's own __hash__ is Python, and the fits are a dict of these, looked
+    # up on every sample of a faulty robot. Members are singletons, compared by identity.
+    __hash__ = object.__hash__
+
 
 @dataclass(frozen=True, slots=True)
 class Fit:

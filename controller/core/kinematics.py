@@ -1,6 +1,6 @@
 """Unicycle geometry and the robot's actuator limits, as pure functions.
 
-Poses here are `Pose2` tuples (x m, y m, theta rad), not protocol messages: they are built on every
+Poses here are `Pose2` records (x m, y m, theta rad), not protocol messages: they are built on every
 tick and need no validation. This module knows nothing of robots' names, modes or messages.
 """
 
@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 from protocol.errors import ConfigError
 
@@ -19,12 +18,19 @@ DRIVE_TOL = 1e-9  # the plant's actuator passes values within this relative marg
 LIMIT_MARGIN = 1.0e-9
 
 
-class Pose2(NamedTuple):
+@dataclass(frozen=True, slots=True)
+class Pose2:
     """A planar pose: x, y in m (world frame), theta in rad (counter-clockwise from +x)."""
 
+    # A dataclass, not a NamedTuple: the core builds several per robot per tick, and mypyc
+    # leaves a NamedTuple's __new__ interpreted, 5 to 10 times slower than a compiled __init__
+    # (tools/inits.py writes one for every dataclass of the compiled core).
     x: float
     y: float
     theta: float
+
+    def __reduce__(self) -> tuple[type[Pose2], tuple[float, float, float]]:
+        return (Pose2, (self.x, self.y, self.theta))  # as RobotLimits' below
 
 
 def wrap(angle_rad: float) -> float:

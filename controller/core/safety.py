@@ -32,7 +32,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -60,7 +60,7 @@ class SafetyResult:
     min_separation_m: float  # closest pair of centres this tick (inf for fewer than 2 robots)
     # The multiplier of every constraint that bound, by pair (i, j), i < j: the next tick's
     # start (`safe_commands`' `warm`).
-    multipliers: Mapping[tuple[int, int], float] = field(default_factory=dict)
+    multipliers: Mapping[tuple[int, int], float]
 
     @property
     def active(self) -> int:
@@ -141,7 +141,7 @@ def safe_commands(
             rows.append((i, j, 2.0 * dx, 2.0 * dy, settings.gain_per_s * h))
         min_sep = closest_distance_m(cx, cy, within, near, near_best)
     if not rows:
-        return SafetyResult(tuple((float(v), float(w)) for v, w in commands), min_sep)
+        return SafetyResult(tuple((float(v), float(w)) for v, w in commands), min_sep, {})
     # Hildreth: λ_k ≥ 0 per row; u = û − Σ λ_k ∂g_k, g_k(u) = a·(u_j − u_i) − b ≤ 0.
     lam = [0.0] * len(rows)
     norms = []

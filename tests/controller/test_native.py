@@ -7,17 +7,26 @@ workload runs in two processes, one on each core, and every output must agree.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
+import importlib
+import inspect
 import json
 import os
 import subprocess
 import sys
 from pathlib import Path
+from types import FrameType, FunctionType
 
 import pytest
 
 import controller
+from bench.scale import FAULTY, FAULTY_GAMMA, tree
 from controller import native
+from controller.core.api import TickInput
+from lab.core_bench import WARMUP_TICKS, make_controller, step_samples
+from tests.controller.source import from_source
+from tools.inits import written_out
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -135,3 +144,58 @@ def test_the_source_runs_when_asked() -> None:
         )
         got_flag, path = done.stdout.split()
         assert got_flag == flag and path.endswith(suffix), done.stdout
+
+
+def test_the_compiled_dataclasses_take_the_sources_arguments() -> None:
+    """The build writes a dataclass's `__init__` out (tools/inits.py) so that mypyc compiles
+    it: every compiled dataclass takes the arguments, and defaults, of the one `dataclasses`
+    writes for the source's class; and those the build wrote are compiled."""
+    written = 0
+    for name in native.MODULES:
+        running, source = importlib.import_module(f"{native.PACKAGE}.{name}"), from_source(name)
+        _, done = written_out(native.source_path(name).read_text(encoding="utf-8"))
+        for cls_name, cls in vars(source).items():
+            if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+                continue
+            if cls.__module__ != source.__name__:
+                continue
+            compiled = getattr(running, cls_name)
+            expected = [(p.name, p.default) for p in inspect.signature(cls).parameters.values()]
+            got = [(p.name, p.default) for p in inspect.signature(compiled).parameters.values()]
+            assert got == expected, f"{name}.{cls_name}"
+            interpreted = isinstance(compiled.__init__, FunctionType)  # what `exec` wrote
+            assert interpreted == (cls_name not in done), f"{name}.{cls_name}"
+            written += cls_name in done
+    assert written >= 15
+
+
+def test_a_compiled_tick_runs_none_of_the_cores_own_code_interpreted() -> None:
+    """What mypyc leaves interpreted in a compiled module runs in Python frames: the methods
+    `dataclasses` and `enum` write (a NamedTuple's `__new__`, a dataclass's `__init__`, an
+    Enum's `__hash__`). None of them may run on a tick, nominal or compensating a loss; the
+    protocol's messages and the API types are Python, and may."""
+    assert controller.CORE.native, f"{controller.CORE.reason}: run `make native`"
+    compiled = {f"{native.PACKAGE}.{m}" for m in native.MODULES}
+    seen: set[str] = set()
+
+    def profile(frame: FrameType, event: str, _arg: object) -> None:
+        if event != "call":
+            return
+        owner = frame.f_locals.get("self", frame.f_locals.get("_cls"))
+        cls = owner if isinstance(owner, type) else type(owner)
+        if cls.__module__ in compiled:
+            seen.add(f"{cls.__qualname__}: {frame.f_code.co_name}")
+
+    for losses in (None, dict.fromkeys(FAULTY, FAULTY_GAMMA)):
+        inputs: list[TickInput] = []
+        step_samples(tree(5), 400, losses=losses, inputs=inputs)
+        ctl = make_controller(tree(5))
+        for inp in inputs[:WARMUP_TICKS]:
+            ctl.step(inp)
+        sys.setprofile(profile)
+        try:
+            for inp in inputs[WARMUP_TICKS:]:
+                ctl.step(inp)
+        finally:
+            sys.setprofile(None)
+    assert not seen, sorted(seen)
