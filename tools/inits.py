@@ -18,7 +18,8 @@ A class is left as it is (its generated `__init__`, slower, still right) unless 
 it is understood here: no base classes, no `init=False` or `kw_only`, no field with a default
 factory, `init=False`, `InitVar` or `KW_ONLY`, and every default a literal, or a name or
 attribute that is not one of the class's own fields (a default is evaluated where the
-`def` is, in the class's body). tests/tools/test_inits.py holds the written `__init__` to the
+`def` is, in the class's body), and no `__setattr__` of its own (which a non-frozen dataclass's
+`__init__` would call). tests/controller/test_inits.py holds the written `__init__` to the
 generated one's behaviour; tests/controller/test_native.py holds the compiled classes'
 signatures to the source's.
 
@@ -112,10 +113,13 @@ def init_line(node: ast.ClassDef, indent: str) -> str | None:
     kwargs = _decorator_kwargs(node)
     if kwargs is None or node.bases or node.keywords:
         return None
-    if not _is_true(kwargs.get("init", ast.Constant(True))) or _is_true(kwargs.get("kw_only")):
+    if "init" in kwargs and not _is_true(kwargs["init"]):
         return None
-    if any(isinstance(s, ast.FunctionDef) and s.name == "__init__" for s in node.body):
-        return None  # written in the source already
+    if "kw_only" in kwargs and not _is_false(kwargs["kw_only"]):
+        return None
+    defined = {s.name for s in node.body if isinstance(s, ast.FunctionDef)}
+    if "__init__" in defined or "__setattr__" in defined:
+        return None  # its own __init__; or assignments that do more than set a slot
     fields = _fields(node)
     if fields is None:
         return None
@@ -124,7 +128,7 @@ def init_line(node: ast.ClassDef, indent: str) -> str | None:
         for f in fields
     ]
     body = [f"object.__setattr__(self, {f.name!r}, {f.name})" for f in fields]
-    if any(isinstance(s, ast.FunctionDef) and s.name == "__post_init__" for s in node.body):
+    if "__post_init__" in defined:
         body.append("self.__post_init__()")
     return f"{indent}def __init__({', '.join(params)}) -> None: {'; '.join(body or ['pass'])}"
 

@@ -111,6 +111,14 @@ class Own:
         object.__setattr__(self, "a", a * 2)
 
 
+@dataclass
+class Watched:
+    a: int
+
+    def __setattr__(self, name: str, value: object) -> None:
+        object.__setattr__(self, name, value * 2)
+
+
 class NotADataclass:
     a: int = 0
 '''

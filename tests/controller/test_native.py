@@ -2,7 +2,9 @@
 chosen only while it is the source's build.
 
 `make test` builds it first, so that the rest of the suite runs on it; here a closed-loop
-workload runs in two processes, one on each core, and every output must agree.
+workload runs in two processes, one on each core, and every output must agree. The build's
+dataclass `__init__`s (tools/inits.py) take the source's arguments and are compiled, and a
+compiled tick runs none of the core's own code interpreted.
 """
 
 from __future__ import annotations
