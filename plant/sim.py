@@ -47,19 +47,18 @@ from plant.world import BATCH_MIN_ROBOTS, World
 from protocol.build import constructor
 from protocol.errors import ConfigError, RejectReason
 from protocol.messages import (
+    CMD_TIMEOUT_BIT,
     ActiveFault,
     Command,
     FaultSpec,
     Pose,
     RobotState,
     RobotTruth,
-    StateFlag,
     Twist,
 )
 from protocol.receive import Held, RejectCounters, StreamGate
 
 _TIMEOUT_EPS_S = 1e-9
-CMD_TIMEOUT = int(StateFlag.CMD_TIMEOUT)
 # The tick of "no command yet": so far back that every timeout has passed (and int64 holds it).
 _NEVER = -(2**60)
 # `RobotState(...)` and friends without the frozen __init__'s setattr per field, validation
@@ -126,7 +125,7 @@ class Simulator:
         self.rejected = RejectCounters()  # commands refused by `command`, by reason
         self._gate = StreamGate(self.rejected)
         self._in_effect: list[int] = [-1] * n  # cmd_seq of the step that just ended
-        self._flags: list[int] = [CMD_TIMEOUT] * n  # no command yet
+        self._flags: list[int] = [CMD_TIMEOUT_BIT] * n  # no command yet
         self._seq = -1  # every robot's state seq: one state per robot and tick
         self._delivered_v = [0.0] * n  # the motion delivered on the last step
         self._delivered_w = [0.0] * n
@@ -203,7 +202,7 @@ class Simulator:
         if any(stale):
             v, w = self._limiters.limit(self._target_v, self._target_w, stale)
             self._in_effect = [-1 if b else s for b, s in zip(stale, self._cmd_seq, strict=True)]
-            self._flags = [CMD_TIMEOUT if b else 0 for b in stale]
+            self._flags = [CMD_TIMEOUT_BIT if b else 0 for b in stale]
         else:
             v, w = self._limiters.limit(self._target_v, self._target_w, None)
             self._in_effect = self._cmd_seq.copy()

@@ -103,7 +103,7 @@ class _Writer:
         args = typing.get_args(hint)
         if rule is not None and isinstance(hint, types.UnionType):  # `X | None`, `optional` rule
             inner = next(a for a in args if a is not type(None))
-            if len(args) != 2 or type(None) not in args or not getattr(rule, "optional", False):
+            if len(args) != 2 or type(None) not in args or not rule.optional:
                 raise TypeError(f"rule {rule!r} on a field of type {hint!r}")  # pragma: no cover
             inside = self.check(inner, var, indent + "    ", rule)
             return [f"{indent}if {var} is not None:", *inside]

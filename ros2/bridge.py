@@ -51,7 +51,7 @@ from plant.actuator import STOP, DriveLimiter, DriveLimits, Motion
 from plant.fault_models import FaultedDrive, measure
 from plant.faults import FaultBook
 from protocol.errors import RejectReason
-from protocol.messages import Command, Pose, RobotState, StateFlag, Twist
+from protocol.messages import CMD_TIMEOUT_BIT, Command, Pose, RobotState, Twist
 from ros2.attachment import Attachment
 from ros2.cdr import OdometrySample
 from ros2.drive import default_limits
@@ -62,7 +62,6 @@ POSE_LIMIT_M = 1.0e6  # Pose ranges of docs/PROTOCOL.md
 V_LIMIT_MPS = 100.0
 W_LIMIT_RADPS = 1000.0
 TIME_LIMIT_S = 1.0e9
-_TIMEOUT = int(StateFlag.CMD_TIMEOUT)
 
 
 class Drop(enum.StrEnum):
@@ -200,7 +199,7 @@ class RobotBridge:
         self._last_src_seq = 0
         self._theta: float | None = None  # unwrapped world heading of the last sample
         self._in_effect = -1  # cmd_seq sent at the previous published sample
-        self._in_effect_flags = _TIMEOUT  # what that command was: nothing known yet
+        self._in_effect_flags = CMD_TIMEOUT_BIT  # what that command was: nothing known yet
         self._drive = FaultedDrive(self._drive_limits, self.timing.period_s)
 
     def heard(self, now_ns: int) -> bool:
@@ -226,7 +225,7 @@ class RobotBridge:
     def idle_send(self) -> Motion:
         """What to send a robot that is not heard from: brake it to a stop (its controller
         cannot see it), and make its first state when it resumes report a command timeout."""
-        self._in_effect, self._in_effect_flags = -1, _TIMEOUT
+        self._in_effect, self._in_effect_flags = -1, CMD_TIMEOUT_BIT
         return self._limiter.limit(STOP, braking=True)
 
     def stop(self) -> Motion:
@@ -304,7 +303,7 @@ class RobotBridge:
                 self._in_effect_flags,
             )
         self._in_effect = -1 if cmd is None else cmd.seq
-        self._in_effect_flags = _TIMEOUT if cmd is None else 0
+        self._in_effect_flags = CMD_TIMEOUT_BIT if cmd is None else 0
         return Outcome(send, state)
 
 

@@ -30,10 +30,9 @@ from controller.core.tracking import (
     RobotTrack,
 )
 from protocol.build import constructor
-from protocol.messages import FaultClass, FaultReport, RobotState, StateFlag
+from protocol.messages import CMD_TIMEOUT_BIT, FaultClass, FaultReport, RobotState
 
 # The bit as a plain int: `int & IntFlag` goes through enum's Python-level operator, per state.
-_CMD_TIMEOUT = int(StateFlag.CMD_TIMEOUT)
 
 
 class Watch(enum.Enum):
@@ -245,7 +244,7 @@ class RobotChannel:
             screen.transient(state.tick)
             return _observation(step.arrival, quiet)
         contact = near if screen.contact(state.tick, None if near is None else near[0]) else None
-        if state.flags & _CMD_TIMEOUT:
+        if state.flags & CMD_TIMEOUT_BIT:
             screen.transient(state.tick)
         if watch is Watch.RESUMING:
             self._gap()

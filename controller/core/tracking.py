@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from controller.core.kinematics import Pose2, RobotLimits, wrap
 from controller.core.residual import Residual, residual
 from protocol.build import constructor
-from protocol.messages import RobotState, StateFlag
+from protocol.messages import CMD_TIMEOUT_BIT, RobotState
 
 OLD_SESSIONS_KEPT = 8
 # Hysteresis of staleness: a STALE robot resumes only after its fresh states have kept arriving
@@ -27,7 +27,6 @@ OLD_SESSIONS_KEPT = 8
 # than flapping between STALE and its mode.
 RESUME_HOLD_TIMEOUTS = 2.0
 STEADY_GAP_FRACTION = 0.5
-_CMD_TIMEOUT = int(StateFlag.CMD_TIMEOUT)
 MIN_SAMPLE_DT_S = 1.0e-4  # a step shorter than this is a duplicate or a clock fault, not motion
 # After a gap, a base for the drive model is accepted when its prediction matches the measured
 # twist this closely: far below the 0.02 m/s and 0.13 rad/s one acceleration step changes.
@@ -184,7 +183,7 @@ class RobotTrack:
         v_cmd = cmd[0] if cmd is not None else 0.0
         why = ""
         dt = state.t - prev.t
-        if state.flags & _CMD_TIMEOUT:
+        if state.flags & CMD_TIMEOUT_BIT:
             why = "robot reports a command timeout"
             self.skip = self.resume_skip
             self.rebase()

@@ -26,13 +26,12 @@ from protocol.codec import decode
 from protocol.errors import DecodeError, RejectReason
 from protocol.intake import Intake
 from protocol.keys import Keys
-from protocol.messages import LinkQuality, RobotState, StateFlag
+from protocol.messages import CMD_TIMEOUT_BIT, LinkQuality, RobotState
 from protocol.receive import RejectCounters, StreamGate
 
 log = logging.getLogger(__name__)
 _LOG_EVERY_S = 5.0
 LINK_WINDOW_S = 1.0  # the window of the link-quality figures
-_CMD_TIMEOUT = int(StateFlag.CMD_TIMEOUT)
 
 
 class RateLimitedLog:
@@ -69,7 +68,7 @@ class _Link:
         lost = 0 if self.last_seq is None else max(0, state.seq - self.last_seq - 1)
         self.last_seq = state.seq
         self.newest_at = now
-        self.cmd_timeout = bool(state.flags & _CMD_TIMEOUT)  # an int test: once per state
+        self.cmd_timeout = bool(state.flags & CMD_TIMEOUT_BIT)  # an int test: once per state
         self.arrivals.append((now, lost))
         self._trim(now)
 

@@ -34,11 +34,11 @@ from protocol.codec import decode, encode
 from protocol.errors import DecodeError
 from protocol.keys import Keys
 from protocol.messages import (
+    CMD_TIMEOUT_BIT,
     Command,
     Event,
     GoalRequest,
     RobotState,
-    StateFlag,
     Status,
     Strategy,
     TickDone,
@@ -47,7 +47,6 @@ from protocol.messages import (
 from protocol.query import ENCODING
 from protocol.receive import RejectCounters
 
-_CMD_TIMEOUT = int(StateFlag.CMD_TIMEOUT)
 log = logging.getLogger(__name__)
 
 
@@ -369,7 +368,7 @@ class ControllerNode:
         if self._stats.ticks <= 50:
             return
         for state in states:  # the bit itself: `state_flags` builds two enums per state
-            if state.flags & _CMD_TIMEOUT:
+            if state.flags & CMD_TIMEOUT_BIT:
                 self._timeout_log.warn(
                     f"{state.robot} reports a command timeout: our commands do not reach it "
                     "(lost on the way, or refused by the plant: another controller in charge?)"

@@ -13,6 +13,7 @@ from protocol.messages.fault import (
 )
 from protocol.messages.goal import GoalOp, GoalReply, GoalRequest, Waypoint
 from protocol.messages.robot import (
+    CMD_TIMEOUT_BIT,
     Command,
     Pose,
     RobotState,
@@ -68,6 +69,7 @@ MESSAGE_TYPES: tuple[type[Message], ...] = (
 )
 
 __all__ = [
+    "CMD_TIMEOUT_BIT",
     "MESSAGE_TYPES",
     "ActiveFault",
     "Command",

@@ -91,6 +91,7 @@ class Between:
     field: str
     lo: int
     hi: int
+    optional: bool = False  # None passes too (an `int | None` field)
 
 
 @dataclass(frozen=True, slots=True)
@@ -108,7 +109,7 @@ def enforce(obj: object, rules: Sequence[Rule]) -> None:
     """Raise InvalidMessage for the first of `rules` that `obj` breaks, in their order."""
     for rule in rules:
         value = getattr(obj, rule.field)
-        if value is None and not isinstance(rule, Between) and rule.optional:
+        if value is None and rule.optional:
             continue
         if isinstance(rule, Finite):
             finite(rule.field, value, rule.lo, rule.hi)
@@ -131,7 +132,7 @@ def passes(rule: Rule, expr: str, constant: Callable[[object], str]) -> str:
         test = f"({constant(rule.lo)} <= {expr} <= {constant(rule.hi)})"
         if isinstance(rule, Finite) and not (math.isfinite(rule.lo) and math.isfinite(rule.hi)):
             test = f"({test} and {expr} - {expr} == 0.0)"  # inf passes an infinite bound
-    if not isinstance(rule, Between) and rule.optional:
+    if rule.optional:
         test = f"({expr} is None or {test})"
     return test
 

@@ -41,6 +41,11 @@ class StateFlag(enum.IntFlag):
     CMD_TIMEOUT = 1  # no fresh Command within the robot's timeout: it is braking to a stop
 
 
+# The bit as a plain int, for the per-state tests on the hot paths (`flags & CMD_TIMEOUT_BIT`):
+# an IntFlag operation builds enum members, and `state_flags` two of them per state.
+CMD_TIMEOUT_BIT = int(StateFlag.CMD_TIMEOUT)
+
+
 @dataclass(frozen=True, slots=True)
 class Pose:
     """Planar pose in the world frame: x, y in m; theta in rad (any finite value, not wrapped)."""
@@ -113,7 +118,7 @@ class RobotState:
     @property
     def state_flags(self) -> StateFlag:
         """The known flag bits; reserved bits are dropped here, as the versioning rule says."""
-        return StateFlag(self.flags & int(StateFlag.CMD_TIMEOUT))
+        return StateFlag(self.flags & CMD_TIMEOUT_BIT)
 
 
 _check_robot_state = validator(RobotState.RULES)
