@@ -52,12 +52,12 @@ def child(case: str, ticks: int) -> None:
     """The work a callgrind run counts: record the closed loop, replay it, the ticks after the
     warm-up through `functools.reduce` (the only place callgrind counts in). With the collector
     frozen and off, as `ftc-controller run` has it (controller.service.realtime)."""
+    formation = tree(ROBOTS)
+    inputs: list[TickInput] = []
+    step_samples(formation, ticks, losses=CASES[case], inputs=inputs)  # turns the collector on
     gc.collect()
     gc.freeze()
     gc.disable()
-    formation = tree(ROBOTS)
-    inputs: list[TickInput] = []
-    step_samples(formation, ticks, losses=CASES[case], inputs=inputs)
     ctl = make_controller(formation)
     for inp in inputs[:WARMUP_TICKS]:
         ctl.step(inp)

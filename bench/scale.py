@@ -3,8 +3,10 @@
     .venv/bin/python -m bench.scale [--ticks 400]
 
 Formations are binary trees (robot i follows robot (i-1)//2; the places a 1 m grid), driven in
-closed loop by a kinematic plant with noisy poses; only `Controller.step` is timed. Prints JSON
-with the median and p99 per size, the cost per robot, and whether 500 robots fit a 10 ms tick.
+closed loop by a kinematic plant with noisy poses; only `Controller.step` is timed, under the
+collector policy of `ftc-controller run` (controller.service.realtime.GcPolicy: no collection
+inside a step; young ones between steps that leave a 100 Hz tick the time). Prints JSON with the
+median and p99 per size, the cost per robot, and whether 500 robots fit a 10 ms tick.
 Goals: cost grows no faster than linearly; 500 robots within 10 ms.
 
 The steps above run back to back, with the core's code and data hot in the caches. A loop at

@@ -24,6 +24,7 @@ from controller.core.formation import Formation, default_formation
 from controller.core.kinematics import Pose2, arc_step
 from controller.core.residual import residual
 from controller.core.table import builtin_table
+from controller.service.realtime import GcPolicy
 from protocol.messages import GoalOp, GoalRequest, Pose, RobotState, Twist, Waypoint
 
 CFG = CoreConfig()
@@ -51,7 +52,13 @@ def step_samples(
     `losses`: robots whose plant delivers only 1 − γ of every command, from the first tick
     (a loss of effectiveness, which the controller detects and compensates). `outputs`, when
     given, receives the TickOutput of every timed step; `inputs` the TickInput of every step,
-    warm-up included (fed to a fresh `make_controller`, they give the same outputs)."""
+    warm-up included (fed to a fresh `make_controller`, they give the same outputs).
+
+    The steps run under the service's collector policy (controller.service.realtime.GcPolicy):
+    what exists is frozen and automatic collection is off, and after each step, untimed, a
+    young collection runs when a 100 Hz loop would have had the slack for it. A collection in
+    the middle of a step, which `ftc-controller run` never makes, is not timed either. On return
+    automatic collection is on, as the policy's `restore` leaves it."""
     keep = {rid: 1.0 - g for rid, g in (losses or {}).items()}
     rng = np.random.default_rng(seed)
     spread = 3.0 + math.sqrt(len(formation.robots))
@@ -63,40 +70,47 @@ def step_samples(
     goal = (GoalRequest(GoalOp.GOAL, (Waypoint(40.0, 5.0),)),)
     cmd_seq = {rid: -1 for rid in formation.robots}
     samples = []
-    for k in range(ticks):
-        states = tuple(
-            RobotState(
-                rid,
-                7,
-                k,
-                k,
-                k * DT,
-                Pose(
-                    float(p.x + rng.normal(0, 1e-3)),
-                    float(p.y + rng.normal(0, 1e-3)),
-                    float(p.theta + rng.normal(0, 3.5e-3)),
-                ),
-                Twist(*twists[rid]),
-                cmd_seq[rid],
+    gc_policy = GcPolicy()
+    gc_policy.freeze()
+    try:
+        for k in range(ticks):
+            states = tuple(
+                RobotState(
+                    rid,
+                    7,
+                    k,
+                    k,
+                    k * DT,
+                    Pose(
+                        float(p.x + rng.normal(0, 1e-3)),
+                        float(p.y + rng.normal(0, 1e-3)),
+                        float(p.theta + rng.normal(0, 3.5e-3)),
+                    ),
+                    Twist(*twists[rid]),
+                    cmd_seq[rid],
+                )
+                for rid, p in poses.items()
             )
-            for rid, p in poses.items()
-        )
-        inp = TickInput(k, k * DT, states, requests=goal if k == 0 else ())
-        if inputs is not None:
-            inputs.append(inp)
-        if pause_s > 0.0:
-            time.sleep(pause_s)
-        t0 = time.perf_counter_ns()
-        out = ctl.step(inp)
-        samples.append((time.perf_counter_ns() - t0) / 1e3)
-        if outputs is not None and k >= WARMUP_TICKS:
-            outputs.append(out)
-        for c in out.commands:
-            f = keep.get(c.robot, 1.0)
-            v, w = f * c.twist.v, f * c.twist.w
-            poses[c.robot] = arc_step(poses[c.robot], v, w, DT)
-            twists[c.robot] = (v, w)
-            cmd_seq[c.robot] = c.seq
+            inp = TickInput(k, k * DT, states, requests=goal if k == 0 else ())
+            if inputs is not None:
+                inputs.append(inp)
+            if pause_s > 0.0:
+                time.sleep(pause_s)
+            t0 = time.perf_counter_ns()
+            out = ctl.step(inp)
+            samples.append((time.perf_counter_ns() - t0) / 1e3)
+            if outputs is not None and k >= WARMUP_TICKS:
+                outputs.append(out)
+            for c in out.commands:
+                f = keep.get(c.robot, 1.0)
+                v, w = f * c.twist.v, f * c.twist.w
+                poses[c.robot] = arc_step(poses[c.robot], v, w, DT)
+                twists[c.robot] = (v, w)
+                cmd_seq[c.robot] = c.seq
+            # Untimed, as the service does between ticks when they leave it the time.
+            gc_policy.collect_in_slack(round((DT * 1e6 - samples[-1]) * 1e3))
+    finally:
+        gc_policy.restore()
     return samples[WARMUP_TICKS:]
 
 

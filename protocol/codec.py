@@ -280,9 +280,14 @@ def max_bytes(cls: type[Message] | None) -> int:
 
 
 # Per expected type: its fast decoder from the payload itself, gated by the type's size limit
-# and the first byte of a map.
+# and, for types larger than a robot stream's, the first byte of a map: a top level that is
+# not a map is unpacked only as far as the reference would (`_unpack`).
 _FAST_FROM_BYTES: dict[type[Any], Callable[[Any], Any]] = {
-    cls: compiled.decoder(cls, _envelope(cls), compiled.Gate(max_bytes(cls), _MAP_MARKERS))
+    cls: compiled.decoder(
+        cls,
+        _envelope(cls),
+        compiled.Gate(max_bytes(cls), None if max_bytes(cls) <= STREAM_MAX_BYTES else _MAP_MARKERS),
+    )
     for cls in MESSAGE_TYPES
 }
 

@@ -178,13 +178,12 @@ class _Writer:
         if gate is None:
             lines = [f"def {name}(m):"]
         else:  # from the bytes: the gate, then msgpack, in the same function
-            limit, first = (
-                self.constant(gate.max_bytes, "limit"),
-                self.constant(gate.first, "first"),
-            )
+            test = f"len(data) > {self.literal(gate.max_bytes, 'limit')}"
+            if gate.first is not None:
+                test += f" or data[0] not in {self.constant(gate.first, 'first')}"
             lines = [
                 f"def {name}(data):",
-                f"    if len(data) > {limit} or data[0] not in {first}: raise NotFast",
+                f"    if {test}: raise NotFast",
                 "    m = _unpackb(data, strict_map_key=False, use_list=False)",
             ]
         lines += [*self.build(cls, "m", "o", "    ", "" if gate is None else _GATED, head)]
@@ -210,10 +209,10 @@ class _Writer:
         rules = _rules_of(cls)
         seen = f"{tag}seen"
         required = sum(1 for f in fields if default_of(f) is dataclasses.MISSING) + len(head)
-        # A gated payload starts like a map, so msgpack made a dict of it; any other value
-        # msgpack makes (array, str, bytes, number, nil, ext) fails the first subscript with a
-        # str below (TypeError), which is "not me" like any other exception. Only a map of
-        # optional fields alone, read with `.get`, needs the test.
+        # Any value msgpack makes but a map (array, str, bytes, number, nil, ext, timestamp)
+        # fails the first subscript with a str below (TypeError), which is "not me" like any
+        # other exception; a gated payload's first is its envelope's. Only a map of optional
+        # fields alone, read with `.get`, needs the test.
         lines = (
             [f"{indent}if type({src}) is not _dict: raise NotFast"]
             if tag != _GATED and required == 0
@@ -323,10 +322,13 @@ _WRITER = _Writer()
 @dataclass(frozen=True)
 class Gate:
     """What a payload must be before a fast decoder unpacks it: at most `max_bytes` long, and
-    starting with one of the bytes `first` (the caller's limits; this module knows none)."""
+    when `first` is given, starting with one of those bytes (the caller's limits; this module
+    knows none). Without `first`, a payload that is not a map fails the envelope's first
+    subscript after unpacking at most `max_bytes`: for small limits that costs less than
+    testing every payload's first byte does (~2 % of a RobotState's decode)."""
 
     max_bytes: int
-    first: frozenset[int]
+    first: frozenset[int] | None
 
 
 def decoder(

@@ -3,11 +3,14 @@
 
 from __future__ import annotations
 
+import gc
+
 import pytest
 
 from bench.scale import FAULTY, FAULTY_GAMMA, tree
 from controller.core.api import TickInput, TickOutput
-from lab.core_bench import WARMUP_TICKS, make_controller, step_samples
+from lab import core_bench
+from lab.core_bench import DT, WARMUP_TICKS, make_controller, step_samples
 from protocol.messages import Mode
 
 pytestmark = pytest.mark.timeout(60)
@@ -28,3 +31,28 @@ def test_the_recorded_inputs_replay_to_the_loops_outputs(losses: dict[str, float
     if losses:  # the faulty case reaches the fault modes within the ticks measured
         modes = {r.robot: r.mode for r in outputs[-1].robots}
         assert all(modes[rid] is not Mode.NOMINAL for rid in FAULTY), modes
+
+
+def test_the_steps_run_under_the_services_collector_policy(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """As `ftc-controller run` ticks: the collector frozen and off during every step, young
+    collections only between steps, and automatic collection back on afterwards."""
+    seen: list[bool] = []
+    slacks: list[int] = []
+
+    class Recording(core_bench.GcPolicy):
+        def collect_in_slack(self, slack_ns: int) -> None:
+            seen.append(gc.isenabled())
+            slacks.append(slack_ns)
+            super().collect_in_slack(slack_ns)
+
+    monkeypatch.setattr(core_bench, "GcPolicy", Recording)
+    ticks = WARMUP_TICKS + 5
+    samples = step_samples(tree(5), ticks)
+    assert seen == [False] * ticks  # automatic collection was off around every step
+    # The slack handed over is what a 100 Hz tick leaves after the step just timed.
+    assert all(0 < s < round(DT * 1e9) for s in slacks)
+    gone = [DT * 1e9 - s for s in slacks[WARMUP_TICKS:]]
+    assert all(abs(ns - us * 1e3) <= 1.0 for ns, us in zip(gone, samples, strict=True))
+    assert gc.isenabled()

@@ -303,3 +303,40 @@ def test_the_cache_of_valid_names_is_bounded() -> None:
         assert ids.str_name_problem(f"robot-{i}") is None
     assert len(ids.VALID_NAMES) <= 4096
     assert ids.str_name_problem("a b") is not None and "a b" not in ids.VALID_NAMES
+
+
+@pytest.mark.parametrize(
+    "top",
+    [[1, 2], (), "robot_state", b"\x01", 7, -1, 2.5, None, True,
+     msgpack.ExtType(3, b"x"), msgpack.Timestamp(1, 0)],
+    ids=repr,
+)  # fmt: skip
+def test_a_stream_decoder_unpacks_a_top_level_that_is_not_a_map_and_leaves_it(
+    top: object,
+) -> None:
+    """A robot stream's gate tests the size only: what is not a map fails the envelope's first
+    subscript, and the reference names it, as when the gate tested the first byte."""
+    payload = pack(top)
+    with pytest.raises(Exception) as info:
+        codec._FAST_FROM_BYTES[RobotState](payload)
+    assert isinstance(info.value, TypeError | compiled.NotFast)
+    with pytest.raises(DecodeError) as refused:
+        decode(payload, RobotState)
+    assert refused.value.reason is RejectReason.WRONG_TYPE
+
+
+def test_a_larger_type_is_gated_on_the_first_byte_too() -> None:
+    """Beyond a robot stream's size, a top level that is not a map is not even unpacked (as in
+    the reference); a robot stream's gate is its size alone."""
+    text = compiled.source()
+    gated = {}
+    for cls in codec.MESSAGE_TYPES:
+        head = f"def {codec._FAST_FROM_BYTES[cls].__name__}(data):\n"
+        gated[cls] = text[text.index(head) + len(head) :].splitlines()[0]
+        assert gated[cls].startswith(f"    if len(data) > ({codec.max_bytes(cls)})"), cls
+    large = {cls for cls in gated if codec.max_bytes(cls) > codec.STREAM_MAX_BYTES}
+    assert large and RobotState not in large and Command not in large
+    assert {cls for cls, line in gated.items() if " or data[0] not in " in line} == large
+    with pytest.raises(DecodeError) as refused:
+        decode(pack(list(range(20_000))), next(iter(large)))
+    assert refused.value.reason is RejectReason.WRONG_TYPE
