@@ -19,11 +19,12 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	@$(BIN)/python -m tools.native || echo "(the demo runs on the core's Python source)"
+	@$(BIN)/python -m tools.native || echo "(the demo runs on the Python source)"
 	$(BIN)/python -m tools.demo $(ARGS)
 
-# The controller core compiled with mypyc into build/native/ (tools/native.py): rebuilt when
-# a core module changed, used only while it is the source's build (controller/native.py).
+# The controller core and the plant's per-step modules compiled with mypyc into build/native/
+# and build/native-plant/ (tools/native.py): each rebuilt when one of its modules changed, and
+# used only while it is the source's build (controller/native.py, plant/native.py).
 native: $(STAMP)
 	@$(BIN)/python -m tools.native
 
@@ -71,4 +72,4 @@ stress: $(STAMP)
 	$(BIN)/python -m tools.stress $(TESTS) -n $(N) --load $(LOAD)
 
 clean:
-	rm -rf $(VENV) .mypy_cache .pytest_cache .ruff_cache .hypothesis build/native
+	rm -rf $(VENV) .mypy_cache .pytest_cache .ruff_cache .hypothesis build/native build/native-plant

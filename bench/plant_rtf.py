@@ -45,6 +45,7 @@ from pathlib import Path
 import pymunk
 import zenoh
 
+import plant
 from plant.scene import Scene, default_scene, numbered_scene
 from plant.sim import Simulator
 from protocol import Keys, decode, encode
@@ -279,6 +280,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "python": platform.python_version(),
                 "pymunk": pymunk.version,
                 "machine": platform.machine(),
+                "plant": plant.BUILD.label,  # compiled (plant.native) or the Python source
                 "runs": runs,
             },
             indent=2,

@@ -2,11 +2,9 @@
 
 `make native` (tools/native.py) compiles the core modules in `MODULES` with mypyc, from the
 same Python source, into build/native/ (git-ignored), with a manifest of each module's SHA-256.
-Importing `controller` calls `select()` before any core module loads: when the manifest holds
-exactly these modules, for this interpreter, and every hash is the source's as it is now, the
-compiled modules are put ahead of the source on `controller.core.__path__`; otherwise the core
-runs as Python. So an edited module is never shadowed by a stale build: the build is simply not
-used until it is rebuilt. Both give the same bits (tests/controller/test_native.py).
+Importing `controller` calls `select()` before any core module loads, which uses the build only
+while the manifest is this source's (ftccli.native, shared with the plant's build). Both give the
+same bits (tests/controller/test_native.py).
 
 What mypyc compiles is a copy of the source in which tools/inits.py has written out each
 dataclass's `__init__` (the one `dataclasses` writes would run interpreted), on a line that was
@@ -33,22 +31,9 @@ This module knows the file system and the environment; the core knows nothing of
 
 from __future__ import annotations
 
-import hashlib
-import importlib.machinery
-import importlib.util
-import json
-import os
-import sys
-from dataclasses import dataclass
 from pathlib import Path
-from types import ModuleType
 
-ROOT = Path(__file__).resolve().parents[1]
-NATIVE_DIR = ROOT / "build" / "native"
-MANIFEST = NATIVE_DIR / "manifest.json"
-GROUP = "ftc_core"  # mypyc's shared library: `ftc_core__mypyc` beside the manifest
-ENV = "FTC_CORE"
-PACKAGE = "controller.core"
+from ftccli.native import BUILD_DIR, ROOT, Build, Choice, digest, interpreter
 
 MODULES = (
     "accommodate", "centred", "channel", "classify", "controller", "effect", "estimator",
@@ -58,87 +43,38 @@ MODULES = (
     "steering", "stuck", "student", "tracking", "tracking_law",
 )  # fmt: skip
 
-
-@dataclass(frozen=True, slots=True)
-class Choice:
-    """Which core runs in this process, and why."""
-
-    native: bool
-    reason: str
-
-    @property
-    def label(self) -> str:
-        """`compiled`, or `python (why not)`: what the logs and the benchmarks' JSON say."""
-        return "compiled" if self.native else f"python ({self.reason})"
+BUILD = Build(
+    package="controller.core",
+    modules=MODULES,
+    folder=BUILD_DIR / "native",
+    group="ftc_core",
+    env="FTC_CORE",
+    what="compiled core",
+)
+NATIVE_DIR = BUILD.folder
+MANIFEST = BUILD.manifest
+GROUP = BUILD.group
+ENV = BUILD.env
+PACKAGE = BUILD.package
 
 
 def source_path(module: str) -> Path:
-    return ROOT / "controller" / "core" / f"{module}.py"
-
-
-def digest(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-def interpreter() -> str:
-    """What a build is valid for: this Python, exactly, and its extension suffix."""
-    return f"{sys.version} {importlib.machinery.EXTENSION_SUFFIXES[0]}"
+    return BUILD.source_path(module)
 
 
 def stale(manifest: Path | None = None) -> str | None:
     """None when the build described by `manifest` (build/native's) is the source's, else why
     not."""
-    path = manifest or MANIFEST
-    try:
-        recorded = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        return "no build (make native)"
-    except (OSError, ValueError) as exc:
-        return f"unreadable manifest: {exc}"
-    if not isinstance(recorded, dict) or recorded.get("interpreter") != interpreter():
-        return "built for another interpreter"
-    modules = recorded.get("modules")
-    if not isinstance(modules, dict) or sorted(modules) != sorted(MODULES):
-        return "built from another list of modules"
-    for module in MODULES:
-        if modules[module] != digest(source_path(module)):
-            return f"{PACKAGE}.{module} changed since the build"
-    return None
-
-
-def _load_group(folder: Path) -> ModuleType:
-    """The shared library every compiled module's stub imports by its top-level name."""
-    name = f"{GROUP}__mypyc"
-    loaded = sys.modules.get(name)
-    if loaded is not None:
-        return loaded
-    path = folder / f"{name}{importlib.machinery.EXTENSION_SUFFIXES[0]}"
-    spec = importlib.util.spec_from_file_location(name, path)
-    if spec is None or spec.loader is None:  # pragma: no cover - a broken build folder
-        raise ImportError(f"cannot load {path}")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
+    return BUILD.stale(manifest)
 
 
 def select() -> Choice:
     """Put the compiled core ahead of the source when it is fresh (see the module docs).
     Call before any `controller.core` module is imported: modules already loaded stay."""
-    wanted = os.environ.get(ENV, "")
-    if wanted not in ("", "python", "native"):
-        raise ImportError(f"{ENV} must be 'python' or 'native', not {wanted!r}")
-    if wanted == "python":
-        return Choice(False, f"{ENV}=python")
-    problem = stale()
-    if problem is not None:
-        if wanted == "native":
-            raise ImportError(f"{ENV}=native, but the compiled core cannot run: {problem}")
-        return Choice(False, problem)
-    import controller.core as core  # the package alone: its __init__ imports nothing
+    return BUILD.select()
 
-    _load_group(NATIVE_DIR)
-    folder = str(NATIVE_DIR / "controller" / "core")
-    if folder not in core.__path__:
-        core.__path__.insert(0, folder)
-    return Choice(True, "compiled with mypyc from this source")
+
+__all__ = [
+    "BUILD", "GROUP", "ENV", "MANIFEST", "MODULES", "NATIVE_DIR", "PACKAGE", "ROOT", "Choice",
+    "digest", "interpreter", "select", "source_path", "stale",
+]  # fmt: skip

@@ -1,7 +1,9 @@
-"""What the command lines of both programs share: the Zenoh flags, the exit codes and the one
-mapping from error to exit code, the request/reply helper of the client commands, and the shape
-of a `run` command (signals, logging, the session's close).
+"""What both programs share around their work: the Zenoh flags, the exit codes and the one
+mapping from error to exit code, the request/reply helper of the client commands, the shape of a
+`run` command (signals, logging, the session's close), and the choice of a compiled build at
+import (`ftccli.native`).
 
-Imported by `plant.cli` and `controller.cli` only. `protocol`, the package a robot driver needs,
-does not import it (nor typer). This package knows nothing of what the commands do.
+Imported by `plant.cli` and `controller.cli`, and `ftccli.native` by `plant` and `controller`
+themselves (it imports nothing of typer). `protocol`, the package a robot driver needs, does not
+import it. This package knows nothing of what the commands do.
 """

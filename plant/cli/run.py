@@ -17,6 +17,7 @@ from typing import Annotated
 import typer
 import zenoh
 
+import plant
 from ftccli.exits import guard
 from ftccli.run import configure_logging, serve
 from ftccli.zenoh_flags import zenoh_options
@@ -80,7 +81,7 @@ def run(
     def body(session: zenoh.Session, stop: threading.Event) -> None:
         log.info(
             "%d robots (%s), seed %d, session %#018x, %g Hz %s, physics dt %g s, cmd timeout "
-            "%g s, %d scheduled faults, fleet %s; %s",
+            "%g s, %d scheduled faults, fleet %s; %s; plant: %s",
             len(sim.robots),
             ", ".join(sim.robots),
             seed,
@@ -92,6 +93,7 @@ def run(
             len(schedule),
             link.fleet,
             conf_line,
+            plant.BUILD.label,
         )
         options = NodeOptions(
             lockstep=lockstep, lockstep_timeout_s=lockstep_timeout, duration_s=duration

@@ -121,8 +121,8 @@ def test_ftc_core_chooses_or_refuses(tmp_path: Path, monkeypatch: pytest.MonkeyP
     with pytest.raises(ImportError, match="FTC_CORE must be 'python' or 'native', not 'fast'"):
         native.select()
     monkeypatch.setenv(native.ENV, "native")
-    monkeypatch.setattr(native, "MANIFEST", tmp_path / "none.json")
-    with pytest.raises(ImportError, match="cannot run: no build"):
+    monkeypatch.setattr(native, "BUILD", dataclasses.replace(native.BUILD, folder=tmp_path))
+    with pytest.raises(ImportError, match="FTC_CORE=native, but the compiled core cannot run: no"):
         native.select()
     monkeypatch.delenv(native.ENV)
     assert native.select() == native.Choice(False, "no build (make native)")

@@ -343,3 +343,5 @@ def test_sighup_stops_both_programs_in_order(rig: Rig) -> None:
         assert plant.proc.wait(timeout=STOP_BOUND_S + 3) == 0
         plant.stopped = True
         assert "session closed (stopped by SIGHUP)" in plant.tail(5)
+        # And the plant on its compiled build (plant.native).
+        assert "; plant: compiled" in plant.log.read_text(errors="replace")

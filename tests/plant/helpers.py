@@ -1,14 +1,17 @@
-"""Shared helpers of the plant tests: closed-form unicycle motion and a command feeder."""
+"""Shared helpers of the plant tests: closed-form unicycle motion, a command feeder, and the
+digest of a crowded run with every kind of fault."""
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections.abc import Sequence
 from dataclasses import replace
 
-from plant.scene import InitialPose, RobotSpec, Scene
+from plant.scene import InitialPose, RobotSpec, Scene, numbered_scene
 from plant.sim import Simulator
-from protocol.messages import Command, Twist
+from protocol import encode
+from protocol.messages import Command, FaultKind, FaultSpec, LossAxis, Twist, WheelSide
 
 T = 0.01  # the default control period
 
@@ -63,3 +66,34 @@ class Driver:
             f = i / steps
             self.send(m.v_mps + f * (v - m.v_mps), m.w_radps + f * (w - m.w_radps))
             self.sim.step()
+
+
+def crowd_digest(count: int, steps: int, half_size_m: float = 1.0) -> str:
+    """SHA-256 of every state, truth and delivered motion of `count` robots crowded into a
+    square of half side `half_size_m` and driven to the origin (they collide), with faults of
+    every actuator kind, measurement faults with draws and a command timeout: the bits of a
+    whole plant run."""
+    sim = Simulator(numbered_scene(count, half_size_m=half_size_m), seed=4, session=3)
+    robots = sim.robots
+    sim.set_fault(FaultSpec(robot=robots[0], kind=FaultKind.LOE, gamma=0.4, at_s=0.1))
+    sim.set_fault(FaultSpec(robot=robots[1], kind=FaultKind.NOISE, sigma_pos_m=0.01))
+    sim.set_fault(FaultSpec(robot=robots[2], kind=FaultKind.DROP, probability=0.3))
+    sim.set_fault(FaultSpec(robot=robots[3], kind=FaultKind.STUCK, at_s=0.2, duration_s=0.2))
+    sim.set_fault(FaultSpec(robot=robots[3], kind=FaultKind.WHEEL, gamma=0.5, side=WheelSide.LEFT))
+    sim.set_fault(
+        FaultSpec(robot=robots[4], kind=FaultKind.RAMP, gamma=0.5, ramp_s=0.3, axis=LossAxis.W)
+    )
+    digest = hashlib.sha256()
+    for k in range(steps):
+        for i, robot in enumerate(robots):
+            if i == 5 and 10 <= k < 40:
+                continue  # this one times out and brakes
+            pose = sim.truths()[i].pose
+            turn = math.remainder(math.atan2(-pose.y, -pose.x) - pose.theta, math.tau)
+            sim.command(Command(robot, 9, k, sim.tick, Twist(1.5 * math.cos(turn), 5.0 * turn)))
+        sim.step()
+        for msg in (*sim.states(), *sim.truths()):
+            digest.update(encode(msg))
+        for m in sim.motions():
+            digest.update(f"{m.v_mps.hex()} {m.w_radps.hex()}".encode())
+    return digest.hexdigest()

@@ -61,8 +61,10 @@ def test_acceleration_limit_scales_both_wheel_changes_together() -> None:
 def test_limiter_uses_the_brake_limit_when_braking() -> None:
     limiter = DriveLimiter(LIMITS, 0.01)
     limiter.previous = Motion(1.0, 0.0)
-    assert limiter.limit(Motion(0.0, 0.0), braking=False) == Motion(pytest.approx(0.98), 0.0)
-    assert limiter.limit(Motion(0.0, 0.0), braking=True) == Motion(pytest.approx(0.78), 0.0)
+    # (A field at a time: the compiled Motion takes only floats, not pytest.approx.)
+    for braking, v in ((False, 0.98), (True, 0.78)):
+        out = limiter.limit(Motion(0.0, 0.0), braking=braking)
+        assert (out.v_mps, out.w_radps) == (pytest.approx(v), 0.0)
     steps = 0
     while limiter.previous != Motion(0.0, 0.0):
         limiter.limit(Motion(0.0, 0.0), braking=True)

@@ -3,7 +3,6 @@ give the same bits; and the world's batch records say what pymunk's own properti
 
 from __future__ import annotations
 
-import hashlib
 import math
 
 import numpy as np
@@ -16,8 +15,8 @@ from plant.actuator import STOP, DriveLimiter, DriveLimiters, DriveLimits, Motio
 from plant.chord import ON_ARRAYS, ON_FLOATS, Period, plan
 from plant.scene import RobotSpec, numbered_scene
 from plant.sim import Simulator
-from protocol import encode
-from protocol.messages import Command, FaultKind, FaultSpec, LossAxis, Twist, WheelSide
+from protocol.messages import Command, Twist
+from tests.plant.helpers import crowd_digest
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -88,42 +87,15 @@ def test_the_batched_limits_agree_with_one_limiter_per_robot() -> None:
         assert _bits(got_w) == _bits([m.w_radps for m in want])
 
 
-def _digest(count: int, steps: int) -> str:
-    sim = Simulator(numbered_scene(count, half_size_m=1.0), seed=4, session=3)
-    robots = sim.robots
-    sim.set_fault(FaultSpec(robot=robots[0], kind=FaultKind.LOE, gamma=0.4, at_s=0.1))
-    sim.set_fault(FaultSpec(robot=robots[1], kind=FaultKind.NOISE, sigma_pos_m=0.01))
-    sim.set_fault(FaultSpec(robot=robots[2], kind=FaultKind.DROP, probability=0.3))
-    sim.set_fault(FaultSpec(robot=robots[3], kind=FaultKind.STUCK, at_s=0.2, duration_s=0.2))
-    sim.set_fault(FaultSpec(robot=robots[3], kind=FaultKind.WHEEL, gamma=0.5, side=WheelSide.LEFT))
-    sim.set_fault(
-        FaultSpec(robot=robots[4], kind=FaultKind.RAMP, gamma=0.5, ramp_s=0.3, axis=LossAxis.W)
-    )
-    digest = hashlib.sha256()
-    for k in range(steps):
-        for i, robot in enumerate(robots):
-            if i == 5 and 10 <= k < 40:
-                continue  # this one times out and brakes
-            pose = sim.truths()[i].pose
-            turn = math.remainder(math.atan2(-pose.y, -pose.x) - pose.theta, math.tau)
-            sim.command(Command(robot, 9, k, sim.tick, Twist(1.5 * math.cos(turn), 5.0 * turn)))
-        sim.step()
-        for msg in (*sim.states(), *sim.truths()):
-            digest.update(encode(msg))
-        for m in sim.motions():
-            digest.update(f"{m.v_mps.hex()} {m.w_radps.hex()}".encode())
-    return digest.hexdigest()
-
-
 def test_a_run_is_the_same_on_either_path(monkeypatch: pytest.MonkeyPatch) -> None:
     # 8 robots crowded into 2 m x 2 m, driven to the origin: they collide; faults of every
     # actuator kind, measurement faults with draws, a command timeout.
     monkeypatch.setattr(plant.world, "BATCH_MIN_ROBOTS", 1000)
     monkeypatch.setattr(plant.sim, "BATCH_MIN_ROBOTS", 1000)
-    on_floats = _digest(8, 80)
+    on_floats = crowd_digest(8, 80)
     monkeypatch.setattr(plant.world, "BATCH_MIN_ROBOTS", 1)
     monkeypatch.setattr(plant.sim, "BATCH_MIN_ROBOTS", 1)
-    assert _digest(8, 80) == on_floats
+    assert crowd_digest(8, 80) == on_floats
 
 
 @pytest.mark.parametrize("count", [3, 20])

@@ -33,7 +33,8 @@ def test_loe_scales_translation_only() -> None:
     assert fault.start_t == sim.t  # takes effect on the next step
     before = sim.truths()[0].pose
     driver.run(0.5, 0.4, 1)
-    assert sim.motions()[0] == Motion(pytest.approx(0.35), 0.4)
+    m = sim.motions()[0]  # a field at a time: the compiled Motion takes only floats
+    assert (m.v_mps, m.w_radps) == (pytest.approx(0.35), 0.4)
     assert speed_over_last_step(sim, (before.x, before.y)) == pytest.approx(0.35, rel=1e-4)
     assert sim.truths()[0].pose.theta - before.theta == pytest.approx(0.4 * T)
     state = sim.states()[0]
@@ -48,7 +49,8 @@ def test_loe_on_an_axis_scales_that_axis(axis: LossAxis, v_keep: float, w_keep: 
     sim.set_fault(FaultSpec(robot="R0", kind=FaultKind.LOE, gamma=0.3, axis=axis))
     before = sim.truths()[0].pose
     driver.run(0.5, 0.4, 1)
-    assert sim.motions()[0] == Motion(pytest.approx(0.5 * v_keep), pytest.approx(0.4 * w_keep))
+    m = sim.motions()[0]
+    assert (m.v_mps, m.w_radps) == (pytest.approx(0.5 * v_keep), pytest.approx(0.4 * w_keep))
     assert speed_over_last_step(sim, (before.x, before.y)) == pytest.approx(0.5 * v_keep, rel=1e-4)
     assert sim.truths()[0].pose.theta - before.theta == pytest.approx(0.4 * w_keep * T)
 
