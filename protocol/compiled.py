@@ -21,9 +21,12 @@ Building without `__init__`: each decoder fills a plain slotted twin of the clas
 sets its `__class__` (protocol.build, which also gives producers `constructor(cls)`): an
 ordinary frozen instance, at a fraction of `__init__`'s cost.
 
-Arrays: payloads are unpacked with `use_list=False` (and `strict_map_key=False`: the decoders
-check keys themselves), so a `tuple[...]` field arrives as the tuple the dataclass holds, and is
-checked, not copied.
+Arrays: a type with a `tuple[...]` field anywhere is unpacked with `use_list=False`, so that the
+field arrives as the tuple the dataclass holds, and is checked, not copied; a type without one
+is unpacked with lists (nothing it accepts is one). Otherwise a gated decoder calls `unpackb`
+with msgpack's defaults, because each keyword argument costs the call ~40 ns (~2 % of a
+RobotState's decode): the default `strict_map_key` makes a key that is not a str or bytes raise,
+"not me" like any doubt, and the decoders still check that every key is a str.
 
 A new optional field (a default, `X | None`, a nested dataclass or enum) needs nothing here: the
 functions are written from the annotations when `protocol.codec` is imported.
@@ -181,11 +184,8 @@ class _Writer:
             test = f"len(data) > {self.literal(gate.max_bytes, 'limit')}"
             if gate.first is not None:
                 test += f" or data[0] not in {self.constant(gate.first, 'first')}"
-            lines = [
-                f"def {name}(data):",
-                f"    if {test}: raise NotFast",
-                "    m = _unpackb(data, strict_map_key=False, use_list=False)",
-            ]
+            unpack = "_unpackb(data, use_list=False)" if _has_array(cls) else "_unpackb(data)"
+            lines = [f"def {name}(data):", f"    if {test}: raise NotFast", f"    m = {unpack}"]
         lines += [*self.build(cls, "m", "o", "    ", "" if gate is None else _GATED, head)]
         lines.append("    return o")
         self.chunks.append("\n".join(lines))
@@ -310,6 +310,18 @@ def _rules_of(cls: type[Any]) -> dict[str, checks.Rule]:
     if len(by_field) != len(declared):  # pragma: no cover - a declaration mistake
         raise TypeError(f"{cls.__name__}.RULES: one rule per field")
     return by_field
+
+
+def _has_array(hint: object) -> bool:
+    """Whether a value of type `hint` can hold a `tuple[...]`, at any depth."""
+    if typing.get_origin(hint) is tuple:
+        return True
+    if isinstance(hint, types.UnionType):
+        return any(_has_array(arg) for arg in typing.get_args(hint))
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+        hints = typing.get_type_hints(hint)
+        return any(_has_array(hints[f.name]) for f in dataclasses.fields(hint))
+    return False
 
 
 def _keys_are_str(m: dict[object, object]) -> bool:

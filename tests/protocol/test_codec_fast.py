@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 
 import msgpack
 import pytest
@@ -53,18 +54,26 @@ def fast(payload: bytes) -> str | None:
         return None
 
 
-def agree(payload: bytes) -> None:
+def verdict_of(decoder: Callable[[], Message]) -> tuple[object, ...]:
+    try:
+        return ("ok", repr(decoder()))
+    except DecodeError as exc:
+        return ("refused", exc.reason, exc.field)
+
+
+def agree(payload: bytes, expect: type[Message] | None = None) -> None:
     """The fast path accepts only what the reference accepts, with the same result (repr also
-    tells 1 from 1.0); and decode_any gives the reference's verdict either way."""
+    tells 1 from 1.0); and decode_any gives the reference's verdict either way. With `expect`,
+    so does `decode`, whose fast decoders unpack the bytes themselves (with lists or tuples by
+    type)."""
     expected = reference(payload)
     got = fast(payload)
     if got is not None:
         assert expected == ("ok", got)
-    try:
-        verdict: tuple[object, ...] = ("ok", repr(decode_any(payload)))
-    except DecodeError as exc:
-        verdict = ("refused", exc.reason, exc.field)
-    assert verdict == expected
+    assert verdict_of(lambda: decode_any(payload)) == expected
+    if expect is not None:
+        expected = verdict_of(lambda: codec._reference(payload, expect))
+        assert verdict_of(lambda: decode(payload, expect)) == expected
 
 
 @settings(max_examples=150)
@@ -72,7 +81,8 @@ def agree(payload: bytes) -> None:
 def test_fast_path_accepts_every_valid_message_as_the_reference(msg: Message) -> None:
     payload = encode(msg)
     assert fast(payload) == repr(msg)
-    agree(payload)
+    assert repr(codec._FAST_FROM_BYTES[type(msg)](payload)) == repr(msg)  # no detour
+    agree(payload, type(msg))
 
 
 @settings(max_examples=300)
@@ -83,7 +93,7 @@ def test_fast_path_and_reference_agree_on_corrupted_messages(
     wire = to_wire(msg)
     key = data.draw(st.sampled_from(sorted(wire)))
     wire[key] = data.draw(objects)
-    agree(pack(wire))
+    agree(pack(wire), type(msg))
 
 
 @settings(max_examples=200)
@@ -95,14 +105,14 @@ def test_fast_path_and_reference_agree_on_corrupted_nested_fields(
     twist = dict(wire["twist"])  # type: ignore[call-overload]
     twist[data.draw(st.sampled_from(["v", "w", 7, "extra"]))] = data.draw(objects)
     wire["twist"] = twist
-    agree(pack(wire))
+    agree(pack(wire), type(msg))
 
 
 @settings(max_examples=100)
 @given(s.messages, st.integers(0, 200))
 def test_fast_path_and_reference_agree_on_truncated_messages(msg: Message, cut: int) -> None:
     payload = encode(msg)
-    agree(payload[: min(cut, len(payload) - 1)])
+    agree(payload[: min(cut, len(payload) - 1)], type(msg))
 
 
 @settings(max_examples=100)
@@ -222,6 +232,12 @@ def test_what_the_fast_path_accepts_beyond_the_plain_case() -> None:
     assert decode(pack(no_flags), RobotState).flags == 0
     extra = decode(pack({**to_wire(STATE), "later_field": {"x": [1]}}), RobotState)
     assert extra == STATE
+    # msgpack's strict_map_key in the stream decoders: an int key, at any depth, is the
+    # reference's to judge, which here ignores the unknown field that holds it.
+    deep = pack({**to_wire(STATE), "later_field": {7: [1]}})
+    with pytest.raises(ValueError):
+        codec._FAST_FROM_BYTES[RobotState](deep)
+    assert decode(deep, RobotState) == STATE
     as_int = decode(wire_with(STATE, "t", 3), RobotState)
     assert as_int.t == 3.0 and type(as_int.t) is float
     assert decode(memoryview(encode(STATE)), RobotState) == STATE
