@@ -31,9 +31,7 @@ This module knows the file system and the environment; the core knows nothing of
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from ftccli.native import BUILD_DIR, ROOT, Build, Choice, digest, interpreter
+from ftccli.native import BUILD_DIR, Build, Choice
 
 MODULES = (
     "accommodate", "centred", "channel", "classify", "controller", "effect", "estimator",
@@ -51,21 +49,6 @@ BUILD = Build(
     env="FTC_CORE",
     what="compiled core",
 )
-NATIVE_DIR = BUILD.folder
-MANIFEST = BUILD.manifest
-GROUP = BUILD.group
-ENV = BUILD.env
-PACKAGE = BUILD.package
-
-
-def source_path(module: str) -> Path:
-    return BUILD.source_path(module)
-
-
-def stale(manifest: Path | None = None) -> str | None:
-    """None when the build described by `manifest` (build/native's) is the source's, else why
-    not."""
-    return BUILD.stale(manifest)
 
 
 def select() -> Choice:
@@ -74,7 +57,4 @@ def select() -> Choice:
     return BUILD.select()
 
 
-__all__ = [
-    "BUILD", "GROUP", "ENV", "MANIFEST", "MODULES", "NATIVE_DIR", "PACKAGE", "ROOT", "Choice",
-    "digest", "interpreter", "select", "source_path", "stale",
-]  # fmt: skip
+__all__ = ["BUILD", "MODULES", "Choice", "select"]

@@ -11,23 +11,12 @@ computes: the compiled core is built from the same source and gives the same bit
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from types import ModuleType
 
-from controller.native import source_path
+from controller.native import BUILD
+from tests.native_build import from_file
 
 
 def from_source(module: str) -> ModuleType:
-    """`controller.core.<module>` executed afresh from its .py file (not put in sys.modules
-    under the real name: the process's own module stays what every other module uses)."""
-    name = f"_source_of_{module}"
-    spec = importlib.util.spec_from_file_location(name, source_path(module))
-    assert spec is not None and spec.loader is not None
-    fresh = importlib.util.module_from_spec(spec)
-    sys.modules[name] = fresh  # dataclasses looks its module up while the class is made
-    try:
-        spec.loader.exec_module(fresh)
-    finally:
-        del sys.modules[name]
-    return fresh
+    """`controller.core.<module>` executed afresh from its .py file, under another name."""
+    return from_file(BUILD.source_path(module), f"_source_of_{module}")

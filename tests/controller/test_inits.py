@@ -11,7 +11,7 @@ from typing import Any
 
 import pytest
 
-from controller.native import MODULES, source_path
+from controller.native import BUILD, MODULES
 from tools.inits import written_out
 
 pytestmark = pytest.mark.timeout(60)
@@ -191,7 +191,7 @@ def test_a_written_init_keeps_the_class_frozen_and_its_defaults() -> None:
 def test_every_compiled_module_keeps_its_lines_and_compiles() -> None:
     written = 0
     for module in MODULES:
-        source = source_path(module).read_text(encoding="utf-8")
+        source = BUILD.source_path(module).read_text(encoding="utf-8")
         text, done = written_out(source)
         assert len(text.split("\n")) == len(source.split("\n")), module
         compile(text, module, "exec")

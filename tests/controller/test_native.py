@@ -11,14 +11,12 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import importlib
-import inspect
 import json
 import os
 import subprocess
 import sys
 from pathlib import Path
-from types import FrameType, FunctionType
+from types import FrameType
 
 import pytest
 
@@ -26,9 +24,10 @@ import controller
 from bench.scale import FAULTY, FAULTY_GAMMA, tree
 from controller import native
 from controller.core.api import TickInput
+from ftccli.native import ROOT, Choice, digest, interpreter
 from lab.core_bench import WARMUP_TICKS, make_controller, step_samples
 from tests.controller.source import from_source
-from tools.inits import written_out
+from tests.native_build import check_dataclasses, run_on
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -57,22 +56,6 @@ print(controller.CORE.native, digest.hexdigest())
 """
 
 
-def _run(core: str) -> tuple[str, str]:
-    env = {**os.environ, native.ENV: core}
-    done = subprocess.run(
-        [sys.executable, "-c", WORKLOAD],
-        cwd=native.ROOT,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=240,
-        check=False,
-    )
-    assert done.returncode == 0, done.stderr[-3000:]
-    flag, digest = done.stdout.split()
-    return flag, digest
-
-
 def test_the_suite_runs_on_the_compiled_core() -> None:
     """`make test` builds the core before the tests; a stale or missing build would leave the
     suite testing only the source."""
@@ -80,16 +63,17 @@ def test_the_suite_runs_on_the_compiled_core() -> None:
 
 
 def test_the_compiled_core_gives_the_sources_bits() -> None:
-    assert native.stale() is None, "no fresh compiled core: run `make native`"
-    source, compiled = _run("python"), _run("native")
+    assert native.BUILD.stale() is None, "no fresh compiled core: run `make native`"
+    source = run_on(native.BUILD, "python", WORKLOAD)
+    compiled = run_on(native.BUILD, "native", WORKLOAD)
     assert source[0] == "False" and compiled[0] == "True"
     assert compiled[1] == source[1]
 
 
 def _manifest(tmp_path: Path, **changes: object) -> Path:
     recorded = {
-        "interpreter": native.interpreter(),
-        "modules": {m: native.digest(native.source_path(m)) for m in native.MODULES},
+        "interpreter": interpreter(),
+        "modules": {m: digest(native.BUILD.source_path(m)) for m in native.MODULES},
     }
     recorded.update(changes)
     path = tmp_path / "manifest.json"
@@ -98,34 +82,37 @@ def _manifest(tmp_path: Path, **changes: object) -> Path:
 
 
 def test_a_build_is_used_only_while_it_is_the_sources(tmp_path: Path) -> None:
-    assert native.stale(_manifest(tmp_path)) is None
-    hashes = {m: native.digest(native.source_path(m)) for m in native.MODULES}
+    assert native.BUILD.stale(_manifest(tmp_path)) is None
+    hashes = {m: digest(native.BUILD.source_path(m)) for m in native.MODULES}
     edited = {**hashes, "estimator": hashlib.sha256(b"an older estimator").hexdigest()}
-    assert native.stale(_manifest(tmp_path, modules=edited)) == (
+    assert native.BUILD.stale(_manifest(tmp_path, modules=edited)) == (
         "controller.core.estimator changed since the build"
     )
     fewer = {m: h for m, h in hashes.items() if m != "safety"}
-    assert native.stale(_manifest(tmp_path, modules=fewer)) == "built from another list of modules"
-    assert native.stale(_manifest(tmp_path, interpreter="3.10.0 .so")) == (
+    assert (
+        native.BUILD.stale(_manifest(tmp_path, modules=fewer))
+        == "built from another list of modules"
+    )
+    assert native.BUILD.stale(_manifest(tmp_path, interpreter="3.10.0 .so")) == (
         "built for another interpreter"
     )
-    assert native.stale(tmp_path / "none.json") == "no build (make native)"
+    assert native.BUILD.stale(tmp_path / "none.json") == "no build (make native)"
     (tmp_path / "bad.json").write_text("{", encoding="utf-8")
-    assert (native.stale(tmp_path / "bad.json") or "").startswith("unreadable manifest")
+    assert (native.BUILD.stale(tmp_path / "bad.json") or "").startswith("unreadable manifest")
 
 
 def test_ftc_core_chooses_or_refuses(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv(native.ENV, "python")
-    assert native.select() == native.Choice(False, "FTC_CORE=python")
-    monkeypatch.setenv(native.ENV, "fast")
+    monkeypatch.setenv(native.BUILD.env, "python")
+    assert native.select() == Choice(False, "FTC_CORE=python")
+    monkeypatch.setenv(native.BUILD.env, "fast")
     with pytest.raises(ImportError, match="FTC_CORE must be 'python' or 'native', not 'fast'"):
         native.select()
-    monkeypatch.setenv(native.ENV, "native")
+    monkeypatch.setenv(native.BUILD.env, "native")
     monkeypatch.setattr(native, "BUILD", dataclasses.replace(native.BUILD, folder=tmp_path))
     with pytest.raises(ImportError, match="FTC_CORE=native, but the compiled core cannot run: no"):
         native.select()
-    monkeypatch.delenv(native.ENV)
-    assert native.select() == native.Choice(False, "no build (make native)")
+    monkeypatch.delenv(native.BUILD.env)
+    assert native.select() == Choice(False, "no build (make native)")
 
 
 def test_the_source_runs_when_asked() -> None:
@@ -137,8 +124,8 @@ def test_the_source_runs_when_asked() -> None:
     for core, flag, suffix in (("python", "False", ".py"), ("native", "True", ".so")):
         done = subprocess.run(
             [sys.executable, "-c", probe],
-            cwd=native.ROOT,
-            env={**os.environ, native.ENV: core},
+            cwd=ROOT,
+            env={**os.environ, native.BUILD.env: core},
             capture_output=True,
             text=True,
             timeout=60,
@@ -152,22 +139,7 @@ def test_the_compiled_dataclasses_take_the_sources_arguments() -> None:
     """The build writes a dataclass's `__init__` out (tools/inits.py) so that mypyc compiles
     it: every compiled dataclass takes the arguments, and defaults, of the one `dataclasses`
     writes for the source's class; and those the build wrote are compiled."""
-    written = 0
-    for name in native.MODULES:
-        running, source = importlib.import_module(f"{native.PACKAGE}.{name}"), from_source(name)
-        _, done = written_out(native.source_path(name).read_text(encoding="utf-8"))
-        for cls_name, cls in vars(source).items():
-            if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
-                continue
-            if cls.__module__ != source.__name__:
-                continue
-            compiled = getattr(running, cls_name)
-            expected = [(p.name, p.default) for p in inspect.signature(cls).parameters.values()]
-            got = [(p.name, p.default) for p in inspect.signature(compiled).parameters.values()]
-            assert got == expected, f"{name}.{cls_name}"
-            interpreted = isinstance(compiled.__init__, FunctionType)  # what `exec` wrote
-            assert interpreted == (cls_name not in done), f"{name}.{cls_name}"
-            written += cls_name in done
+    written = check_dataclasses(native.BUILD, from_source)
     assert written >= 15
 
 
@@ -177,7 +149,7 @@ def test_a_compiled_tick_runs_none_of_the_cores_own_code_interpreted() -> None:
     Enum's `__hash__`). None of them may run on a tick, nominal or compensating a loss; the
     protocol's messages and the API types are Python, and may."""
     assert controller.CORE.native, f"{controller.CORE.reason}: run `make native`"
-    compiled = {f"{native.PACKAGE}.{m}" for m in native.MODULES}
+    compiled = {f"{native.BUILD.package}.{m}" for m in native.MODULES}
     seen: set[str] = set()
 
     def profile(frame: FrameType, event: str, _arg: object) -> None:

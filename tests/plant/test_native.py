@@ -12,24 +12,20 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import importlib.util
-import inspect
-import os
-import subprocess
 import sys
 from pathlib import Path
-from types import FrameType, FunctionType, ModuleType
+from types import FrameType, ModuleType
 
 import pytest
 
 import plant
 import plant.sim
 import plant.world
-from ftccli.native import ROOT
 from plant import native
 from plant.scene import numbered_scene
 from plant.sim import Simulator
 from protocol.messages import Command, FaultKind, FaultSpec, Twist
-from tools.inits import written_out
+from tests.native_build import check_dataclasses, from_file, run_on
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -50,21 +46,6 @@ print(plant.BUILD.native, digest.hexdigest())
 """
 
 
-def _run(build: str) -> tuple[str, str]:
-    done = subprocess.run(
-        [sys.executable, "-c", WORKLOAD],
-        cwd=ROOT,
-        env={**os.environ, native.BUILD.env: build},
-        capture_output=True,
-        text=True,
-        timeout=240,
-        check=False,
-    )
-    assert done.returncode == 0, done.stderr[-3000:]
-    flag, digest = done.stdout.split()
-    return flag, digest
-
-
 def test_the_suite_runs_on_the_compiled_plant() -> None:
     """`make test` builds the plant before the tests; a stale or missing build would leave the
     suite testing only the source."""
@@ -75,7 +56,8 @@ def test_the_suite_runs_on_the_compiled_plant() -> None:
 
 def test_the_compiled_plant_gives_the_sources_bits() -> None:
     assert native.BUILD.stale() is None, "no fresh compiled plant: run `make native`"
-    source, compiled = _run("python"), _run("native")
+    source = run_on(native.BUILD, "python", WORKLOAD)
+    compiled = run_on(native.BUILD, "native", WORKLOAD)
     assert source[0] == "False" and compiled[0] == "True"
     assert compiled[1] == source[1]
 
@@ -104,38 +86,13 @@ def test_a_patched_module_global_reaches_the_compiled_code(
 
 
 def _from_source(name: str) -> ModuleType:
-    """`plant.<name>` executed afresh from its .py file, under another name."""
-    fresh_name = f"_source_of_plant_{name}"
-    spec = importlib.util.spec_from_file_location(fresh_name, native.BUILD.source_path(name))
-    assert spec is not None and spec.loader is not None
-    fresh = importlib.util.module_from_spec(spec)
-    sys.modules[fresh_name] = fresh  # dataclasses looks its module up while the class is made
-    try:
-        spec.loader.exec_module(fresh)
-    finally:
-        del sys.modules[fresh_name]
-    return fresh
+    return from_file(native.BUILD.source_path(name), f"_source_of_plant_{name}")
 
 
 def test_the_compiled_dataclasses_take_the_sources_arguments() -> None:
     """Every dataclass of a compiled module takes the arguments, and defaults, of the source's;
     and the `__init__`s tools/inits.py wrote out are compiled (not Python functions)."""
-    written = 0
-    for name in native.MODULES:
-        running, source = importlib.import_module(f"plant.{name}"), _from_source(name)
-        _, done = written_out(native.BUILD.source_path(name).read_text(encoding="utf-8"))
-        for cls_name, cls in vars(source).items():
-            if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
-                continue
-            if cls.__module__ != source.__name__:
-                continue
-            compiled = getattr(running, cls_name)
-            expected = [(p.name, p.default) for p in inspect.signature(cls).parameters.values()]
-            got = [(p.name, p.default) for p in inspect.signature(compiled).parameters.values()]
-            assert got == expected, f"{name}.{cls_name}"
-            interpreted = isinstance(compiled.__init__, FunctionType)
-            assert interpreted == (cls_name not in done), f"{name}.{cls_name}"
-            written += cls_name in done
+    written = check_dataclasses(native.BUILD, _from_source)
     assert written >= 7
 
 
