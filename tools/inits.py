@@ -1,5 +1,5 @@
-"""Write out the `__init__` of the compiled core's dataclasses, in the copy of the source that
-tools/native.py hands to mypyc.
+"""Write out the `__init__` of the compiled modules' dataclasses (the controller core's and the
+plant's), in the copy of the source that tools/native.py hands to mypyc.
 
 mypyc compiles a class's methods, but a dataclass's `__init__` is written at import by the
 `dataclasses` module, with `exec`, and runs interpreted: about 1 µs to build a four-field record,
@@ -11,8 +11,8 @@ build writes each one out, the way `dataclasses` would:
 
 taking the fields in order, with their defaults, setting each through `object.__setattr__` (as
 a frozen dataclass's own does), then calling `__post_init__` if the class has one. The line goes
-on the blank line after the class's body, so every other line keeps its number (the compiled
-core's tracebacks point at the source). `dataclasses` keeps an `__init__` a class defines.
+on the blank line after the class's body, so every other line keeps its number (compiled
+tracebacks point at the source). `dataclasses` keeps an `__init__` a class defines.
 
 A class is left as it is (its generated `__init__`, slower, still right) unless every part of
 it is understood here: no base classes, no `init=False` or `kw_only`, no field with a default
@@ -20,7 +20,7 @@ factory, `init=False`, `InitVar` or `KW_ONLY`, and every default a literal, or a
 attribute that is not one of the class's own fields (a default is evaluated where the
 `def` is, in the class's body), and no `__setattr__` of its own (which a non-frozen dataclass's
 `__init__` would call). tests/controller/test_inits.py holds the written `__init__` to the
-generated one's behaviour; tests/controller/test_native.py holds the compiled classes'
+generated one's behaviour; tests/native_build.py (for both builds) holds the compiled classes'
 signatures to the source's.
 
 This module knows Python's syntax, not the core: it reads and returns source text.

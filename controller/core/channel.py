@@ -32,8 +32,6 @@ from controller.core.tracking import (
 from protocol.build import constructor
 from protocol.messages import CMD_TIMEOUT_BIT, FaultClass, FaultReport, RobotState
 
-# The bit as a plain int: `int & IntFlag` goes through enum's Python-level operator, per state.
-
 
 class Watch(enum.Enum):
     """How closely the caller watches the robot (from its mode)."""

@@ -1,4 +1,4 @@
-"""tools/inits.py: the `__init__` the compiled core's build writes into a dataclass behaves as
+"""tools/inits.py: the `__init__` a compiled build writes into a dataclass behaves as
 the one `dataclasses` writes, keeps every line where it was, and is written only where it can
 be right."""
 
@@ -11,7 +11,9 @@ from typing import Any
 
 import pytest
 
-from controller.native import BUILD, MODULES
+from controller.native import BUILD as CORE_BUILD
+from ftccli.native import Build
+from plant.native import BUILD as PLANT_BUILD
 from tools.inits import written_out
 
 pytestmark = pytest.mark.timeout(60)
@@ -188,12 +190,13 @@ def test_a_written_init_keeps_the_class_frozen_and_its_defaults() -> None:
     assert written.unit == "m" and made.f == 7.5
 
 
-def test_every_compiled_module_keeps_its_lines_and_compiles() -> None:
+@pytest.mark.parametrize(("build", "least"), [(CORE_BUILD, 15), (PLANT_BUILD, 7)])
+def test_every_compiled_module_keeps_its_lines_and_compiles(build: Build, least: int) -> None:
     written = 0
-    for module in MODULES:
-        source = BUILD.source_path(module).read_text(encoding="utf-8")
+    for module in build.modules:
+        source = build.source_path(module).read_text(encoding="utf-8")
         text, done = written_out(source)
         assert len(text.split("\n")) == len(source.split("\n")), module
         compile(text, module, "exec")
         written += len(done)
-    assert written >= 15  # the records the core builds per tick among them
+    assert written >= least  # the records built per tick or step among them
