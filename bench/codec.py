@@ -3,13 +3,14 @@
     .venv/bin/python -m bench.codec [--rounds 15] [--number 2000]
 
 For each robot-stream type (RobotState, Command, RobotTruth, TickDone) and for a Status of five
-robots: `protocol.decode` of its bytes against `msgpack.unpackb` of the same bytes, and
-`protocol.encode` against `msgpack.packb` of the same plain map, in the same process. The two
-of a pair are timed in alternation, `--number` calls per round, in this thread's CPU time (so
-that time preempted by other work on the shared machine counts for neither); reported: the
-median over rounds of each (µs per call) and of their ratio. Also the reference decoder (the
-one that names refusal reasons, taken only by payloads the fast path does not accept) on a
-valid message, for scale. Goal: decoding a RobotState <= 2x `unpackb`.
+robots: decoding its bytes with `protocol.codec.decoder(type)` (`protocol.decode` in one call,
+as the controller's inbox and the plant take the robot streams) against `msgpack.unpackb` of
+the same bytes, and `protocol.encode` against `msgpack.packb` of the same plain map, in the
+same process. The two of a pair are timed in alternation, `--number` calls per round, in this
+thread's CPU time (so that time preempted by other work on the shared machine counts for
+neither); reported: the median over rounds of each (µs per call) and of their ratio. Also the
+reference decoder (the one that names refusal reasons, taken only by payloads the fast path
+does not accept) on a valid message, for scale. Goal: decoding a RobotState <= 2x `unpackb`.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import msgpack
 
 from controller.core.formation import default_formation
 from protocol import codec
-from protocol.codec import decode, encode, to_wire
+from protocol.codec import encode, to_wire
 from protocol.messages import (
     Command,
     LoopStats,
@@ -94,11 +95,11 @@ def main() -> None:
     args = parser.parse_args()
     results: dict[str, object] = {}
     for name, msg in samples().items():
-        data, wire, cls = encode(msg), to_wire(msg), type(msg)
+        data, wire, decode = encode(msg), to_wire(msg), codec.decoder(type(msg))
         results[name] = {
             "bytes": len(data),
             "decode_vs_unpackb": compare(
-                lambda d=data, c=cls: decode(d, c),  # type: ignore[misc]
+                lambda d=data, f=decode: f(d),  # type: ignore[misc]
                 lambda d=data: msgpack.unpackb(d),  # type: ignore[misc]
                 args.rounds,
                 args.number,

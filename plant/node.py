@@ -47,7 +47,8 @@ import zenoh
 from plant.fault_service import answer
 from plant.pacing import SLICE_S, Deadlines
 from plant.sim import Simulator
-from protocol import DecodeError, Keys, RejectReason, decode, encode
+from protocol import DecodeError, Keys, RejectReason, encode
+from protocol.codec import decoder
 from protocol.intake import Intake
 from protocol.messages import Command, PlantStatus, RejectCount, TickDone
 from protocol.publishers import plant_status_publisher, state_publisher, tick_publisher
@@ -62,6 +63,7 @@ QUERIES_PER_STEP = 16
 # After a wake-up that found no new command, poll again this soon: the wake-up callback and
 # the ring channels are separate subscribers, so a wake-up may run ahead of its sample.
 _REPOLL_S = 0.001
+_decode_command = decoder(Command)  # the codec's whole decode, in one call per command
 
 
 def _matching(publisher: zenoh.Publisher) -> bool:
@@ -190,7 +192,7 @@ class PlantNode:
                     self.sim.controller_lost(int(session) if session else None)
                 continue
             try:
-                cmd = decode(payload, Command, robots=self._known)
+                cmd = _decode_command(payload, self._known)
             except DecodeError as exc:
                 self._reject(exc.reason)
                 continue

@@ -43,6 +43,7 @@ _MAP_MARKERS = frozenset(range(0x80, 0x90)) | {0xDE, 0xDF}
 _NEVER_USED = 0xC1
 
 M = TypeVar("M", bound=Message)
+M_co = TypeVar("M_co", bound=Message, covariant=True)
 T = TypeVar("T")
 _Decoder = Callable[[object, str], object]
 _BY_TYPE: dict[str, type[Message]] = {cls.TYPE: cls for cls in MESSAGE_TYPES}
@@ -279,19 +280,6 @@ def max_bytes(cls: type[Message] | None) -> int:
     return STREAM_MAX_BYTES if cls is not None and cls.TYPE in _STREAM_TYPES else MAX_PAYLOAD_BYTES
 
 
-# Per expected type: its fast decoder from the payload itself, gated by the type's size limit
-# and, for types larger than a robot stream's, the first byte of a map: a top level that is
-# not a map is unpacked only as far as the reference would (`_unpack`).
-_FAST_FROM_BYTES: dict[type[Any], Callable[[Any], Any]] = {
-    cls: compiled.decoder(
-        cls,
-        _envelope(cls),
-        compiled.Gate(max_bytes(cls), None if max_bytes(cls) <= STREAM_MAX_BYTES else _MAP_MARKERS),
-    )
-    for cls in MESSAGE_TYPES
-}
-
-
 def _unpack(data: bytes | bytearray | memoryview, limit: int) -> dict[str, object]:
     if len(data) > limit:
         raise DecodeError(RejectReason.OVERSIZE, f"{len(data)} bytes is over the {limit} limit")
@@ -360,6 +348,42 @@ def decode_any(
     return msg
 
 
+class Decoder(typing.Protocol[M_co]):
+    """`decode(data, expect, robots=robots)` for one `expect`, in one call (`decoder`)."""
+
+    def __call__(
+        self, data: bytes | bytearray | memoryview, robots: Collection[str] | None = None, /
+    ) -> M_co: ...
+
+
+def _referee(cls: type[Message]) -> Callable[[bytes | bytearray | memoryview], Message]:
+    # `_reference` looked up when called, not bound here (the tests count what reaches it).
+    return lambda data: _reference(data, cls)
+
+
+# Per expected type, the whole of `decode` in one generated function (protocol.compiled): the
+# type's size limit and, for types larger than a robot stream's, the first byte of a map (a top
+# level that is not a map is unpacked only as far as the reference would, `_unpack`); then the
+# fast path, and on any doubt the reference decoder, which accepts or names the reason; then the
+# robot check. One Python call per message: a wrapper around the fast decoder cost ~0.14 µs of
+# a RobotState's ~4 µs.
+_DECODE: dict[type[Any], Decoder[Any]] = {
+    cls: compiled.decoder(
+        cls,
+        _envelope(cls),
+        compiled.Gate(max_bytes(cls), None if max_bytes(cls) <= STREAM_MAX_BYTES else _MAP_MARKERS),
+        compiled.Refer(_referee(cls), _check_robot),
+    )
+    for cls in MESSAGE_TYPES
+}
+
+
+def decoder(expect: type[M]) -> Decoder[M]:
+    """The decoder of messages that must be of type `expect`: `f(data, robots=None)` is
+    `decode(data, expect, robots=robots)` in one call, for a receive loop's hot path."""
+    return cast(Decoder[M], _DECODE[expect])
+
+
 def decode(
     data: bytes | bytearray | memoryview,
     expect: type[M],
@@ -369,12 +393,5 @@ def decode(
     """Decode a message that must be of type `expect`. Raises `DecodeError` and nothing else.
 
     A payload over `max_bytes(expect)` is refused unread, and one of another type before its
-    fields are decoded."""
-    msg: M
-    try:  # as in decode_any; this fast decoder also checks the size, the map and the envelope
-        msg = _FAST_FROM_BYTES[expect](data)
-    except Exception:
-        msg = cast(M, _reference(data, cast(type[Message], expect)))
-    if robots is not None:
-        _check_robot(msg, robots)
-    return msg
+    fields are decoded. `robots`, as in `decode_any`."""
+    return cast(M, _DECODE[expect](data, robots))

@@ -56,7 +56,8 @@ class NotFast(Exception):
     """The fast decoder cannot accept this input; the reference decoder decides why."""
 
 
-_Fn = Callable[[Any], Any]
+_Fn = Callable[..., Any]
+_SMALL_INTS = (-5, 256)  # the ints CPython keeps one object of
 _GATED = "g_"  # the locals' tag of a top-level map that passed a Gate
 
 
@@ -172,21 +173,38 @@ class _Writer:
         return name
 
     def decoder(
-        self, cls: type[Any], head: tuple[tuple[str, object], ...], gate: Gate | None
+        self,
+        cls: type[Any],
+        head: tuple[tuple[str, object], ...],
+        gate: Gate | None,
+        refer: Refer | None = None,
     ) -> str:
-        key = ("decode", cls, head, gate)
+        key = ("decode", cls, head, gate, refer)
         if key in self.names:
             return self.names[key]
         name = self.names[key] = f"_decode{len(self.names)}_{cls.__name__}"
         if gate is None:
-            lines = [f"def {name}(m):"]
+            lines, indent = [f"def {name}(m):"], "    "
         else:  # from the bytes: the gate, then msgpack, in the same function
             test = f"len(data) > {self.literal(gate.max_bytes, 'limit')}"
             if gate.first is not None:
                 test += f" or data[0] not in {self.constant(gate.first, 'first')}"
             unpack = "_unpackb(data, use_list=False)" if _has_array(cls) else "_unpackb(data)"
-            lines = [f"def {name}(data):", f"    if {test}: raise NotFast", f"    m = {unpack}"]
-        lines += [*self.build(cls, "m", "o", "    ", "" if gate is None else _GATED, head)]
+            if refer is None:
+                lines, indent = [f"def {name}(data):"], "    "
+            else:  # the whole decode in one call: "not me" goes to the referee, in here
+                lines, indent = [f"def {name}(data, known=None):", "    try:"], "        "
+            lines += [f"{indent}if {test}: raise NotFast", f"{indent}m = {unpack}"]
+        lines += [*self.build(cls, "m", "o", indent, "" if gate is None else _GATED, head)]
+        if refer is not None:
+            lines += [
+                "    except Exception:",
+                f"        o = {self.constant(refer.decide, 'decide')}(data)",
+            ]
+            if refer.check is not None:
+                lines.append(
+                    f"    if known is not None: {self.constant(refer.check, 'check')}(o, known)"
+                )
         lines.append("    return o")
         self.chunks.append("\n".join(lines))
         return name
@@ -222,6 +240,10 @@ class _Writer:
             want = self.constant(value, "head")
             if type(value) is str:  # only a str equals a str
                 lines.append(f"{indent}if {src}[{k!r}] != {want}: raise NotFast")
+            elif type(value) is int and _SMALL_INTS[0] <= value <= _SMALL_INTS[1]:
+                # CPython keeps one object per small int, and msgpack's come from it: identity
+                # is type and value at once. Another object (another interpreter) is "not me".
+                lines.append(f"{indent}if {src}[{k!r}] is not {want}: raise NotFast")
             else:  # 1 == True == 1.0: the type too
                 want_type = self.constant(type(value), "type")
                 lines.append(f"{indent}h = {src}[{k!r}]")
@@ -343,15 +365,32 @@ class Gate:
     first: frozenset[int] | None
 
 
+@dataclass(frozen=True)
+class Refer:
+    """Where a gated decoder sends what it doubts, so that one call decodes (the caller's
+    reference decoder: this module knows no refusal reasons), and an optional check of the
+    decoded message against what the caller passes as `known` (its robots, say)."""
+
+    decide: Callable[[Any], Any]
+    check: Callable[[Any, Any], None] | None = None
+
+
 def decoder(
-    cls: type[Any], head: tuple[tuple[str, object], ...] = (), gate: Gate | None = None
+    cls: type[Any],
+    head: tuple[tuple[str, object], ...] = (),
+    gate: Gate | None = None,
+    refer: Refer | None = None,
 ) -> _Fn:
     """The fast decoder of dataclass `cls`: `f(unpacked)` returns an instance or raises (NotFast,
     KeyError, InvalidMessage, IndexError, ...), and then the caller asks the reference decoder.
     `head` are keys that must hold exactly these values (a message's envelope). With a `gate`,
     `f` takes the payload itself, checks it against the gate and unpacks it (one call per
-    message instead of two, on the hot path)."""
-    name = _WRITER.decoder(cls, head, gate)
+    message instead of two, on the hot path). With a gate and `refer` too, `f(data, known=None)`
+    is the whole decode: where the fast path doubts, it returns (or raises) what
+    `refer.decide(data)` does, and with `known` it then calls `refer.check(message, known)`."""
+    if refer is not None and gate is None:  # pragma: no cover - a caller's mistake
+        raise TypeError("a decoder that refers its doubts takes the payload: it needs a gate")
+    name = _WRITER.decoder(cls, head, gate, refer)
     _WRITER.compile()
     return typing.cast(_Fn, _WRITER.namespace[name])
 
@@ -369,4 +408,4 @@ def source() -> str:
     return "\n\n".join(_WRITER.source)
 
 
-__all__ = ["NotFast", "decoder", "encoder", "source"]
+__all__ = ["Gate", "NotFast", "Refer", "decoder", "encoder", "source"]

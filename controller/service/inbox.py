@@ -22,7 +22,7 @@ from collections.abc import Callable
 
 import zenoh
 
-from protocol.codec import decode
+from protocol.codec import decoder
 from protocol.errors import DecodeError, RejectReason
 from protocol.intake import Intake
 from protocol.keys import Keys
@@ -32,6 +32,7 @@ from protocol.receive import RejectCounters, StreamGate
 log = logging.getLogger(__name__)
 _LOG_EVERY_S = 5.0
 LINK_WINDOW_S = 1.0  # the window of the link-quality figures
+_decode_state = decoder(RobotState)  # the codec's whole decode, in one call per state
 
 
 class RateLimitedLog:
@@ -175,7 +176,7 @@ class StateInbox:
         """Validate one payload received on `key`; count and drop it when it is bad."""
         now = self._clock() if now is None else now
         try:
-            state = decode(payload, RobotState, robots=self._robots)
+            state = _decode_state(payload, self._robots)
         except DecodeError as exc:
             self._reject(exc.reason, f"state on {key} dropped: {exc}")
             return None

@@ -6,9 +6,10 @@ right when they accept nothing the reference refuses, and return what the refere
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import msgpack
 import pytest
@@ -54,6 +55,24 @@ def fast(payload: bytes) -> str | None:
         return None
 
 
+@contextlib.contextmanager
+def referred() -> Iterator[list[bytes]]:
+    """The payloads `decode` refers to the reference decoder while the block runs: its
+    generated decoders reach `codec._reference` through the module, so a stand-in sees them."""
+    seen: list[bytes] = []
+    real = codec._reference
+
+    def counted(data: bytes, expect: type[Message] | None) -> Message:
+        seen.append(bytes(data))
+        return real(data, expect)
+
+    codec._reference = counted  # type: ignore[assignment]
+    try:
+        yield seen
+    finally:
+        codec._reference = real  # type: ignore[assignment]
+
+
 def verdict_of(decoder: Callable[[], Message]) -> tuple[object, ...]:
     try:
         return ("ok", repr(decoder()))
@@ -81,7 +100,9 @@ def agree(payload: bytes, expect: type[Message] | None = None) -> None:
 def test_fast_path_accepts_every_valid_message_as_the_reference(msg: Message) -> None:
     payload = encode(msg)
     assert fast(payload) == repr(msg)
-    assert repr(codec._FAST_FROM_BYTES[type(msg)](payload)) == repr(msg)  # no detour
+    with referred() as detours:
+        assert repr(codec.decoder(type(msg))(payload)) == repr(msg)
+    assert detours == []  # the fast path took it
     agree(payload, type(msg))
 
 
@@ -235,9 +256,9 @@ def test_what_the_fast_path_accepts_beyond_the_plain_case() -> None:
     # msgpack's strict_map_key in the stream decoders: an int key, at any depth, is the
     # reference's to judge, which here ignores the unknown field that holds it.
     deep = pack({**to_wire(STATE), "later_field": {7: [1]}})
-    with pytest.raises(ValueError):
-        codec._FAST_FROM_BYTES[RobotState](deep)
-    assert decode(deep, RobotState) == STATE
+    with referred() as detours:
+        assert decode(deep, RobotState) == STATE
+    assert detours == [deep]
     as_int = decode(wire_with(STATE, "t", 3), RobotState)
     assert as_int.t == 3.0 and type(as_int.t) is float
     assert decode(memoryview(encode(STATE)), RobotState) == STATE
@@ -333,11 +354,9 @@ def test_a_stream_decoder_unpacks_a_top_level_that_is_not_a_map_and_leaves_it(
     """A robot stream's gate tests the size only: what is not a map fails the envelope's first
     subscript, and the reference names it, as when the gate tested the first byte."""
     payload = pack(top)
-    with pytest.raises(Exception) as info:
-        codec._FAST_FROM_BYTES[RobotState](payload)
-    assert isinstance(info.value, TypeError | compiled.NotFast)
-    with pytest.raises(DecodeError) as refused:
+    with referred() as detours, pytest.raises(DecodeError) as refused:
         decode(payload, RobotState)
+    assert detours == [payload]
     assert refused.value.reason is RejectReason.WRONG_TYPE
 
 
@@ -347,9 +366,9 @@ def test_a_larger_type_is_gated_on_the_first_byte_too() -> None:
     text = compiled.source()
     gated = {}
     for cls in codec.MESSAGE_TYPES:
-        head = f"def {codec._FAST_FROM_BYTES[cls].__name__}(data):\n"
+        head = f"def {codec.decoder(cls).__name__}(data, known=None):\n    try:\n"
         gated[cls] = text[text.index(head) + len(head) :].splitlines()[0]
-        assert gated[cls].startswith(f"    if len(data) > ({codec.max_bytes(cls)})"), cls
+        assert gated[cls].startswith(f"        if len(data) > ({codec.max_bytes(cls)})"), cls
     large = {cls for cls in gated if codec.max_bytes(cls) > codec.STREAM_MAX_BYTES}
     assert large and RobotState not in large and Command not in large
     assert {cls for cls, line in gated.items() if " or data[0] not in " in line} == large
