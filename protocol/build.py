@@ -5,9 +5,11 @@ is most of what building a small message costs; the plant builds a RobotState pe
 tick, the controller core a Command and a RobotStatus. `constructor(cls)` returns a function
 with `cls`'s own signature (defaults included) that fills a plain slotted twin of the class
 (same `__slots__`, so the same memory layout), sets its `__class__` to `cls`, which Python allows
-exactly for identical layouts (checked once, when the twin is made), then runs the class's
-`__post_init__`: the same validation, raising InvalidMessage, in the one place the message
-classes keep it. The result is an ordinary frozen instance: same type, equality, hash and repr,
+exactly for identical layouts (checked once, when the twin is made), then validates: the same
+validation, raising InvalidMessage, in the one place the message classes keep it (a class that
+declares its rules as data, `RULES`, has them tested inline, on the arguments, and its
+`__post_init__` called for the exact error only when they fail; any other runs its
+`__post_init__`). The result is an ordinary frozen instance: same type, equality, hash and repr,
 and assignment raises. The fast decoders (protocol.compiled) build their results the same way.
 
 This module knows no wire format: the controller's pure core may use it.
@@ -18,6 +20,9 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from typing import Any, TypeVar
+
+from protocol.ids import VALID_NAMES, str_name_problem
+from protocol.messages import _checks as checks
 
 T = TypeVar("T")
 
@@ -69,9 +74,24 @@ def constructor(cls: type[T]) -> Callable[..., T]:
     lines += [f"    o.{f.name} = {f.name}" for f in fields]
     lines.append("    o.__class__ = _cls")
     post_init = getattr(cls, "__post_init__", None)
+    rules: tuple[checks.Rule, ...] = cls.__dict__.get("RULES", ())
     if post_init is not None:
         namespace["_post_init"] = post_init
-        lines.append("    _post_init(o)")
+        if rules:
+            # Rules as data are all the class validates (protocol.messages._checks): the same
+            # test on the arguments, and the class's own check, for its exact error, only when
+            # it fails (two calls fewer per message).
+            namespace.update(_str=str, _valid_names=VALID_NAMES, _name_problem=str_name_problem)
+
+            def constant(value: object) -> str:
+                name = f"_c{len(namespace)}"
+                namespace[name] = value
+                return name
+
+            test = " and ".join(checks.passes(rule, rule.field, constant) for rule in rules)
+            lines.append(f"    if not ({test}): _post_init(o)")
+        else:
+            lines.append("    _post_init(o)")
     lines.append("    return o")
     exec("\n".join(lines), namespace)  # noqa: S102 - source written here from the annotations
     built: Callable[..., T] = namespace[f"construct_{cls.__name__}"]  # type: ignore[assignment]

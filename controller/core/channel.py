@@ -29,7 +29,6 @@ from controller.core.tracking import (
     Arrival,
     RobotTrack,
 )
-from protocol.build import constructor
 from protocol.messages import CMD_TIMEOUT_BIT, FaultClass, FaultReport, RobotState
 
 
@@ -52,9 +51,6 @@ class Observation:
     sampled: bool = False  # an admitted, excited sample reached the estimator
     turned: bool = False  # an admitted sample turning at ≥ w_min reached the rotation estimator
     jumped: bool = False  # the measured pose stepped by more than any motion explains
-
-
-_observation = constructor(Observation)  # per robot per tick: no frozen __init__
 
 
 def make_estimator(config: CoreConfig) -> LossEstimator:
@@ -226,7 +222,7 @@ class RobotChannel:
         before = self.track.state
         step = self.track.ingest(state, now, assumed_loss)
         if step is None:
-            return _observation(None)
+            return Observation(None)
         if step.arrival is Arrival.FRESH and before is not None:
             self.link.arrived(state.seq - before.seq - 1)
         quiet = now - (start_t if last is None else last)
@@ -240,7 +236,7 @@ class RobotChannel:
             self.link.reset()
             screen.reset()
             screen.transient(state.tick)
-            return _observation(step.arrival, quiet)
+            return Observation(step.arrival, quiet)
         contact = near if screen.contact(state.tick, None if near is None else near[0]) else None
         if state.flags & CMD_TIMEOUT_BIT:
             screen.transient(state.tick)
@@ -251,10 +247,10 @@ class RobotChannel:
             # while (a lossy link degrades visibly instead of flapping).
             steady = self.track.steady_for(now)
             if steady < RESUME_HOLD_TIMEOUTS * self.config.stale_timeout_s:
-                return _observation(step.arrival, quiet, contact)
+                return Observation(step.arrival, quiet, contact)
             self.track.expect_resume()
             screen.transient(state.tick)
-            return _observation(step.arrival, steady, contact, resumed=True)
+            return Observation(step.arrival, steady, contact, resumed=True)
         res = step.residual
         seen = None
         if res is None or screen.touching is not None:
@@ -268,17 +264,17 @@ class RobotChannel:
                 self.track.set_offset(self.bias.bias)
             self._gap()
             self.stuck.gap()
-            return _observation(step.arrival, quiet, contact, jumped=seen)
+            return Observation(step.arrival, quiet, contact, jumped=seen)
         if res is None or watch is Watch.IDLE:
             self._gap()
             self.stuck.gap()
-            return _observation(step.arrival, quiet, contact)
+            return Observation(step.arrival, quiet, contact)
         if screen.touching is None:
             screen.lateral(state.tick, res.lateral_m)
         if screen.excluded(state.tick) is not None:
             self._gap()
             self.stuck.gap()
-            return _observation(step.arrival, quiet, contact)
+            return Observation(step.arrival, quiet, contact)
         drive = self.track.drive
         stuck: tuple[float, float] | None = None
         if drive is not None:
@@ -288,7 +284,7 @@ class RobotChannel:
         ):
             stuck = drive
             if watch is Watch.ESTIMATING:
-                return _observation(step.arrival, quiet, contact, stuck_drive=stuck)
+                return Observation(step.arrival, quiet, contact, stuck_drive=stuck)
         cfg = self.config
         moved = abs(step.v_cmd) >= cfg.v_min_mps
         w = 0.0 if drive is None else drive[1]
@@ -300,7 +296,7 @@ class RobotChannel:
         if not (moved or turned):
             self.iso.gap()
             self.heading.gap()
-            return _observation(step.arrival, quiet, contact, stuck_drive=stuck)
+            return Observation(step.arrival, quiet, contact, stuck_drive=stuck)
         start = state.tick - 1
         half_track = 0.5 * cfg.limits.track_m
         arc = w * step.dt_s * half_track  # the rotation commanded, as wheel arc (m)
@@ -317,7 +313,7 @@ class RobotChannel:
             floor = math.sqrt(res.lateral_m * res.lateral_m + self.heading.power_m2)
             self.rot.add(arc, res.theta_rad * half_track, floor)
         self.iso.add(start, res.chord_m, -res.along_m, arc, -res.theta_rad * half_track)
-        return _observation(
+        return Observation(
             step.arrival, quiet, contact, stuck_drive=stuck, sampled=moved, turned=turned
         )
 

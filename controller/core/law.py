@@ -16,7 +16,6 @@ import math
 from dataclasses import dataclass
 
 from controller.core.kinematics import Pose2, wrap
-from protocol.build import constructor
 
 
 @dataclass(frozen=True, slots=True)
@@ -25,9 +24,6 @@ class LawOutput:
     w_radps: float  # turn rate before limits
     distance_m: float  # ‖e_xy‖
     psi_rad: float  # the heading error used
-
-
-_law_output = constructor(LawOutput)  # per robot per tick: no frozen __init__
 
 
 def control(
@@ -42,4 +38,4 @@ def control(
         psi = wrap(math.atan2(ey, ex) - pose.theta)
     else:
         psi = wrap(desired.theta - pose.theta)
-    return _law_output(gain * k1 * (c * ex + s * ey), gain * k3 * psi, distance, psi)
+    return LawOutput(gain * k1 * (c * ex + s * ey), gain * k3 * psi, distance, psi)

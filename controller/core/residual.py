@@ -17,7 +17,6 @@ import math
 from dataclasses import dataclass
 
 from controller.core.kinematics import Pose2, arc_step, sinc, wrap
-from protocol.build import constructor
 
 NORMALISED_MAX = 1.0e9  # the normalised residual is reported up to this (a pose jump)
 
@@ -33,9 +32,6 @@ class Residual:
     normalised: float  # ‖r_xy‖ / (|v|·Δt)
     x_m: float = 0.0  # r in the world frame
     y_m: float = 0.0
-
-
-_residual = constructor(Residual)  # per robot per tick: no frozen __init__
 
 
 def residual(
@@ -82,4 +78,4 @@ def residual(
     lateral = -rx * hy + ry * hx
     scale = abs(v_mps) * dt_s
     norm = min(math.hypot(rx, ry) / scale, NORMALISED_MAX) if scale > 0.0 else 0.0
-    return _residual(chord, along, lateral, wrap(cur.theta - theta_pred), norm, rx, ry)
+    return Residual(chord, along, lateral, wrap(cur.theta - theta_pred), norm, rx, ry)

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 from controller.core.kinematics import Pose2, RobotLimits, wrap
 from controller.core.residual import Residual, residual
-from protocol.build import constructor
 from protocol.messages import CMD_TIMEOUT_BIT, RobotState
 
 OLD_SESSIONS_KEPT = 8
@@ -52,9 +51,6 @@ class Step:
     skip: str  # empty when `residual` is set
     v_cmd: float  # the command the plant reported in effect, m/s (0 if unknown)
     dt_s: float = 0.0  # the step's plant time (set with `residual`)
-
-
-_step = constructor(Step)  # per robot per tick: no frozen __init__
 
 
 class RobotTrack:
@@ -177,7 +173,7 @@ class RobotTrack:
         if arrival is not Arrival.FRESH:
             self.rebase()
             self.skip = self.resume_skip if arrival is Arrival.NEW_SESSION else 0
-            return _step(arrival, None, "no previous state of this session", 0.0)
+            return Step(arrival, None, "no previous state of this session", 0.0)
         assert prev is not None
         cmd = self.history.get(state.cmd_seq)
         v_cmd = cmd[0] if cmd is not None else 0.0
@@ -201,7 +197,7 @@ class RobotTrack:
             why = "previous command unknown (needed for the actuation delay)"
         if why or cmd is None:
             self.drive = None
-            return _step(arrival, None, why, v_cmd)
+            return Step(arrival, None, why, v_cmd)
         # Predict with what the drive delivers for this command from what it delivered before:
         # identical to the command unless the plant skipped one of ours (two arrived within
         # one of its steps) and its acceleration limit then shaped the jump, so that the drive
@@ -217,10 +213,10 @@ class RobotTrack:
                 self.syncing = False  # the drive has reached the command: the model is exact
         self.drive = (v, w)
         if self.syncing:
-            return _step(arrival, None, "drive model catching up after a gap", v_cmd)
+            return Step(arrival, None, "drive model catching up after a gap", v_cmd)
         assert prev_pose_m is not None  # held with `prev`
         r = residual(prev_pose_m, self.pose, v, w, dt, before=before, delay_s=self.delay_s)
-        return _step(arrival, r, "", v_cmd, dt)
+        return Step(arrival, r, "", v_cmd, dt)
 
     def _resync(
         self,

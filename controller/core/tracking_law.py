@@ -32,7 +32,6 @@ from dataclasses import dataclass
 
 from controller.core.kinematics import Pose2, wrap
 from controller.core.law import LawOutput, control
-from protocol.build import constructor
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,9 +41,6 @@ class TrackingGains:
     k_theta: float  # 1/m: heading error → turn rate, per m/s of reference speed
     v_track_min_mps: float  # below this reference speed the point law takes over
     capture_m: float  # beyond this distance from its place the robot catches up first
-
-
-_law_output = constructor(LawOutput)  # per robot per tick: no frozen __init__
 
 
 def reference_twist(
@@ -102,7 +98,7 @@ def track(
     e_th = wrap(reference.theta - pose.theta)
     if math.hypot(dx, dy) > gains.capture_m or abs(e_th) > math.pi / 2:
         out = control(pose, reference, k1, k3, gain, epsilon_m)
-        return _law_output(
+        return LawOutput(
             out.v_mps + feedforward * v_r_mps * math.cos(e_th),
             out.w_radps + w_r_radps,
             out.distance_m,
@@ -110,4 +106,4 @@ def track(
         )
     v = feedforward * v_r_mps * math.cos(e_th) + gain * gains.k_x * e_x
     w = w_r_radps + v_r_mps * (gain * gains.k_y * e_y + gain * gains.k_theta * math.sin(e_th))
-    return _law_output(v, w, math.hypot(dx, dy), e_th)
+    return LawOutput(v, w, math.hypot(dx, dy), e_th)
