@@ -38,7 +38,7 @@ MODULES = (
     "isolation", "kinematics", "law", "laws", "modes", "onset", "pace", "pairs",
     "placement", "policy", "probe", "promise", "pursuit", "reasons", "recurrence", "residual",
     "robot", "route", "safety", "samples", "screen", "segment", "sensor", "settling", "shaper",
-    "steering", "stuck", "student", "tracking", "tracking_law",
+    "statics", "steering", "stuck", "student", "tracking", "tracking_law",
 )  # fmt: skip
 
 BUILD = Build(

@@ -20,10 +20,10 @@ This module knows nothing of robots, modes or time; it only reads fits and retur
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from controller.core.isolation import Fits, Hypothesis
+from controller.core.statics import isfinite
 from protocol.messages import FaultClass, FaultReport
 
 _CLASS = {
@@ -47,7 +47,7 @@ class Rules:
 
 
 def clamp01(x: float) -> float:
-    return min(max(x, 0.0), 1.0) if math.isfinite(x) else 0.0
+    return min(max(x, 0.0), 1.0) if isfinite(x) else 0.0
 
 
 def held(report: FaultReport, before: FaultReport | None) -> FaultReport:
@@ -78,7 +78,7 @@ def classify(fits: Fits, noise_floor_m: float, rules: Rules) -> FaultReport:
     if len(rivals) > 1:
         return FaultReport(FaultClass.UNKNOWN)
     cls = _CLASS[best_h]
-    se = best.se if math.isfinite(best.se) else None
+    se = best.se if isfinite(best.se) else None
     if cls is FaultClass.LOE:
         turned = fits.gamma_w_se <= rules.identify_se
         gamma_v = clamp01(fits.gamma_v if turned else seen[Hypothesis.LOE].gamma)

@@ -13,7 +13,6 @@ This module does not know who drives it, nor any transport.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable
 
 from controller.core.accommodate import invert
@@ -31,6 +30,7 @@ from controller.core.promise import healthy_settling_s, promises
 from controller.core.robot import RESOLVED, Robot
 from controller.core.screen import Exclusion, nearest_neighbours
 from controller.core.settling import SettleTracker
+from controller.core.statics import FAILED, STALE, isfinite
 from controller.core.steering import Steering, clamp_t
 from controller.core.table import CoefficientTable
 from protocol.build import constructor
@@ -87,6 +87,7 @@ class Controller:
             for rid in formation.robots
         }
         self._order = formation.robots
+        self._tracking = config.law is Law.TRACKING
         self._healthy_s = {
             rid: healthy_settling_s(table, tier, config.x_nom, config.out_of_range)
             for rid, tier in tiers.items()
@@ -151,7 +152,7 @@ class Controller:
     def step(self, inputs: TickInput) -> TickOutput:
         """Run one tick. Never raises for valid messages and finite times."""
         self._tick = max(0, inputs.tick)
-        now = inputs.t if math.isfinite(inputs.t) else self._t
+        now = inputs.t if isfinite(inputs.t) else self._t
         self._t = now
         if self._t0 is None:
             self._t0 = now
@@ -170,9 +171,9 @@ class Controller:
                 for state in arrived.get(rid, ()):
                     self._ingest(self._robots[rid], state, now, near.get(rid))
         self._check_stale(inputs.plant_alive, now)
-        failed = (r for r in self._order if self._robots[r].mode is Mode.FAILED)
+        failed = (r for r in self._order if self._robots[r].mode is FAILED)
         self._disturb(self._place.set_failed(failed))
-        if self._place.advance_route(self._pose_of, self.config.law is Law.TRACKING):
+        if self._place.advance_route(self._pose_of, self._tracking):
             self._disturb(self._order)
         self._place.begin_tick(self._pose_of)
         answers = self._command_tick()
@@ -224,7 +225,7 @@ class Controller:
         robot = self._robots.get(rid)
         if robot is None:
             return False, f"unknown robot {rid!r}: the formation has {', '.join(self._order)}"
-        if robot.mode is Mode.STALE:
+        if robot.mode is STALE:
             return False, f"{rid} is stale: there is no data to re-test it with"
         if not self._policy.take(
             robot, Evidence(operator=True), "the operator asked for a re-test"
@@ -250,9 +251,9 @@ class Controller:
     ) -> None:
         mode = robot.mode
         watch = Watch.ESTIMATING
-        if mode is Mode.STALE:
+        if mode is STALE:
             watch = Watch.RESUMING
-        elif mode is Mode.FAILED:
+        elif mode is FAILED:
             watch = Watch.PROBING if robot.probe.phase is ProbePhase.DRIVING else Watch.IDLE
         assert self._t0 is not None
         obs = robot.ch.observe(state, now, self._t0, near, robot.loss, watch)

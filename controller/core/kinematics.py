@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from controller.core.statics import isfinite, remainder
 from protocol.errors import ConfigError
 
 TWO_PI = 2.0 * math.pi
@@ -35,7 +36,7 @@ class Pose2:
 
 def wrap(angle_rad: float) -> float:
     """The angle folded into [-pi, pi]."""
-    return math.remainder(angle_rad, TWO_PI)
+    return remainder(angle_rad, TWO_PI)
 
 
 def compose(a: Pose2, b: Pose2) -> Pose2:
@@ -105,7 +106,7 @@ class RobotLimits:
             "wheel_accel_max_radps2",
         ):
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            if not (isinstance(value, int | float) and isfinite(value) and value > 0):
                 raise ConfigError(f"limits.{name} must be a finite number > 0, got {value!r}")
 
     def __reduce__(self) -> tuple[type[RobotLimits], tuple[float, float, float, float]]:

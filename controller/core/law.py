@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 
 from controller.core.kinematics import Pose2, wrap
+from controller.core.statics import atan2, hypot
 
 
 @dataclass(frozen=True, slots=True)
@@ -32,10 +33,10 @@ def control(
     """The command that drives `pose` toward `desired` with scalar gain `gain` (x)."""
     ex = desired.x - pose.x
     ey = desired.y - pose.y
-    distance = math.hypot(ex, ey)
+    distance = hypot(ex, ey)
     c, s = math.cos(pose.theta), math.sin(pose.theta)
     if distance >= epsilon_m:
-        psi = wrap(math.atan2(ey, ex) - pose.theta)
+        psi = wrap(atan2(ey, ex) - pose.theta)
     else:
         psi = wrap(desired.theta - pose.theta)
     return LawOutput(gain * k1 * (c * ex + s * ey), gain * k3 * psi, distance, psi)

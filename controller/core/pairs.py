@@ -29,6 +29,8 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
+from controller.core.statics import hypot, isfinite
+
 IndexArray = npt.NDArray[np.intp]
 FloatArray = npt.NDArray[np.float64]
 
@@ -67,8 +69,8 @@ def _grid_pairs(
 ) -> Sequence[tuple[int, int]] | None:
     """near_pairs' answer from the grid, or None where the grid is not trusted."""
     cell = within_m * (1.0 + _MARGIN)
-    if not (math.isfinite(cell) and cell >= _MIN_CELL_M) or not all(
-        math.isfinite(v) and abs(v) <= _MAX_COORD_M for v in (*xs, *ys)
+    if not (isfinite(cell) and cell >= _MIN_CELL_M) or not all(
+        isfinite(v) and abs(v) <= _MAX_COORD_M for v in (*xs, *ys)
     ):
         return None
     keys = [(math.floor(x / cell), math.floor(y / cell)) for x, y in zip(xs, ys, strict=True)]
@@ -95,7 +97,7 @@ def near_pair_arrays(
     and floor, elementwise); the points are sorted by cell, and every point's partners in the
     three columns of cells around it are found by binary search, a range per column."""
     cell = within_m * (1.0 + _MARGIN)
-    if not (math.isfinite(cell) and cell >= _MIN_CELL_M) or len(xs) < 2:
+    if not (isfinite(cell) and cell >= _MIN_CELL_M) or len(xs) < 2:
         return None
     if not (np.all(np.abs(xs) <= _MAX_COORD_M) and np.all(np.abs(ys) <= _MAX_COORD_M)):
         return None  # also catches NaN, which no comparison passes
@@ -152,7 +154,7 @@ def closest_distance_m(
     near_best_m: float | None = None,
     near_count: int | None = None,
 ) -> float:
-    """The smallest `math.hypot(xs[i] - xs[j], ys[i] - ys[j])` over every pair i < j (inf for
+    """The smallest `hypot(xs[i] - xs[j], ys[i] - ys[j])` over every pair i < j (inf for
     fewer than two points), the same float as the double loop's minimum: over the pairs a grid
     of `start_m` finds (`near`, when the caller has them already, and `near_best_m` their
     minimum, when it has measured them too), the grid doubled until it holds a pair within its
@@ -174,7 +176,7 @@ def closest_distance_m(
         if best is None:
             best = math.inf
             for i, j in pairs:
-                best = min(best, math.hypot(xs[i] - xs[j], ys[i] - ys[j]))
+                best = min(best, hypot(xs[i] - xs[j], ys[i] - ys[j]))
         if best <= within or len(pairs) == every:
             return best
         within *= 2.0

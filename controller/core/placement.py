@@ -11,12 +11,12 @@ This module knows nothing of modes, gains or messages other than `Waypoint`.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterable, Sequence
 
 from controller.core.formation import Formation, Reference
 from controller.core.kinematics import Pose2, compose
 from controller.core.route import Route
+from controller.core.statics import hypot
 from protocol.messages import Waypoint
 
 PoseOf = Callable[[str], Pose2 | None]
@@ -54,7 +54,7 @@ class Placement:
         self._pose_of: PoseOf = lambda _rid: None
         # The farthest any place is from the root's: how fast a turn of the root moves it.
         places = formation.placements().values()
-        self.reach_m = max((math.hypot(p.x, p.y) for p in places), default=0.0)
+        self.reach_m = max((hypot(p.x, p.y) for p in places), default=0.0)
 
     @property
     def route_start(self) -> tuple[float, float] | None:

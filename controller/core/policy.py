@@ -24,6 +24,7 @@ from controller.core.modes import Entry, Evidence, Transition, decide
 from controller.core.recurrence import Recurrence
 from controller.core.robot import RESOLVED, Robot
 from controller.core.sensor import is_bias
+from controller.core.statics import DETECTED, FAILED, NOMINAL
 from controller.core.student import critical
 from controller.core.table import CoefficientTable
 from controller.core.tracking import Arrival
@@ -74,16 +75,16 @@ class ModePolicy:
             self.take(robot, Evidence(resumed=True), why, t)
         elif obs.jumped:
             self._jumped(robot, t)
-        elif obs.stuck_drive is not None and mode is not Mode.FAILED:
+        elif obs.stuck_drive is not None and mode is not FAILED:
             frozen = robot.ch.stuck.frozen
             assert frozen is not None
             parent = self.formation.node(robot.id).parent
             why = reasons.stuck(self.config, frozen, obs.stuck_drive, parent)
             robot.fault = FaultReport(FaultClass.STUCK)
             self.take(robot, Evidence(stuck=True), why, t)
-        elif (obs.sampled or obs.turned) and mode is Mode.NOMINAL:
+        elif (obs.sampled or obs.turned) and mode is NOMINAL:
             self.detect(robot, t, moved=obs.sampled, turned=obs.turned)
-        elif (obs.sampled or obs.turned) and mode is not Mode.FAILED:
+        elif (obs.sampled or obs.turned) and mode is not FAILED:
             self.decide(robot, t)
 
     def lose(
@@ -151,7 +152,7 @@ class ModePolicy:
         if report is None:
             if flagged:
                 self.take(robot, Evidence(clearing=True), reasons.bias_gone(), t)
-        elif robot.mode is Mode.NOMINAL:
+        elif robot.mode is NOMINAL:
             robot.fault = report
             why = reasons.bias(report)
             self.take(robot, Evidence(detected=True), why, t, onset=robot.ch.est.count)
@@ -184,7 +185,7 @@ class ModePolicy:
         elif evidence.clearing:
             self.take(robot, evidence, reasons.clear(cfg, gamma, ch.clear_run), t)
         elif cfg.strategy is not Strategy.OFF:
-            if robot.mode is Mode.DETECTED:
+            if robot.mode is DETECTED:
                 if converged:
                     self.resolve(robot, t, "estimate converged")
             elif (
@@ -245,7 +246,7 @@ class ModePolicy:
         when = self._clock() if t is None else t
         self._enter(robot, row.entry, when, onset, rotation)
         self._emit(robot, row.trigger, before, row.target, reason, when)
-        if row.target is Mode.NOMINAL:
+        if row.target is NOMINAL:
             if row.trigger is Trigger.CLEAR and not is_bias(robot.fault):
                 robot.recur.cleared(when, getattr(robot.fault, "fault_class", None))
             robot.fault = None  # its event said what was cleared

@@ -20,6 +20,7 @@ import math
 from collections.abc import Sequence
 
 from controller.core.kinematics import Pose2, wrap
+from controller.core.statics import atan2, hypot
 from protocol.messages import Waypoint
 
 
@@ -43,14 +44,14 @@ def pursued_point(
     left = lookahead_m
     for i in range(1, len(pts)):
         qx, qy = pts[i]
-        d = math.hypot(qx - px, qy - py)
+        d = hypot(qx - px, qy - py)
         if d >= left:
             f = left / d
             rest = (
                 d
                 - left
                 + sum(
-                    math.hypot(pts[j + 1][0] - pts[j][0], pts[j + 1][1] - pts[j][1])
+                    hypot(pts[j + 1][0] - pts[j][0], pts[j + 1][1] - pts[j][1])
                     for j in range(i, len(pts) - 1)
                 )
             )
@@ -65,7 +66,7 @@ def _to_segment(p: tuple[float, float], a: tuple[float, float], b: tuple[float, 
     seg2 = sx * sx + sy * sy
     s = 0.0 if seg2 <= 0.0 else ((p[0] - a[0]) * sx + (p[1] - a[1]) * sy) / seg2
     s = min(max(s, 0.0), 1.0)
-    return math.hypot(p[0] - a[0] - s * sx, p[1] - a[1] - s * sy)
+    return hypot(p[0] - a[0] - s * sx, p[1] - a[1] - s * sy)
 
 
 def passed(
@@ -99,10 +100,10 @@ def pursue(
     farthest place can follow: |ω|·r_max ≤ margin·v_max) while it is behind the robot, else
     the pure-pursuit arc at the formation's feasible speed."""
     dx, dy = target[0] - pose.x, target[1] - pose.y
-    d = math.hypot(dx, dy)
+    d = hypot(dx, dy)
     if d <= 1e-9:
         return 0.0, 0.0
-    alpha = wrap(math.atan2(dy, dx) - pose.theta)
+    alpha = wrap(atan2(dy, dx) - pose.theta)
     if abs(alpha) > math.pi / 2:
         w_max = margin * v_max_mps / reach_m if reach_m > 0.0 else math.inf
         return 0.0, max(-w_max, min(w_max, turn_gain * alpha))

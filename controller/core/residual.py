@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass
 
 from controller.core.kinematics import Pose2, arc_step, sinc, wrap
+from controller.core.statics import hypot
 
 NORMALISED_MAX = 1.0e9  # the normalised residual is reported up to this (a pose jump)
 
@@ -63,7 +64,7 @@ def residual(
         mid = arc_step(prev, before[0], before[1], lag)
         end = arc_step(mid, v_mps, w_radps, dt_s - lag)
         dx, dy = end.x - prev.x, end.y - prev.y
-        length = math.hypot(dx, dy)
+        length = hypot(dx, dy)
         signed = before[0] * lag + v_mps * (dt_s - lag)
         sign = 1.0 if signed >= 0.0 else -1.0
         chord = sign * length
@@ -77,5 +78,5 @@ def residual(
     along = rx * hx + ry * hy
     lateral = -rx * hy + ry * hx
     scale = abs(v_mps) * dt_s
-    norm = min(math.hypot(rx, ry) / scale, NORMALISED_MAX) if scale > 0.0 else 0.0
+    norm = min(hypot(rx, ry) / scale, NORMALISED_MAX) if scale > 0.0 else 0.0
     return Residual(chord, along, lateral, wrap(cur.theta - theta_pred), norm, rx, ry)

@@ -8,11 +8,11 @@ was seen at. This module knows nothing of modes, robots' names or messages other
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 from controller.core.kinematics import Pose2
 from controller.core.pursuit import passed
+from controller.core.statics import hypot
 from protocol.messages import Waypoint
 
 
@@ -66,7 +66,7 @@ class Route:
             self._from = (holder_pose.x, holder_pose.y)
         if len(self._waypoints) > 1:
             w = self._waypoints[0]
-            near = math.hypot(w.x - holder_pose.x, w.y - holder_pose.y) < self._tol
+            near = hypot(w.x - holder_pose.x, w.y - holder_pose.y) < self._tol
             here = (holder_pose.x, holder_pose.y)
             if near or (pass_by and passed(here, self._from, w, self._waypoints[1])):
                 del self._waypoints[0]

@@ -43,6 +43,7 @@ from controller.core.pairs import (
     near_pair_arrays,
     near_pairs,
 )
+from controller.core.statics import hypot
 
 
 @dataclass(frozen=True, slots=True)
@@ -129,7 +130,7 @@ def safe_commands(
         near = near_pairs(cx, cy, within)
         near_best = math.inf
         for i, j in near:
-            near_best = min(near_best, math.hypot(cx[i] - cx[j], cy[i] - cy[j]))
+            near_best = min(near_best, hypot(cx[i] - cx[j], cy[i] - cy[j]))
             dx = points[i][0] - points[j][0]
             dy = points[i][1] - points[j][1]
             dist2 = dx * dx + dy * dy

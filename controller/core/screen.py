@@ -27,6 +27,7 @@ import numpy as np
 
 from controller.core.kinematics import Pose2
 from controller.core.pairs import ARRAY_MIN_POINTS, near_pair_arrays, near_pairs
+from controller.core.statics import hypot
 
 
 class Exclusion(enum.Enum):
@@ -61,7 +62,7 @@ def nearest_neighbours(poses: Mapping[str, Pose2], within_m: float) -> dict[str,
         pairs = near_pairs(xs, ys, within_m)
     found: dict[str, tuple[str, float]] = {}
     for i, j in pairs:
-        d = math.hypot(xs[j] - xs[i], ys[j] - ys[i])
+        d = hypot(xs[j] - xs[i], ys[j] - ys[i])
         if d < within_m:
             _offer(found, ids[i], ids[j], d)
             _offer(found, ids[j], ids[i], d)

@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from collections import deque
 
+from controller.core.statics import hypot, remainder
 from protocol.messages import FaultClass, FaultReport
 
 _GONE_FRACTION = 0.25  # a step within this fraction of the bias held cancels it
@@ -82,7 +83,7 @@ class BiasTracker:
         see; False: the sample is part of a candidate step (not evidence); True: a step has
         just been confirmed and the bias held updated."""
         limit = max(self._min_m, self._sigma * math.sqrt(self._scale_sq))
-        size = math.hypot(x_m, y_m)
+        size = hypot(x_m, y_m)
         self._seen += 1
         clipped = min(size, limit)
         self._scale_sq += (clipped * clipped - self._scale_sq) / min(self._seen, 100)
@@ -104,13 +105,13 @@ class BiasTracker:
             sum(p[i] for p in after) / len(after) - sum(p[i] for p in before) / len(before)
             for i in range(3)
         ]
-        if math.hypot(shift[0], shift[1]) <= self._min_m and abs(shift[2]) <= self._min_rad:
+        if hypot(shift[0], shift[1]) <= self._min_m and abs(shift[2]) <= self._min_rad:
             return False  # the measurement came back: noise, not an offset
         self._chain.clear()  # the next residuals are taken with the new bias subtracted
         bx, by, bt = self.bias or (0.0, 0.0, 0.0)
         nx, ny, nt = bx + shift[0], by + shift[1], bt + shift[2]
-        held = math.hypot(bx, by) + abs(bt)
-        if held > 0.0 and math.hypot(nx, ny) + abs(nt) <= _GONE_FRACTION * held:
+        held = hypot(bx, by) + abs(bt)
+        if held > 0.0 and hypot(nx, ny) + abs(nt) <= _GONE_FRACTION * held:
             self.bias = None  # the step undid the offset: the sensor is right again
         else:
             self.bias = (nx, ny, nt)
@@ -130,7 +131,7 @@ class BiasTracker:
             FaultClass.SENSOR_BIAS,
             bias_x_m=min(max(x, -1.0e3), 1.0e3),
             bias_y_m=min(max(y, -1.0e3), 1.0e3),
-            bias_theta_rad=math.remainder(t, math.tau),
+            bias_theta_rad=remainder(t, math.tau),
         )
 
 

@@ -30,17 +30,21 @@ class Shaped:
 class CommandShaper:
     """The shaping rules, tuned by the core's config."""
 
-    __slots__ = ("config", "_gains")
+    __slots__ = ("config", "_gains", "_tracking", "_v_track_min_mps")
 
     def __init__(self, config: CoreConfig) -> None:
         self.config = config
+        # `tracks` runs several times per robot and tick: the config's answers as this
+        # compiled class's own attributes (a read of the Python config costs a lookup each).
+        self._tracking = config.law is Law.TRACKING
+        self._v_track_min_mps = config.v_track_min_mps
         self._gains = TrackingGains(
             config.k_x, config.k_y, config.k_theta, config.v_track_min_mps, config.track_capture_m
         )
 
     def tracks(self, v_ref_mps: float) -> bool:
         """Whether the tracking law (not the point law) drives toward a place moving this fast."""
-        return self.config.law is Law.TRACKING and abs(v_ref_mps) >= self.config.v_track_min_mps
+        return self._tracking and abs(v_ref_mps) >= self._v_track_min_mps
 
     def law(
         self,

@@ -24,8 +24,9 @@ from controller.core.pursuit import pursue, pursued_point
 from controller.core.robot import RESOLVED, Robot
 from controller.core.safety import SafetySettings, safe_commands
 from controller.core.shaper import CommandShaper
+from controller.core.statics import FAILED, STALE, hypot, isfinite
 from controller.core.tracking_law import reference_twist
-from protocol.messages import Mode, Strategy, Trigger
+from protocol.messages import Strategy, Trigger
 
 _TIME_MAX_S = 1.0e9
 
@@ -49,6 +50,10 @@ class Steering:
         self.policy = policy
         self.clock = clock
         self.shaper = CommandShaper(config)
+        # Read on every robot's every tick: as the compiled core's own attributes.
+        self._tracking = config.law is Law.TRACKING
+        self._table = config.strategy is Strategy.TABLE
+        self._inverse = config.strategy is Strategy.INVERSE
         self.safety = SafetySettings(
             clearance_m=config.safety_clearance_m,
             lookahead_m=config.safety_lookahead_m,
@@ -76,7 +81,7 @@ class Steering:
             # The paper's point law does not follow a moving place (its followers catch up
             # once the place stops), so slowing the holder for a place's speed in a turn
             # keeps no shape there: it is paced as if straight. So is a robot without a place.
-            if path is None or cfg.law is not Law.TRACKING:
+            if path is None or not self._tracking:
                 v_ref, w_ref = holder_v, 0.0
             demands.append(Demand(abs(v_ref), w_ref, r.loss, r.fault if r.inverted else None))
         pace = pace_mps(holder_v, demands, cfg.limits, cfg.pace_margin)
@@ -133,7 +138,7 @@ class Steering:
             # motion short of it: the table strategy gives a compensated robot its place's
             # speed back (`inverse` divides the whole command instead, in the shaper).
             ff = 1.0
-            if self.config.strategy is Strategy.TABLE and robot.loss > 0.0:
+            if self._table and robot.loss > 0.0:
                 ff = 1.0 / kept(robot.loss)
             out = self.shaper.law(pose, target, robot.gain, v_ref, w_ref, ff)
             if not self.shaper.tracks(v_ref):
@@ -144,9 +149,7 @@ class Steering:
             # that keeps up with its moving place (error_m within a centimetre all the way)
             # has not arrived yet.
             final = self.place.final(robot.id)
-            away_m = (
-                out.distance_m if final is None else math.hypot(pose.x - final.x, pose.y - final.y)
-            )
+            away_m = out.distance_m if final is None else hypot(pose.x - final.x, pose.y - final.y)
             ref = self.place.ref(robot.id)
             held = (
                 ref is not None and ref.ref is not None and not self.robots[ref.ref].settle.settled
@@ -155,7 +158,7 @@ class Steering:
                 self._announce_settled(robot)
             holder = self.place.is_holder(robot.id)
             pursuit = self._pursuit(robot, pose, pace) if holder else None
-            if robot.mode in (Mode.STALE, Mode.FAILED):
+            if robot.mode is STALE or robot.mode is FAILED:
                 pass
             elif pursuit is not None:
                 v, w = pursuit
@@ -165,12 +168,12 @@ class Steering:
                     robot.loss,
                     holder,
                     tracking=self.shaper.tracks(v_ref),
-                    cancel=self.config.strategy is Strategy.INVERSE,
+                    cancel=self._inverse,
                     pace_mps=pace,
                 )
         else:
             robot.settle.reset()
-        if robot.mode is Mode.FAILED:
+        if robot.mode is FAILED:
             v, w = self._probe(robot)
         return v, w
 
@@ -180,7 +183,7 @@ class Steering:
         cfg = self.config
         start = self.place.route_start
         route = self.place.route
-        if cfg.law is not Law.TRACKING or start is None or not route:
+        if not self._tracking or start is None or not route:
             return None
         target, rest = pursued_point((pose.x, pose.y), start, route, cfg.pursuit_lookahead_m)
         if rest <= 0.0 and len(route) == 1:
@@ -229,7 +232,7 @@ class Steering:
         keeps: list[float] = []
         for rid in ids:
             robot = self.robots[rid]
-            steered = self.config.safety and robot.mode not in (Mode.STALE, Mode.FAILED)
+            steered = self.config.safety and robot.mode is not STALE and robot.mode is not FAILED
             keep = kept(robot.loss)
             state = robot.ch.track.state
             if not steered and state is not None:
@@ -266,7 +269,7 @@ class Steering:
         t = clamp_t(state.t)
         clear = all(
             (p := self._pose_of(rid)) is None
-            or math.hypot(p.x - pose.x, p.y - pose.y) > cfg.probe_clearance_m
+            or hypot(p.x - pose.x, p.y - pose.y) > cfg.probe_clearance_m
             for rid in self.order
             if rid != robot.id
         )
@@ -285,4 +288,4 @@ class Steering:
 def clamp_t(t: float) -> float:
     """A plant time as events carry it: finite, in [0, 1e9] s (a state's time is validated on
     the wire, but the core must not raise on any float it is handed)."""
-    return min(max(t, 0.0), _TIME_MAX_S) if math.isfinite(t) else 0.0
+    return min(max(t, 0.0), _TIME_MAX_S) if isfinite(t) else 0.0

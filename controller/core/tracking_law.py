@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 from controller.core.kinematics import Pose2, wrap
 from controller.core.law import LawOutput, control
+from controller.core.statics import atan2, hypot
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,11 +63,11 @@ def reference_twist(
     vx = frame_v_mps * math.cos(motion_heading_rad) - frame_w_radps * ry
     vy = frame_v_mps * math.sin(motion_heading_rad) + frame_w_radps * rx
     heading = frame.theta + offset.theta
-    speed = math.hypot(vx, vy)
+    speed = hypot(vx, vy)
     if speed <= 1e-9:
         return 0.0, frame_w_radps, heading
     along = vx * math.cos(heading) + vy * math.sin(heading)
-    path = math.atan2(vy, vx)
+    path = atan2(vy, vx)
     if along < 0.0:  # the place backs up: a unicycle reversing along the path
         return -speed, frame_w_radps, wrap(path + math.pi)
     return speed, frame_w_radps, path
@@ -96,7 +97,7 @@ def track(
     e_x = c * dx + s * dy
     e_y = -s * dx + c * dy
     e_th = wrap(reference.theta - pose.theta)
-    if math.hypot(dx, dy) > gains.capture_m or abs(e_th) > math.pi / 2:
+    if hypot(dx, dy) > gains.capture_m or abs(e_th) > math.pi / 2:
         out = control(pose, reference, k1, k3, gain, epsilon_m)
         return LawOutput(
             out.v_mps + feedforward * v_r_mps * math.cos(e_th),
@@ -106,4 +107,4 @@ def track(
         )
     v = feedforward * v_r_mps * math.cos(e_th) + gain * gains.k_x * e_x
     w = w_r_radps + v_r_mps * (gain * gains.k_y * e_y + gain * gains.k_theta * math.sin(e_th))
-    return LawOutput(v, w, math.hypot(dx, dy), e_th)
+    return LawOutput(v, w, hypot(dx, dy), e_th)
