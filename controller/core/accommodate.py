@@ -16,10 +16,14 @@ messages beyond `FaultReport`.
 
 from __future__ import annotations
 
+from typing import Final
+
 from controller.core.effect import kept
 from protocol.messages import FaultClass, FaultReport
 
-INVERTED = frozenset({FaultClass.LOE_ROTATION, FaultClass.WHEEL_LEFT, FaultClass.WHEEL_RIGHT})
+INVERTED: Final = frozenset(
+    {FaultClass.LOE_ROTATION, FaultClass.WHEEL_LEFT, FaultClass.WHEEL_RIGHT}
+)
 
 
 def _keep(gamma: float | None) -> float:

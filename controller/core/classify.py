@@ -21,6 +21,7 @@ This module knows nothing of robots, modes or time; it only reads fits and retur
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Final
 
 from controller.core.isolation import Fits, Hypothesis
 from controller.core.statics import isfinite
@@ -35,7 +36,7 @@ _CLASS = {
 }
 _TIE_BREAK = {h: h.value for h in Hypothesis}  # equal fits: the first by name, reproducibly
 # Below this a per-point variance is floating point or physics-engine noise (1 µm).
-_FLOOR_M = 1.0e-6
+_FLOOR_M: Final = 1.0e-6
 
 
 @dataclass(frozen=True, slots=True)

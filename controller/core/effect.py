@@ -13,7 +13,9 @@ This module knows nothing of robots, modes or messages.
 
 from __future__ import annotations
 
-KEEP_MIN = 0.1  # = 1 − γ_fail's default: a larger loss is compensated as if it were 0.9
+from typing import Final
+
+KEEP_MIN: Final = 0.1  # = 1 − γ_fail's default: a larger loss is compensated as if it were 0.9
 
 
 def kept(loss: float) -> float:

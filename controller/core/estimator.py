@@ -64,7 +64,11 @@ class LossEstimator:
         "_warmup",
         "_samples",
         "_segments",
-        "_tot",
+        "_sqq",
+        "_sqp",
+        "_spp",
+        "_points",
+        "_nseg",
         "_since_rebuild",
         "_prefix",
         "_pmin",
@@ -111,7 +115,7 @@ class LossEstimator:
         # (|chord|, missing motion, segment, sample index), oldest first
         self._samples: deque[tuple[float, float, int, int]] = deque()
         self._segments: dict[int, Segment] = {}
-        self._tot = [0.0, 0.0, 0.0, 0, 0]  # Σ centered qq, qp, pp; points; segments
+        self._zero_totals()
         self._since_rebuild = 0
         # running sums of the current segment before each of its last `window` samples
         self._prefix: deque[tuple[float, float, int]] = deque(maxlen=self._window + 1)
@@ -188,8 +192,7 @@ class LossEstimator:
         sqq = sqp = spp = 0.0
         points = 0
         for seg in segments.values():
-            qq, qp, pp = seg.centered
-            sqq, sqp, spp = sqq + qq, sqp + qp, spp + pp
+            sqq, sqp, spp = sqq + seg.cqq, sqp + seg.cqp, spp + seg.cpp
             points += seg.n
         if sqq <= 1e-300:
             return Fit(0.0, math.inf, n, 0)
@@ -228,8 +231,8 @@ class LossEstimator:
             self._pmin.clear()
             self._push_prefix(0.0, 0.0, idx)
             self._segments[self._seg] = Segment()
-            self._tot[3] += 1
-            self._tot[4] += 1
+            self._points += 1
+            self._nseg += 1
         self._update(self._segments[self._seg], d, y, push=True)
         self._samples.append((d, y, self._seg, idx))
         self.since_restart += 1
@@ -248,22 +251,25 @@ class LossEstimator:
             self._rebuild()
         self._estimate()
 
+    def _zero_totals(self) -> None:
+        # Σ over the segments of their centred qq, qp, pp; points; segments. Attributes, not a
+        # list: the compiled core keeps them unboxed.
+        self._sqq = self._sqp = self._spp = 0.0
+        self._points = self._nseg = 0
+
     def _update(self, seg: Segment, d: float, y: float, *, push: bool) -> None:
-        tot = self._tot
-        qq, qp, pp = seg.centered
-        tot[0] -= qq
-        tot[1] -= qp
-        tot[2] -= pp
+        self._sqq -= seg.cqq
+        self._sqp -= seg.cqp
+        self._spp -= seg.cpp
         if push:
             seg.push(d, y)
-            tot[3] += 1
+            self._points += 1
         else:
             seg.pop(d, y)
-            tot[3] -= 1
-        qq, qp, pp = seg.centered
-        tot[0] += qq
-        tot[1] += qp
-        tot[2] += pp
+            self._points -= 1
+        self._sqq += seg.cqq
+        self._sqp += seg.cqp
+        self._spp += seg.cpp
 
     def _drop_oldest(self) -> None:
         d, y, s, _ = self._samples.popleft()
@@ -271,8 +277,8 @@ class LossEstimator:
         self._update(seg, d, y, push=False)
         if seg.samples == 0:  # only its last point is left: no information
             del self._segments[s]
-            self._tot[3] -= 1
-            self._tot[4] -= 1
+            self._points -= 1
+            self._nseg -= 1
             if s == self._seg:
                 self._open = False
         self.since_restart = min(self.since_restart, len(self._samples))
@@ -281,20 +287,19 @@ class LossEstimator:
         """Recompute the running sums from the samples, each segment starting at (0, 0)."""
         self._since_rebuild = 0
         self._segments = {}
-        tot = self._tot = [0.0, 0.0, 0.0, 0, 0]
+        self._zero_totals()
         for d, y, s, _ in self._samples:
             seg = self._segments.get(s)
             if seg is None:
                 seg = self._segments[s] = Segment()
-                tot[3] += 1
-                tot[4] += 1
+                self._points += 1
+                self._nseg += 1
             seg.push(d, y)
-            tot[3] += 1
+            self._points += 1
         for seg in self._segments.values():
-            qq, qp, pp = seg.centered
-            tot[0] += qq
-            tot[1] += qp
-            tot[2] += pp
+            self._sqq += seg.cqq
+            self._sqp += seg.cqp
+            self._spp += seg.cpp
 
     def _push_prefix(self, cy: float, ca: float, idx: int) -> None:
         self._prefix.append((cy, ca, idx))
@@ -323,7 +328,7 @@ class LossEstimator:
         self.candidate_run = self.candidate_run + 1 if found else 0
 
     def _estimate(self) -> None:
-        sqq, sqp, spp, points, segments = self._tot
+        sqq, sqp, spp, points, segments = self._sqq, self._sqp, self._spp, self._points, self._nseg
         if sqq <= 1e-300 or not self._samples:
             return  # nothing to fit: hold
         slope = self.slope = sqp / sqq

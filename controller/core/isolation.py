@@ -40,6 +40,7 @@ import enum
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Final
 
 from controller.core.centred import Moments, SegmentSums
 
@@ -223,7 +224,7 @@ class IsolationWindow:
 
 
 # Below this a regressor's energy (m²) is no energy: the samples cannot see the hypothesis.
-_NO_ENERGY_M2 = 1e-300
+_NO_ENERGY_M2: Final = 1e-300
 
 
 def _fit_one(energy: float, cross: float, total: float, dof: int) -> Fit:

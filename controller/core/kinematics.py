@@ -8,15 +8,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Final
 
 from controller.core.statics import isfinite, remainder
 from protocol.errors import ConfigError
 
-TWO_PI = 2.0 * math.pi
+TWO_PI: Final = 2.0 * math.pi
 # The core keeps its commands this fraction inside every limit, so that the robot's own limiter,
 # recomputing wheel speeds from (v, w) in its own floating point, never finds them over the limit.
-DRIVE_TOL = 1e-9  # the plant's actuator passes values within this relative margin of a limit
-LIMIT_MARGIN = 1.0e-9
+DRIVE_TOL: Final = 1e-9  # the plant's actuator passes values within this relative margin of a limit
+LIMIT_MARGIN: Final = 1.0e-9
 
 
 @dataclass(frozen=True, slots=True)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import enum
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Final
 
 from protocol.errors import FtcError
 from protocol.messages import Mode, Trigger
@@ -40,7 +41,7 @@ __all__ = [
 
 
 # Triggers of events that report something and change no mode (from_mode == to_mode).
-NOTICES = frozenset({Trigger.CONTACT, Trigger.SETTLED, Trigger.PACE})
+NOTICES: Final = frozenset({Trigger.CONTACT, Trigger.SETTLED, Trigger.PACE})
 
 
 class IllegalTransition(FtcError):
@@ -92,11 +93,11 @@ class Transition:
     entry: tuple[Entry, ...] = ()
 
 
-_FAULTY = (Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED)
-_LIVE = (Mode.NOMINAL, *_FAULTY, Mode.FAILED)
+_FAULTY: Final = (Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED)
+_LIVE: Final = (Mode.NOMINAL, *_FAULTY, Mode.FAILED)
 E = Entry
-_CLEAR = (E.GAIN_NOMINAL, E.REGATE, E.ZERO_RUNS)
-_FRESH = (E.GAIN_NOMINAL, E.FRESH_EVIDENCE)
+_CLEAR: Final = (E.GAIN_NOMINAL, E.REGATE, E.ZERO_RUNS)
+_FRESH: Final = (E.GAIN_NOMINAL, E.FRESH_EVIDENCE)
 
 
 def _row(

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Final
 
 from controller.core.accommodate import INVERTED, invert
 from controller.core.effect import kept
@@ -29,7 +30,7 @@ from protocol.messages import FaultReport
 
 # Below this holder speed its curvature is not measured (a start, a turn on the spot): a place
 # is then taken to move as the holder does, straight.
-CURVATURE_SPEED_MIN_MPS = 0.05
+CURVATURE_SPEED_MIN_MPS: Final = 0.05
 
 
 @dataclass(frozen=True, slots=True)

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Final
 
 import numpy as np
 import numpy.typing as npt
@@ -36,19 +37,19 @@ FloatArray = npt.NDArray[np.float64]
 
 # Cells this much wider than the distance they must catch: a pair `within_m` apart is at most
 # one cell apart even when both cell indices round the wrong way.
-_MARGIN = 1e-6
+_MARGIN: Final = 1e-6
 # The grid is trusted for coordinates up to this size and cells at least _MIN_CELL_M wide:
 # there the division's relative rounding (2^-53 of |x| / cell, a few 1e-8 at the extremes) stays
 # far below _MARGIN.
-_MAX_COORD_M = 1e6
-_MIN_CELL_M = 1e-2
+_MAX_COORD_M: Final = 1e6
+_MIN_CELL_M: Final = 1e-2
 # Up to this many points every pair is cheaper than building the grid.
-_GRID_MIN_POINTS = 12
+_GRID_MIN_POINTS: Final = 12
 # From this many points the callers search on arrays (`near_pair_arrays`): below, numpy's fixed
 # cost per call is more than the loop over the pairs. Measured on bench.scale's formations
 # for the safety barrier: even at 64 robots, 13 % faster at 128, 42 % at 500 (6.8 against
 # 11.7 ms a tick).
-ARRAY_MIN_POINTS = 64
+ARRAY_MIN_POINTS: Final = 64
 _AROUND = tuple((dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1))
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
+from typing import Final
 
 from controller.core import reasons
 from controller.core.accommodate import INVERTED
@@ -30,7 +31,7 @@ from controller.core.table import CoefficientTable
 from controller.core.tracking import Arrival
 from protocol.messages import Event, FaultClass, FaultReport, Mode, RobotState, Strategy, Trigger
 
-_ROTATING = (None, FaultClass.LOE_ROTATION, FaultClass.UNKNOWN)  # clear on both channels
+_ROTATING: Final = (None, FaultClass.LOE_ROTATION, FaultClass.UNKNOWN)  # clear on both channels
 
 
 class ModePolicy:

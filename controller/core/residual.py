@@ -15,11 +15,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Final
 
 from controller.core.kinematics import Pose2, arc_step, sinc, wrap
 from controller.core.statics import hypot
 
-NORMALISED_MAX = 1.0e9  # the normalised residual is reported up to this (a pose jump)
+NORMALISED_MAX: Final = 1.0e9  # the normalised residual is reported up to this (a pose jump)
 
 
 @dataclass(frozen=True, slots=True)

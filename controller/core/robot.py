@@ -6,6 +6,7 @@ came back). Shared by the mode policy, the steering and the controller; it decid
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Final
 
 from controller.core.accommodate import INVERTED
 from controller.core.channel import RobotChannel
@@ -16,7 +17,7 @@ from controller.core.recurrence import Recurrence
 from controller.core.settling import SettleTracker
 from protocol.messages import FaultReport, Mode
 
-RESOLVED = (Mode.COMPENSATED, Mode.SATURATED)
+RESOLVED: Final = (Mode.COMPENSATED, Mode.SATURATED)
 
 
 @dataclass(slots=True)

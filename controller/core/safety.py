@@ -33,6 +33,7 @@ import enum
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Final
 
 import numpy as np
 
@@ -78,13 +79,13 @@ class _Stop(enum.Enum):
 
 
 # Up to this many rows they are swept together, as one group: finding the groups costs more.
-_GROUP_MIN_ROWS = 4
+_GROUP_MIN_ROWS: Final = 4
 # Hildreth's sweeps have converged when none moves a multiplier by more than this fraction of
 # the largest. Waiting for a sweep that moves nothing at all, as they did, waited on rounding:
 # in crowded groups the steps kept flickering at 1e-16 of the multipliers, with every
 # constraint met to 1e-14 m/s, and such a group ran all its sweeps (one in three at 500 robots,
 # and 1.5 % of the 5-robot steps of lab.core_bench, the slowest of them).
-CONVERGED = 1e-12
+CONVERGED: Final = 1e-12
 
 
 def _point(p: Pose2, lookahead: float) -> tuple[float, float]:

@@ -16,7 +16,7 @@ class Segment:
 
     __slots__ = (
         *("n", "sq", "sp", "sqq", "sqp", "spp", "q0", "p0", "q1", "p1", "samples"),
-        "centered",
+        *("cqq", "cqp", "cpp"),
     )
 
     def __init__(self, q: float = 0.0, p: float = 0.0) -> None:
@@ -29,14 +29,13 @@ class Segment:
         self._centre()
 
     def _centre(self) -> None:
-        # The centred sums (qq, qp, pp), kept as an attribute: the estimator reads them before
-        # and after every push and pop (its totals are their sum over the segments).
+        # The centred sums (cqq, cqp, cpp), kept as attributes: the estimator reads them before
+        # and after every push and pop (its totals are their sum over the segments). Three
+        # floats, not a tuple: the compiled core keeps them unboxed.
         n = self.n
-        self.centered = (
-            self.sqq - self.sq * self.sq / n,
-            self.sqp - self.sq * self.sp / n,
-            self.spp - self.sp * self.sp / n,
-        )
+        self.cqq = self.sqq - self.sq * self.sq / n
+        self.cqp = self.sqp - self.sq * self.sp / n
+        self.cpp = self.spp - self.sp * self.sp / n
 
     def push(self, d: float, y: float) -> None:
         q, p = self.q1 + d, self.p1 + y

@@ -27,11 +27,12 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from typing import Final
 
 from controller.core.statics import hypot, remainder
 from protocol.messages import FaultClass, FaultReport
 
-_GONE_FRACTION = 0.25  # a step within this fraction of the bias held cancels it
+_GONE_FRACTION: Final = 0.25  # a step within this fraction of the bias held cancels it
 
 
 class BiasTracker:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Final
 
 from controller.core.config import CoreConfig, Law
 from controller.core.effect import kept
@@ -17,7 +18,7 @@ from controller.core.kinematics import Pose2
 from controller.core.law import LawOutput, control
 from controller.core.tracking_law import TrackingGains, track
 
-STOP_MARGIN = 0.8  # of the wheels' deceleration, for a stop made of discrete 10 ms steps
+STOP_MARGIN: Final = 0.8  # of the wheels' deceleration, for a stop made of discrete 10 ms steps
 
 
 @dataclass(frozen=True, slots=True)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
+from typing import Final
 
 from controller.core.config import CoreConfig, Law
 from controller.core.effect import kept
@@ -28,7 +29,7 @@ from controller.core.statics import FAILED, STALE, hypot, isfinite
 from controller.core.tracking_law import reference_twist
 from protocol.messages import Strategy, Trigger
 
-_TIME_MAX_S = 1.0e9
+_TIME_MAX_S: Final = 1.0e9
 
 
 class Steering:

@@ -16,11 +16,12 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from typing import Final
 
-_EPS = 1e-15
-_TINY = 1e-300
+_EPS: Final = 1e-15
+_TINY: Final = 1e-300
 # Beyond this many degrees of freedom the t quantile is within 0.2 % of the normal one at z = 3.
-_NORMAL_DOF = 2000
+_NORMAL_DOF: Final = 2000
 
 
 def _beta_cf(a: float, b: float, x: float) -> float:

@@ -14,23 +14,26 @@ import enum
 import math
 from collections import OrderedDict
 from dataclasses import dataclass
+from typing import Final
 
 from controller.core.kinematics import Pose2, RobotLimits, wrap
 from controller.core.residual import Residual, residual
 from protocol.messages import CMD_TIMEOUT_BIT, RobotState
 
-OLD_SESSIONS_KEPT = 8
+OLD_SESSIONS_KEPT: Final = 8
 # Hysteresis of staleness: a STALE robot resumes only after its fresh states have kept arriving
 # for RESUME_HOLD_TIMEOUTS stale timeouts, none more than STEADY_GAP_FRACTION of a stale timeout
 # after the previous one. One state now and then (a lossy link) keeps it STALE, reported, rather
 # than flapping between STALE and its mode.
-RESUME_HOLD_TIMEOUTS = 2.0
-STEADY_GAP_FRACTION = 0.5
-MIN_SAMPLE_DT_S = 1.0e-4  # a step shorter than this is a duplicate or a clock fault, not motion
+RESUME_HOLD_TIMEOUTS: Final = 2.0
+STEADY_GAP_FRACTION: Final = 0.5
+MIN_SAMPLE_DT_S: Final = (
+    1.0e-4  # a step shorter than this is a duplicate or a clock fault, not motion
+)
 # After a gap, a base for the drive model is accepted when its prediction matches the measured
 # twist this closely: far below the 0.02 m/s and 0.13 rad/s one acceleration step changes.
-RESYNC_TOL_MPS = 1.0e-3
-RESYNC_TOL_RADPS = 5.0e-3
+RESYNC_TOL_MPS: Final = 1.0e-3
+RESYNC_TOL_RADPS: Final = 5.0e-3
 
 
 class Arrival(enum.Enum):
