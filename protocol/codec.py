@@ -14,6 +14,8 @@ Two decoders, one verdict: every payload first meets the fast path of `protocol.
 generated function per type, near `msgpack.unpackb`'s own speed), which accepts or passes; what
 it does not accept goes to the reference decoder here, which accepts it or raises `DecodeError`
 with the reason and field. Refusals therefore keep exactly the reference's reasons and counts.
+`decoder(expect)` is `decode` for one type as one generated function (fast path, referral and
+robot check inside it): what the receive loops of the robot streams call.
 Encoding uses the generated encoders (same maps, same bytes as `to_wire`).
 """
 
