@@ -3,8 +3,8 @@
 In the compiled core (controller.native) a module constant declared `Final` is a C static, read
 in about a nanosecond, where the same names read through their class or module are attribute
 lookups (measured here, compiled, per read):
-- `Mode.FAILED`: ~120 ns. Python 3.11's EnumType has a `__getattr__` hook, so every member
-  read goes through `slot_tp_getattr_hook` and two type lookups (interpreted too: ~140 ns).
+- `Mode.FAILED`: ~110 ns. Python 3.11's EnumType has a `__getattr__` hook, so every member
+  read goes through `slot_tp_getattr_hook` and two type lookups (interpreted too: ~130 ns).
   The core compares modes a few dozen times a tick. Enums the core declares itself are
   compiled with it, and read fast as they are;
 - `math.hypot`, `math.remainder`, `math.atan2`, `math.isfinite`: mypyc has no primitive for
