@@ -209,7 +209,7 @@ class RobotChannel:
 
     def observe(
         self,
-        state: RobotState,
+        message: RobotState,
         now: float,
         start_t: float,
         near: tuple[str, float] | None,
@@ -220,9 +220,11 @@ class RobotChannel:
         time of the first tick, `near` the nearest robot within contact distance."""
         last = self.track.last_fresh_t
         before = self.track.state
-        step = self.track.ingest(state, now, assumed_loss)
+        step = self.track.ingest(message, now, assumed_loss)
         if step is None:
             return Observation(None)
+        state = self.track.state  # the message's numbers, as the track took them
+        assert state is not None
         if step.arrival is Arrival.FRESH and before is not None:
             self.link.arrived(state.seq - before.seq - 1)
         quiet = now - (start_t if last is None else last)
@@ -279,9 +281,7 @@ class RobotChannel:
         stuck: tuple[float, float] | None = None
         if drive is not None:
             self._stuck_tick = state.tick
-        if drive is not None and self.stuck.add(
-            float(state.twist.v), float(state.twist.w), drive[0], drive[1]
-        ):
+        if drive is not None and self.stuck.add(state.v, state.w, drive[0], drive[1]):
             stuck = drive
             if watch is Watch.ESTIMATING:
                 return Observation(step.arrival, quiet, contact, stuck_drive=stuck)

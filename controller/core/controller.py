@@ -339,7 +339,7 @@ class Controller:
         track = robot.ch.track if robot is not None else None
         if track is not None and track.state is not None and track.last_fresh_t is not None:
             elapsed = max(0.0, self._t - track.last_fresh_t)
-            return clamp_t(float(track.state.t) + elapsed)
+            return clamp_t(track.state.t + elapsed)
         if self._plant_t_at is None:
             return clamp_t(self._t - (self._t0 or 0.0))
         return clamp_t(self._plant_t + max(0.0, self._t - self._plant_t_at))

@@ -73,7 +73,7 @@ class Steering:
         cfg = self.config
         holder = self.place.holder()
         top = None if holder is None else self.robots[holder].ch.track.state
-        holder_v = 0.0 if top is None else float(top.twist.v)
+        holder_v = 0.0 if top is None else top.v
         demands = []
         for r in self.robots.values():
             if r.mode not in RESOLVED or r.id == holder:
@@ -119,13 +119,7 @@ class Steering:
         top = self.robots[holder].ch.track.state
         if ref_state is None or top is None:
             return 0.0, 0.0, None
-        return reference_twist(
-            frame,
-            float(ref_state.twist.v),
-            float(top.twist.w),
-            offset,
-            float(ref_state.pose.theta),
-        )
+        return reference_twist(frame, ref_state.v, top.w, offset, ref_state.theta)
 
     def shape(self, robot: Robot, pace: float | None) -> tuple[float, float]:
         """The command the law and the shaping rules give `robot`, before the safety layer."""
@@ -237,7 +231,7 @@ class Steering:
             keep = kept(robot.loss)
             state = robot.ch.track.state
             if not steered and state is not None:
-                delivered.append((float(state.twist.v), float(state.twist.w)))
+                delivered.append((state.v, state.w))
             else:
                 # What the robot can do at all: the barrier's answer then stays near feasible.
                 v, w = self.config.limits.saturate(*wanted[rid])

@@ -27,9 +27,8 @@ OLD_SESSIONS_KEPT: Final = 8
 # than flapping between STALE and its mode.
 RESUME_HOLD_TIMEOUTS: Final = 2.0
 STEADY_GAP_FRACTION: Final = 0.5
-MIN_SAMPLE_DT_S: Final = (
-    1.0e-4  # a step shorter than this is a duplicate or a clock fault, not motion
-)
+# A step shorter than this is a duplicate or a clock fault, not motion.
+MIN_SAMPLE_DT_S: Final = 1.0e-4
 # After a gap, a base for the drive model is accepted when its prediction matches the measured
 # twist this closely: far below the 0.02 m/s and 0.13 rad/s one acceleration step changes.
 RESYNC_TOL_MPS: Final = 1.0e-3
@@ -43,6 +42,44 @@ class Arrival(enum.Enum):
     NEW_SESSION = "new_session"  # the plant restarted
     FRESH = "fresh"  # a newer state of the same session
     OLD = "old"  # same or lower seq, or a superseded session: ignored
+
+
+@dataclass(frozen=True, slots=True)
+class Held:
+    """What the track keeps of the newest state it took: the state's numbers, read from the
+    message once. A read of a protocol message's attribute is a Python lookup, ~65 instructions
+    in the compiled core, and the track, the channel and the steering read them some forty
+    times a state; this record's fields the compiled core reads in C."""
+
+    session: int
+    seq: int
+    tick: int
+    t: float
+    x: float  # the pose as measured (the sensor bias held is not subtracted: `pose` is)
+    y: float
+    theta: float
+    v: float  # the measured twist
+    w: float
+    cmd_seq: int
+    flags: int
+
+
+def held(state: RobotState) -> Held:
+    """The numbers of `state`, its times, poses and speeds as floats."""
+    p, tw = state.pose, state.twist
+    return Held(
+        state.session,
+        state.seq,
+        state.tick,
+        float(state.t),
+        float(p.x),
+        float(p.y),
+        float(p.theta),
+        float(tw.v),
+        float(tw.w),
+        state.cmd_seq,
+        state.flags,
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,7 +140,7 @@ class RobotTrack:
         self.session: int | None = None
         # Superseded plant sessions and the last seq seen of each (the newest OLD_SESSIONS_KEPT).
         self.old_sessions: OrderedDict[int, int] = OrderedDict()
-        self.state: RobotState | None = None  # newest state held
+        self.state: Held | None = None  # the newest state taken
         self.pose: Pose2 | None = None
         self.last_fresh_t: float | None = None  # controller time of the last fresh state
         self.skip = 0  # samples still to skip (after a resume, restart or timeout)
@@ -122,13 +159,12 @@ class RobotTrack:
         # A sensor bias held (controller.core.sensor): subtracted from every measured pose.
         self.offset: tuple[float, float, float] | None = None
 
-    def measured(self, state: RobotState) -> Pose2:
+    def measured(self, state: Held) -> Pose2:
         """The state's pose, less the sensor bias held."""
-        p = prev_pose(state)
         if self.offset is None:
-            return p
+            return Pose2(state.x, state.y, state.theta)
         ox, oy, ot = self.offset
-        return Pose2(p.x - ox, p.y - oy, wrap(p.theta - ot))
+        return Pose2(state.x - ox, state.y - oy, wrap(state.theta - ot))
 
     def set_offset(self, offset: tuple[float, float, float] | None) -> None:
         """Hold a new sensor bias (None: none); the pose held is corrected at once."""
@@ -136,10 +172,11 @@ class RobotTrack:
         if self.state is not None:
             self.pose = self.measured(self.state)
 
-    def ingest(self, state: RobotState, now: float, assumed_loss: float = 0.0) -> Step | None:
+    def ingest(self, message: RobotState, now: float, assumed_loss: float = 0.0) -> Step | None:
         """Take a state; None when it is old or repeated (nothing changes). `assumed_loss` is
         the loss of effectiveness the caller holds the robot to have (0 unless compensated):
         after a gap the drive model restarts from the measured speed divided by 1 − loss."""
+        state = held(message)
         superseded = self.old_sessions.get(state.session)
         if superseded is not None and state.seq <= superseded:
             return None  # a late state of a superseded plant session
@@ -225,8 +262,8 @@ class RobotTrack:
         self,
         cmd: tuple[float, float],
         before_cmd: tuple[float, float] | None,
-        prev: RobotState,
-        state: RobotState,
+        prev: Held,
+        state: Held,
         assumed_loss: float,
     ) -> tuple[float, float]:
         """The drive's motion over this step when its state after a gap is unknown.
@@ -241,8 +278,8 @@ class RobotTrack:
         samples are held back ("syncing") until it reaches the command in effect: from then on
         the drive delivers exactly the command whatever it started from."""
         keep = 1.0 - assumed_loss if 0.0 <= assumed_loss < 1.0 else 1.0
-        measured = (float(state.twist.v), float(state.twist.w))
-        twist_base = (float(prev.twist.v) / keep, float(prev.twist.w))
+        measured = (state.v, state.w)
+        twist_base = (prev.v / keep, prev.w)
         bases = [b for b in (before_cmd, twist_base) if b is not None]
         for base in bases:
             v, w = self.limits.deliver(*cmd, *base, self.period_s)
@@ -282,8 +319,7 @@ class RobotTrack:
         command sent: after a (re)start, a stale period or a command timeout the two differ."""
         self.drive = None
         if self.state is not None:
-            twist = self.state.twist
-            self.cmd_v, self.cmd_w = self.limits.saturate(float(twist.v), float(twist.w))
+            self.cmd_v, self.cmd_w = self.limits.saturate(self.state.v, self.state.w)
 
     def record(self, v: float, w: float) -> int:
         """Remember a command sent; returns its seq."""
@@ -301,9 +337,3 @@ class RobotTrack:
         command sent."""
         v, w = self.limits.saturate(v, w)
         return self.limits.limit_accel(v, w, self.cmd_v, self.cmd_w, self.period_s)
-
-
-def prev_pose(state: RobotState) -> Pose2:
-    """The state's pose as plain floats."""
-    p = state.pose
-    return Pose2(float(p.x), float(p.y), float(p.theta))
