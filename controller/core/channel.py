@@ -89,10 +89,15 @@ class RobotChannel:
         "link",
         "heading",
         "_stuck_tick",
+        *("_v_min_mps", "_w_min_radps", "_half_track_m", "_window", "_link_flag", "_noise_flag_m"),
     )
 
     def __init__(self, config: CoreConfig) -> None:
         self.config = config
+        # Read on every state: as this compiled class's own attributes, not the Python config's.
+        self._v_min_mps, self._w_min_radps = config.v_min_mps, config.w_min_radps
+        self._half_track_m, self._window = 0.5 * config.limits.track_m, config.window_ticks
+        self._link_flag, self._noise_flag_m = config.link_flag, config.noise_flag_m
         self.track = RobotTrack(
             limits=config.limits,
             period_s=config.period_s,
@@ -185,12 +190,8 @@ class RobotChannel:
 
     def condition(self) -> FaultReport | None:
         """The sensor or link condition of the robot (link, sensor_noise), or None."""
-        cfg = self.config
         return condition(
-            self.link,
-            self.bias.sigma_m,
-            link_flag=cfg.link_flag,
-            noise_flag_m=cfg.noise_flag_m,
+            self.link, self.bias.sigma_m, link_flag=self._link_flag, noise_flag_m=self._noise_flag_m
         )
 
     def isolate(self) -> FaultReport:
@@ -285,10 +286,9 @@ class RobotChannel:
             stuck = drive
             if watch is Watch.ESTIMATING:
                 return Observation(step.arrival, quiet, contact, stuck_drive=stuck)
-        cfg = self.config
-        moved = abs(step.v_cmd) >= cfg.v_min_mps
+        moved = abs(step.v_cmd) >= self._v_min_mps
         w = 0.0 if drive is None else drive[1]
-        turned = abs(w) >= cfg.w_min_radps
+        turned = abs(w) >= self._w_min_radps
         if not moved:
             self.est.gap()
         if not turned:
@@ -298,18 +298,18 @@ class RobotChannel:
             self.heading.gap()
             return Observation(step.arrival, quiet, contact, stuck_drive=stuck)
         start = state.tick - 1
-        half_track = 0.5 * cfg.limits.track_m
+        half_track = self._half_track_m
         arc = w * step.dt_s * half_track  # the rotation commanded, as wheel arc (m)
         if moved:
             self.residual = res.normalised
-            push(self.sample_ticks, start, cfg.window_ticks)
+            push(self.sample_ticks, start, self._window)
             self.est.add(res.chord_m, res.along_m, res.lateral_m)
         jolt = self.heading.add(res.theta_rad * half_track)
         if turned and jolt:
             self.rot.gap()
             turned = False
         if turned:
-            push(self.rot_ticks, start, cfg.window_ticks)
+            push(self.rot_ticks, start, self._window)
             floor = math.sqrt(res.lateral_m * res.lateral_m + self.heading.power_m2)
             self.rot.add(arc, res.theta_rad * half_track, floor)
         self.iso.add(start, res.chord_m, -res.along_m, arc, -res.theta_rad * half_track)

@@ -88,6 +88,7 @@ class Controller:
         }
         self._order = formation.robots
         self._tracking = config.law is Law.TRACKING
+        self._stale_timeout_s = config.stale_timeout_s  # read per robot and tick
         self._healthy_s = {
             rid: healthy_settling_s(table, tier, config.x_nom, config.out_of_range)
             for rid, tier in tiers.items()
@@ -271,7 +272,7 @@ class Controller:
             robot = self._robots[rid]
             last = robot.ch.track.last_fresh_t
             quiet = now - (self._t0 if last is None else last)
-            if plant_alive and quiet <= self.config.stale_timeout_s:
+            if plant_alive and quiet <= self._stale_timeout_s:
                 continue
             self._policy.lose(robot, plant_alive, quiet, last is not None, self._clock_t(robot))
 

@@ -31,14 +31,20 @@ class Shaped:
 class CommandShaper:
     """The shaping rules, tuned by the core's config."""
 
-    __slots__ = ("config", "_gains", "_tracking", "_v_track_min_mps")
+    __slots__ = (
+        *("config", "_gains", "_tracking", "_v_track_min_mps", "_k1", "_k3", "_epsilon_m"),
+        *("_limits", "_leader_speed_max_mps"),
+    )
 
     def __init__(self, config: CoreConfig) -> None:
         self.config = config
-        # `tracks` runs several times per robot and tick: the config's answers as this
+        # The shaping runs several times per robot and tick: the settings it reads as this
         # compiled class's own attributes (a read of the Python config costs a lookup each).
         self._tracking = config.law is Law.TRACKING
         self._v_track_min_mps = config.v_track_min_mps
+        self._k1, self._k3, self._epsilon_m = config.k1, config.k3, config.epsilon_m
+        self._limits = config.limits
+        self._leader_speed_max_mps = config.leader_speed_max_mps
         self._gains = TrackingGains(
             config.k_x, config.k_y, config.k_theta, config.v_track_min_mps, config.track_capture_m
         )
@@ -58,13 +64,12 @@ class CommandShaper:
     ) -> LawOutput:
         """The control law in use toward `desired`, which moves with (v_ref, w_ref);
         `feedforward` scales the tracking law's translational feedforward (tracking_law)."""
-        cfg = self.config
         if self.tracks(v_ref_mps):
             return track(
-                pose, desired, v_ref_mps, w_ref_radps, gain, self._gains, cfg.k1, cfg.k3,
-                cfg.epsilon_m, feedforward,
+                pose, desired, v_ref_mps, w_ref_radps, gain, self._gains, self._k1, self._k3,
+                self._epsilon_m, feedforward,
             )  # fmt: skip
-        return control(pose, desired, cfg.k1, cfg.k3, gain, cfg.epsilon_m)
+        return control(pose, desired, self._k1, self._k3, gain, self._epsilon_m)
 
     def drive(
         self,
@@ -104,7 +109,7 @@ class CommandShaper:
         speed until 1/x metres from the goal, the acceleration limit cannot stop in that, and
         the robot overshoots and loops (measured on the pymunk plant: at γ = 0.2 the formation
         settled in 4.8 s at x = 3.75 but in 10.6 s at x = 5 and never at x = 6)."""
-        lim = self.config.limits
+        lim = self._limits
         wheel = lim.wheel_accel_max_radps2 * lim.wheel_radius_m * STOP_MARGIN  # m/s² per wheel
         v_cap = math.sqrt(2.0 * wheel * distance_m / kept(loss))
         if abs(v) > v_cap:
@@ -120,8 +125,8 @@ class CommandShaper:
         cap/(1 − γ̂), so the speed the robot delivers is the cap again: the cap is this
         project's addition and must not undo the paper's compensation of a faulty leader.
         `pace_mps` lowers the delivered cap to what the slowest robot can follow."""
-        cap = self.config.leader_speed_max_mps
+        cap = self._leader_speed_max_mps
         if pace_mps is not None:
             cap = min(cap, pace_mps)
         cap /= kept(loss)
-        return min(cap, self.config.limits.v_max_mps)
+        return min(cap, self._limits.v_max_mps)

@@ -55,6 +55,7 @@ class Steering:
         self._tracking = config.law is Law.TRACKING
         self._table = config.strategy is Strategy.TABLE
         self._inverse = config.strategy is Strategy.INVERSE
+        self._safety_on, self._limits = config.safety, config.limits
         self.safety = SafetySettings(
             clearance_m=config.safety_clearance_m,
             lookahead_m=config.safety_lookahead_m,
@@ -227,14 +228,14 @@ class Steering:
         keeps: list[float] = []
         for rid in ids:
             robot = self.robots[rid]
-            steered = self.config.safety and robot.mode is not STALE and robot.mode is not FAILED
+            steered = self._safety_on and robot.mode is not STALE and robot.mode is not FAILED
             keep = kept(robot.loss)
             state = robot.ch.track.state
             if not steered and state is not None:
                 delivered.append((state.v, state.w))
             else:
                 # What the robot can do at all: the barrier's answer then stays near feasible.
-                v, w = self.config.limits.saturate(*wanted[rid])
+                v, w = self._limits.saturate(*wanted[rid])
                 delivered.append((v * keep, w))
             movable.append(steered)
             keeps.append(keep)
