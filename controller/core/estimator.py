@@ -49,7 +49,8 @@ class LossEstimator:
     Feed it excited samples with `add`, call `gap` whenever a tick is skipped (not excited, lost
     state, unknown command), `restart` at a declared onset, `reset` for a new plant session.
     Cost per sample: O(1) for the estimate (running sums, rebuilt every `window` samples so
-    rounding cannot accumulate), O(span) for the evidence.
+    rounding cannot accumulate, and kept as the samples arrive: done at once, a rebuild made
+    the core's slowest ticks), O(span) for the evidence.
     """
 
     __slots__ = (
@@ -64,6 +65,7 @@ class LossEstimator:
         "_warmup",
         "_samples",
         "_segments",
+        "_fresh",
         "_sqq",
         "_sqp",
         "_spp",
@@ -115,6 +117,7 @@ class LossEstimator:
         # (|chord|, missing motion, segment, sample index), oldest first
         self._samples: deque[tuple[float, float, int, int]] = deque()
         self._segments: dict[int, Segment] = {}
+        self._fresh: dict[int, Segment] = {}  # over the samples since the last rebuild
         self._zero_totals()
         self._since_rebuild = 0
         # running sums of the current segment before each of its last `window` samples
@@ -235,6 +238,10 @@ class LossEstimator:
             self._nseg += 1
         self._update(self._segments[self._seg], d, y, push=True)
         self._samples.append((d, y, self._seg, idx))
+        fresh = self._fresh.get(self._seg)
+        if fresh is None:
+            fresh = self._fresh[self._seg] = Segment()
+        fresh.push(d, y)
         self.since_restart += 1
         while len(self._samples) > self._window:
             self._drop_oldest()
@@ -252,8 +259,7 @@ class LossEstimator:
         self._estimate()
 
     def _zero_totals(self) -> None:
-        # Σ over the segments of their centred qq, qp, pp; points; segments. Attributes, not a
-        # list: the compiled core keeps them unboxed.
+        # Σ over the segments of their centred qq, qp, pp; points; segments (unboxed, compiled)
         self._sqq = self._sqp = self._spp = 0.0
         self._points = self._nseg = 0
 
@@ -284,22 +290,25 @@ class LossEstimator:
         self.since_restart = min(self.since_restart, len(self._samples))
 
     def _rebuild(self) -> None:
-        """Recompute the running sums from the samples, each segment starting at (0, 0)."""
+        """The running sums from the samples, each segment from (0, 0): `_fresh` has them (same
+        pushes, same order) unless a restart dropped some of the samples since the last one."""
+        fresh, self._fresh = self._fresh, {}
+        if len(self._samples) != self._since_rebuild:
+            fresh = {}
+            for d, y, s, _ in self._samples:
+                seg = fresh.get(s)
+                if seg is None:
+                    seg = fresh[s] = Segment()
+                seg.push(d, y)
         self._since_rebuild = 0
-        self._segments = {}
+        self._segments = fresh
         self._zero_totals()
-        for d, y, s, _ in self._samples:
-            seg = self._segments.get(s)
-            if seg is None:
-                seg = self._segments[s] = Segment()
-                self._points += 1
-                self._nseg += 1
-            seg.push(d, y)
-            self._points += 1
-        for seg in self._segments.values():
+        for seg in fresh.values():
             self._sqq += seg.cqq
             self._sqp += seg.cqp
             self._spp += seg.cpp
+            self._points += seg.n
+            self._nseg += 1
 
     def _push_prefix(self, cy: float, ca: float, idx: int) -> None:
         self._prefix.append((cy, ca, idx))
