@@ -61,8 +61,12 @@ def nearest_neighbours(poses: Mapping[str, Pose2], within_m: float) -> dict[str,
     if pairs is None:
         pairs = near_pairs(xs, ys, within_m)
     found: dict[str, tuple[str, float]] = {}
+    reach2 = within_m * within_m * (1.0 + 1e-9)  # as on arrays: hypot only for the near ones
     for i, j in pairs:
-        d = hypot(xs[j] - xs[i], ys[j] - ys[i])
+        dx, dy = xs[j] - xs[i], ys[j] - ys[i]
+        if dx * dx + dy * dy > reach2:
+            continue
+        d = hypot(dx, dy)
         if d < within_m:
             _offer(found, ids[i], ids[j], d)
             _offer(found, ids[j], ids[i], d)
