@@ -87,8 +87,8 @@ class Controller:
             for rid in formation.robots
         }
         self._order = formation.robots
-        self._tracking = config.law is Law.TRACKING
-        self._stale_timeout_s = config.stale_timeout_s  # read per robot and tick
+        # Read every tick: the compiled class's own attributes, not lookups on the Python config.
+        self._tracking, self._stale_timeout_s = config.law is Law.TRACKING, config.stale_timeout_s
         self._healthy_s = {
             rid: healthy_settling_s(table, tier, config.x_nom, config.out_of_range)
             for rid, tier in tiers.items()
@@ -99,8 +99,7 @@ class Controller:
             initial_goal=config.initial_goal,
         )
         self._plant_session: int | None = None
-        self._tick = 0
-        self._t = 0.0
+        self._tick, self._t = 0, 0.0
         self._t0: float | None = None  # controller time of the first tick
         self._policy = ModePolicy(
             config=config, table=table, formation=formation, session=session, clock=self._clock_t
