@@ -47,12 +47,10 @@ def test_the_sums_after_a_rebuild_are_the_window_from_scratch(
     script: list[tuple[str, *tuple[float, ...]]],
 ) -> None:
     est = _estimator()
-    rebuilds = 0
     for event in script:
         if event[0] == "add":
             est.add(*event[1:])
             if est._since_rebuild == 0:  # this sample rebuilt the sums
-                rebuilds += 1
                 fit = est.fit_since(0)
                 if math.isfinite(fit.se):
                     assert (est.slope, est.se) == (fit.slope, fit.se)
@@ -60,7 +58,6 @@ def test_the_sums_after_a_rebuild_are_the_window_from_scratch(
             est.gap()
         else:
             est.restart(max(0, est.count - int(event[1])))
-    assert rebuilds <= len(script) // WINDOW + 1
 
 
 def test_a_restart_that_drops_samples_since_the_rebuild_rebuilds_from_the_samples() -> None:

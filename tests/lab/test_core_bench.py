@@ -51,8 +51,9 @@ def test_the_steps_run_under_the_services_collector_policy(
     ticks = WARMUP_TICKS + 5
     samples = step_samples(tree(5), ticks)
     assert seen == [False] * ticks  # automatic collection was off around every step
-    # The slack handed over is what a 100 Hz tick leaves after the step just timed.
-    assert all(0 < s < round(DT * 1e9) for s in slacks)
+    # The slack handed over is what a 100 Hz tick leaves after the step just timed (negative
+    # for a step preempted past the period, on a loaded machine: then nothing is collected).
+    assert all(s < round(DT * 1e9) for s in slacks)
     gone = [DT * 1e9 - s for s in slacks[WARMUP_TICKS:]]
     assert all(abs(ns - us * 1e3) <= 1.0 for ns, us in zip(gone, samples, strict=True))
     assert gc.isenabled()
