@@ -51,6 +51,8 @@ _GRID_MIN_POINTS: Final = 12
 # 11.7 ms a tick).
 ARRAY_MIN_POINTS: Final = 64
 _AROUND = tuple((dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1))
+# A point's column of cells and the two beside it, as offsets of the column's index.
+_COLUMNS: Final = np.array([[-1], [0], [1]], dtype=np.int64)
 
 
 def _every_pair(n: int) -> tuple[tuple[int, int], ...]:
@@ -111,31 +113,21 @@ def near_pair_arrays(
     order = np.argsort(ids, kind="stable")
     sorted_ids = ids[order]
     n = len(xs)
-    points = np.arange(n)
-    found_i: list[IndexArray] = []
-    found_j: list[IndexArray] = []
     # The three cells (kx + dx, ky - 1 .. ky + 1) of each column are consecutive ids: one
-    # range of the sorted points each.
-    for dx in (-1, 0, 1):
-        base = ids + dx * width
-        lo = np.searchsorted(sorted_ids, base - 1, side="left")
-        counts = np.searchsorted(sorted_ids, base + 1, side="right") - lo
-        total = int(counts.sum())
-        if total == 0:
-            continue
-        firsts = np.cumsum(counts) - counts  # where each point's run starts among `total`
-        run = np.arange(total) - np.repeat(firsts, counts)
-        i = np.repeat(points, counts)
-        j = order[np.repeat(lo, counts) + run]
-        later = j > i
-        found_i.append(i[later])
-        found_j.append(j[later])
-    if not found_i:
-        empty = np.zeros(0, dtype=np.intp)
-        return empty, empty
-    i_all, j_all = np.concatenate(found_i), np.concatenate(found_j)
-    sort = np.lexsort((j_all, i_all))
-    return i_all[sort].astype(np.intp), j_all[sort].astype(np.intp)
+    # range of the sorted points each, for every point and column at once (column-major).
+    base = (ids[np.newaxis, :] + _COLUMNS * width).ravel()
+    lo = np.searchsorted(sorted_ids, base - 1, side="left")
+    counts = np.searchsorted(sorted_ids, base + 1, side="right") - lo
+    firsts = np.cumsum(counts) - counts  # where each range starts among all candidates
+    run = np.arange(int(counts.sum())) - np.repeat(firsts, counts)
+    i = np.repeat(np.tile(np.arange(n), 3), counts)
+    j = order[np.repeat(lo, counts) + run]
+    later = j > i
+    # Each pair comes once (its two cells are in one column), so one sort of i * n + j puts
+    # them in the double loop's order.
+    key = i[later] * n + j[later]
+    key.sort()
+    return (key // n).astype(np.intp), (key % n).astype(np.intp)
 
 
 def near_pairs(

@@ -4,6 +4,7 @@ have converged, and what they stop at is the program's answer (controller.core.s
 from __future__ import annotations
 
 import dataclasses
+import gc
 import math
 
 import numpy as np
@@ -74,21 +75,24 @@ def test_crowded_sweeps_stop_once_converged_at_the_programs_answer(
     5000 sweeps on rounding. Where they stop, every constraint holds."""
     poses, commands, movable = crowd(seed)
     stops: list[object] = []
-    source = from_source("safety")  # its _sweep can be replaced, compiled core or not
-    sweep = source._sweep
+    # Sources, whose globals can be replaced, compiled core or not: the solver's _sweep, and
+    # the layer's `solve`, made the source solver's.
+    solver, source = from_source("hildreth"), from_source("safety")
+    sweep = solver._sweep
 
     def counted(*args: object) -> object:
         stop = sweep(*args)
         stops.append(stop)
         return stop
 
-    monkeypatch.setattr(source, "_sweep", counted)
+    monkeypatch.setattr(solver, "_sweep", counted)
+    monkeypatch.setattr(source, "solve", solver.solve)
     many = dataclasses.replace(SAFE, iterations=5000)
     got = source.safe_commands(poses, commands, movable, many)
     assert _answer(got) == _answer(safe_commands(poses, commands, movable, many))
     assert got.active > 0  # the constraints bind: there is a program to solve
     # The first sweep over all rows is one sweep: it "runs out" whenever a row binds.
-    assert len(stops) >= 2 and source._Stop.BUSY not in stops[1:], stops
+    assert len(stops) >= 2 and solver.Stop.BUSY not in stops[1:], stops
     assert max(_violations(poses, got.commands, movable)) <= 1e-9
     more = safe_commands(poses, commands, movable, dataclasses.replace(SAFE, iterations=20000))
     assert more.commands == got.commands  # converged: more sweeps change nothing
@@ -146,3 +150,22 @@ def test_large_fleets_find_the_same_rows_on_arrays(
     in_loop = source.safe_commands(poses, commands, movable, SAFE, warm)
     assert _answer(on_arrays) == _answer(in_loop)
     assert math.isfinite(on_arrays.min_separation_m)
+
+
+def test_the_layer_leaves_nothing_for_the_collector() -> None:
+    """The solver's records link robots to robots (the groups' forest) and rows to robots,
+    never in a cycle: everything one answer made is freed as it goes out of use, so that the
+    loop's collector policy (no collection inside a step) has nothing to pile up. A crowd of
+    80 robots on arrays, with a warm start, its groups swept apart."""
+    poses, commands, movable = crowd(3, n=80)
+    warm = safe_commands(poses, commands, movable, SAFE).multipliers
+    assert warm  # constraints bind: the groups, starts and sweeps all run
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        gc.collect()
+        safe_commands(poses, commands, movable, SAFE, warm)
+        assert gc.collect() == 0
+    finally:
+        if was:
+            gc.enable()
