@@ -27,7 +27,7 @@ from controller.core.placement import Placement
 from controller.core.policy import ModePolicy
 from controller.core.probe import Probe, ProbePhase
 from controller.core.promise import healthy_settling_s, promises
-from controller.core.robot import RESOLVED, Robot
+from controller.core.robot import Robot, resolved
 from controller.core.screen import Exclusion, nearest_neighbours
 from controller.core.settling import SettleTracker
 from controller.core.statics import FAILED, STALE, isfinite
@@ -87,6 +87,7 @@ class Controller:
             for rid in formation.robots
         }
         self._order = formation.robots
+        self._in_order = tuple(self._robots[rid] for rid in self._order)  # no lookups per tick
         # Read every tick: the compiled class's own attributes, not lookups on the Python config.
         self._tracking, self._stale_timeout_s = config.law is Law.TRACKING, config.stale_timeout_s
         self._healthy_s = {
@@ -167,9 +168,9 @@ class Controller:
             # against the plant's) are two residual samples; keeping only the newest would
             # break the drive model's chain at every such tick (docs/CONTROLLER.md).
             near = self._neighbours({rid: states[-1] for rid, states in arrived.items()})
-            for rid in self._order:
-                for state in arrived.get(rid, ()):
-                    self._ingest(self._robots[rid], state, now, near.get(rid))
+            for robot in self._in_order:
+                for state in arrived.get(robot.id, ()):
+                    self._ingest(robot, state, now, near.get(robot.id))
         self._check_stale(inputs.plant_alive, now)
         failed = (r for r in self._order if self._robots[r].mode is FAILED)
         self._disturb(self._place.set_failed(failed))
@@ -180,13 +181,13 @@ class Controller:
         pace = self._steer.pace()
         self._steer.announce_pace(pace)
         self._promise()
-        wanted = {rid: self._steer.shape(self._robots[rid], pace) for rid in self._order}
+        wanted = {r.id: self._steer.shape(r, pace) for r in self._in_order}
         safe, min_sep = self._steer.keep_apart(wanted)
-        commands = tuple(self._send(self._robots[rid], *safe[rid], answers) for rid in self._order)
+        commands = tuple(self._send(r, safe[r.id], answers) for r in self._in_order)
         return TickOutput(
             tick=inputs.tick,
             commands=commands,
-            robots=tuple(self._status(self._robots[rid]) for rid in self._order),
+            robots=tuple(self._status(r) for r in self._in_order),
             events=tuple(self._policy.events),
             replies=replies,
             min_separation_m=min_sep,
@@ -213,9 +214,9 @@ class Controller:
                 ok, reason = False, refusal
             else:
                 self._policy.target_s = req.target_settling_s
-                for rid in self._order:
-                    if self._robots[rid].mode in RESOLVED:
-                        self._policy.resolve(self._robots[rid], self._clock_t(), "y_target changed")
+                for robot in self._in_order:
+                    if resolved(robot.mode):
+                        self._policy.resolve(robot, self._clock_t(), "y_target changed")
         elif req.op is GoalOp.RESET:
             assert req.robot is not None  # GoalRequest validates it
             ok, reason = self._operator_reset(req.robot)
@@ -267,8 +268,7 @@ class Controller:
 
     def _check_stale(self, plant_alive: bool, now: float) -> None:
         assert self._t0 is not None
-        for rid in self._order:
-            robot = self._robots[rid]
+        for robot in self._in_order:
             last = robot.ch.track.last_fresh_t
             quiet = now - (self._t0 if last is None else last)
             if plant_alive and quiet <= self._stale_timeout_s:
@@ -276,8 +276,8 @@ class Controller:
             self._policy.lose(robot, plant_alive, quiet, last is not None, self._clock_t(robot))
 
     # --- commands --------------------------------------------------------------------------
-    def _send(self, robot: Robot, v: float, w: float, answers: int) -> Command:
-        track = robot.ch.track
+    def _send(self, robot: Robot, vw: tuple[float, float], answers: int) -> Command:
+        (v, w), track = vw, robot.ch.track
         if robot.inverted and robot.fault is not None:
             v, w = invert(v, w, robot.fault, self.config.limits.track_m)
         v, w = track.limited(v, w)
@@ -286,7 +286,7 @@ class Controller:
 
     def _command_tick(self) -> int:
         newest = -1
-        for robot in self._robots.values():
+        for robot in self._in_order:
             state = robot.ch.track.state
             if state is not None and state.session == self._plant_session:
                 newest = max(newest, state.tick)
@@ -315,7 +315,7 @@ class Controller:
         own = {
             rid: robot.resolution.predicted_settling_s
             for rid, robot in self._robots.items()
-            if robot.resolution is not None and robot.mode in RESOLVED
+            if robot.resolution is not None and resolved(robot.mode)
         }
         place = self._place
         out = promises(place.order, lambda rid: _anchor(place, rid), own, self._healthy_s)

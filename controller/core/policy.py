@@ -23,7 +23,7 @@ from controller.core.formation import Formation
 from controller.core.gains import resolve_gain
 from controller.core.modes import Entry, Evidence, Transition, decide
 from controller.core.recurrence import Recurrence
-from controller.core.robot import RESOLVED, Robot
+from controller.core.robot import Robot, resolved
 from controller.core.sensor import is_bias
 from controller.core.statics import DETECTED, FAILED, NOMINAL
 from controller.core.student import critical
@@ -167,7 +167,7 @@ class ModePolicy:
             return  # a sensor fault: no gain change, no clear but by the bias going
         was = robot.inverted
         self._isolate(robot)
-        if robot.mode in RESOLVED and robot.inverted != was:
+        if resolved(robot.mode) and robot.inverted != was:
             self.resolve(robot, t, "the fault's class changed its accommodation")
         converged = ch.count_runs(getattr(robot.fault, "fault_class", None) in _ROTATING)
         # a fault that keeps coming back needs a longer clean run each time (recurrence)

@@ -6,7 +6,6 @@ came back). Shared by the mode policy, the steering and the controller; it decid
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Final
 
 from controller.core.accommodate import INVERTED
 from controller.core.channel import RobotChannel
@@ -15,9 +14,15 @@ from controller.core.modes import ModeMachine
 from controller.core.probe import Probe
 from controller.core.recurrence import Recurrence
 from controller.core.settling import SettleTracker
+from controller.core.statics import COMPENSATED, SATURATED
 from protocol.messages import FaultReport, Mode
 
-RESOLVED: Final = (Mode.COMPENSATED, Mode.SATURATED)
+
+def resolved(mode: Mode) -> bool:
+    """`mode` is one whose gain was resolved (COMPENSATED, SATURATED). Tested by identity: `in`
+    a tuple of them calls the enum's comparison for each member it is not (~60 instructions,
+    compiled), and the core asks dozens of times a tick."""
+    return mode is COMPENSATED or mode is SATURATED
 
 
 @dataclass(slots=True)
@@ -57,14 +62,14 @@ class Robot:
         """The loss of effectiveness being compensated (γ̂ when COMPENSATED or SATURATED);
         0 when the command is inverted through the fault instead (controller.core.accommodate)."""
         # `inverted` spelled out: asked several times per robot per tick, the mode is read once
-        if self.machine.mode not in RESOLVED or self._inverts():
+        if not resolved(self.machine.mode) or self._inverts():
             return 0.0
         return self.ch.est.gamma
 
     @property
     def inverted(self) -> bool:
         """Compensated by inverting the command through its fault (rotation loss, wheel)."""
-        return self.machine.mode in RESOLVED and self._inverts()
+        return resolved(self.machine.mode) and self._inverts()
 
     def _inverts(self) -> bool:
         fault = self.fault

@@ -22,7 +22,7 @@ from controller.core.placement import Placement
 from controller.core.policy import ModePolicy
 from controller.core.probe import ProbePhase
 from controller.core.pursuit import pursue, pursued_point
-from controller.core.robot import RESOLVED, Robot
+from controller.core.robot import Robot, resolved
 from controller.core.safety import SafetySettings, safe_commands
 from controller.core.shaper import CommandShaper
 from controller.core.statics import FAILED, STALE, hypot, isfinite
@@ -77,7 +77,7 @@ class Steering:
         holder_v = 0.0 if top is None else top.v
         demands = []
         for r in self.robots.values():
-            if r.mode not in RESOLVED or r.id == holder:
+            if not resolved(r.mode) or r.id == holder:
                 continue
             v_ref, w_ref, path = self._reference_motion(r.id)
             # The paper's point law does not follow a moving place (its followers catch up
@@ -203,7 +203,7 @@ class Steering:
         return v / keep, w
 
     def _announce_settled(self, robot: Robot) -> None:
-        if robot.announced or robot.mode not in RESOLVED:
+        if robot.announced or not resolved(robot.mode):
             return
         robot.announced = True
         now = self.clock()
@@ -235,7 +235,8 @@ class Steering:
                 delivered.append((state.v, state.w))
             else:
                 # What the robot can do at all: the barrier's answer then stays near feasible.
-                v, w = self._limits.saturate(*wanted[rid])
+                v, w = wanted[rid]
+                v, w = self._limits.saturate(v, w)
                 delivered.append((v * keep, w))
             movable.append(steered)
             keeps.append(keep)

@@ -248,8 +248,10 @@ class RobotTrack:
         if self.drive is None:
             v, w = self._resync(cmd, self.history.get(prev.cmd_seq), prev, state, assumed_loss)
         else:
-            v, w = self.limits.deliver(*cmd, *self.drive, self.period_s)
-            if self.syncing and (v, w) == self.limits.deliver(*cmd, *cmd, self.period_s):
+            # Arguments spelled out: a starred call goes through Python's, not a C call.
+            (cv, cw), (dv, dw) = cmd, self.drive
+            v, w = self.limits.deliver(cv, cw, dv, dw, self.period_s)
+            if self.syncing and (v, w) == self.limits.deliver(cv, cw, cv, cw, self.period_s):
                 self.syncing = False  # the drive has reached the command: the model is exact
         self.drive = (v, w)
         if self.syncing:
