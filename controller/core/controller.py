@@ -48,9 +48,10 @@ from protocol.messages import (
     Waypoint,
 )
 
-# Per robot per tick: the same validated messages at half the cost of __init__ (protocol.build).
+# Per robot per tick: the same validated messages at half the cost of __init__ (protocol.build);
+# the TickOutput too (1.6 µs through the frozen __init__, 0.3 µs so).
 _command, _twist = constructor(Command), constructor(Twist)
-_robot_status = constructor(RobotStatus)
+_robot_status, _tick_output = constructor(RobotStatus), constructor(TickOutput)
 
 
 class Controller:
@@ -184,7 +185,7 @@ class Controller:
         wanted = {r.id: self._steer.shape(r, pace) for r in self._in_order}
         safe, min_sep = self._steer.keep_apart(wanted)
         commands = tuple(self._send(r, safe[r.id], answers) for r in self._in_order)
-        return TickOutput(
+        return _tick_output(
             tick=inputs.tick,
             commands=commands,
             robots=tuple(self._status(r) for r in self._in_order),
@@ -317,10 +318,9 @@ class Controller:
             for rid, robot in self._robots.items()
             if robot.resolution is not None and resolved(robot.mode)
         }
-        place = self._place
-        out = promises(place.order, lambda rid: _anchor(place, rid), own, self._healthy_s)
-        for rid, robot in self._robots.items():
-            robot.promised_s = out.get(rid)
+        out = promises(self._place.order, self._anchor, own, self._healthy_s)
+        for robot in self._in_order:
+            robot.promised_s = out.get(robot.id)
 
     # --- helpers -----------------------------------------------------------------------------
     def _pose_of(self, rid: str) -> Pose2 | None:
@@ -344,7 +344,6 @@ class Controller:
             return clamp_t(self._t - (self._t0 or 0.0))
         return clamp_t(self._plant_t + max(0.0, self._t - self._plant_t_at))
 
-
-def _anchor(place: Placement, rid: str) -> str | None:
-    ref = place.ref(rid)
-    return None if ref is None else ref.ref
+    def _anchor(self, rid: str) -> str | None:
+        ref = self._place.ref(rid)
+        return None if ref is None else ref.ref
