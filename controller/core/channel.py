@@ -6,7 +6,8 @@ counters the mode guards read.
 state relates to what was held, whether a contact began, whether the robot came back after
 STALE, whether the stuck test held, and whether an admitted sample reached the estimator. It
 decides nothing about modes: the caller says how closely to watch (`Watch`) and reads the
-observation. This module knows nothing of gains, formations or messages beyond `RobotState`.
+observation. This module knows nothing of gains, formations or messages beyond a RobotState's
+numbers (`tracking.Held`).
 """
 
 from __future__ import annotations
@@ -27,9 +28,10 @@ from controller.core.tracking import (
     RESUME_HOLD_TIMEOUTS,
     STEADY_GAP_FRACTION,
     Arrival,
+    Held,
     RobotTrack,
 )
-from protocol.messages import CMD_TIMEOUT_BIT, FaultClass, FaultReport, RobotState
+from protocol.messages import CMD_TIMEOUT_BIT, FaultClass, FaultReport
 
 
 class Watch(enum.Enum):
@@ -210,15 +212,16 @@ class RobotChannel:
 
     def observe(
         self,
-        message: RobotState,
+        message: Held,
         now: float,
         start_t: float,
         near: tuple[str, float] | None,
         assumed_loss: float,
         watch: Watch,
     ) -> Observation:
-        """Take the robot's newest state (see the module docs). `start_t` is the controller
-        time of the first tick, `near` the nearest robot within contact distance."""
+        """Take the robot's newest state, its numbers `held` from the message (see the module
+        docs). `start_t` is the controller time of the first tick, `near` the nearest robot
+        within contact distance."""
         last = self.track.last_fresh_t
         before = self.track.state
         step = self.track.ingest(message, now, assumed_loss)

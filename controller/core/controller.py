@@ -33,6 +33,7 @@ from controller.core.settling import SettleTracker
 from controller.core.statics import FAILED, STALE, isfinite
 from controller.core.steering import Steering, clamp_t
 from controller.core.table import CoefficientTable
+from controller.core.tracking import Held, held
 from protocol.build import constructor
 from protocol.errors import ConfigError
 from protocol.messages import (
@@ -41,7 +42,6 @@ from protocol.messages import (
     GoalReply,
     GoalRequest,
     Mode,
-    RobotState,
     RobotStatus,
     Strategy,
     Twist,
@@ -160,10 +160,10 @@ class Controller:
             self._t0 = now
         self._policy.begin_tick(self._tick)
         replies = tuple(self._apply(req) for req in inputs.requests)
-        arrived: dict[str, list[RobotState]] = {}
+        arrived: dict[str, list[Held]] = {}  # each message read once, into its numbers
         for s in inputs.states:
             if s.robot in self._robots:
-                arrived.setdefault(s.robot, []).append(s)
+                arrived.setdefault(s.robot, []).append(held(s))
         if inputs.plant_alive:
             # Every state, oldest first: two states of one robot in one tick (the loop's phase
             # against the plant's) are two residual samples; keeping only the newest would
@@ -236,20 +236,19 @@ class Controller:
         return True, ""
 
     # --- states, evidence and modes -----------------------------------------------------------
-    def _neighbours(self, latest: dict[str, RobotState]) -> dict[str, tuple[str, float]]:
+    def _neighbours(self, latest: dict[str, Held]) -> dict[str, tuple[str, float]]:
         """Each robot's nearest neighbour within contact distance, from this tick's poses."""
         poses: dict[str, Pose2] = {}
         for rid in self._order:
             state = latest.get(rid)
             if state is not None:
-                p = state.pose
-                poses[rid] = Pose2(float(p.x), float(p.y), float(p.theta))
+                poses[rid] = Pose2(state.x, state.y, state.theta)
             elif (pose := self._pose_of(rid)) is not None:
                 poses[rid] = pose
         return nearest_neighbours(poses, self.config.contact_distance_m)
 
     def _ingest(
-        self, robot: Robot, state: RobotState, now: float, near: tuple[str, float] | None
+        self, robot: Robot, state: Held, now: float, near: tuple[str, float] | None
     ) -> None:
         mode = robot.mode
         watch = Watch.ESTIMATING

@@ -28,8 +28,8 @@ from controller.core.sensor import is_bias
 from controller.core.statics import DETECTED, FAILED, NOMINAL
 from controller.core.student import critical
 from controller.core.table import CoefficientTable
-from controller.core.tracking import Arrival
-from protocol.messages import Event, FaultClass, FaultReport, Mode, RobotState, Strategy, Trigger
+from controller.core.tracking import Arrival, Held
+from protocol.messages import Event, FaultClass, FaultReport, Mode, Strategy, Trigger
 
 _ROTATING: Final = (None, FaultClass.LOE_ROTATION, FaultClass.UNKNOWN)  # clear on both channels
 
@@ -61,7 +61,7 @@ class ModePolicy:
         self.tick = tick
         self.events = []
 
-    def react(self, robot: Robot, obs: Observation, state: RobotState, t: float) -> None:
+    def react(self, robot: Robot, obs: Observation, state: Held, t: float) -> None:
         """What the robot's channel observed in its newest state, in the order it matters: a
         restart, a contact (a notice), a return from STALE, a frozen actuator, a sample."""
         mode = robot.mode

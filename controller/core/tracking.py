@@ -172,11 +172,11 @@ class RobotTrack:
         if self.state is not None:
             self.pose = self.measured(self.state)
 
-    def ingest(self, message: RobotState, now: float, assumed_loss: float = 0.0) -> Step | None:
-        """Take a state; None when it is old or repeated (nothing changes). `assumed_loss` is
-        the loss of effectiveness the caller holds the robot to have (0 unless compensated):
-        after a gap the drive model restarts from the measured speed divided by 1 − loss."""
-        state = held(message)
+    def ingest(self, state: Held, now: float, assumed_loss: float = 0.0) -> Step | None:
+        """Take a state (its numbers, `held` from the message); None when it is old or
+        repeated (nothing changes). `assumed_loss` is the loss of effectiveness the caller
+        holds the robot to have (0 unless compensated): after a gap the drive model restarts
+        from the measured speed divided by 1 − loss."""
         superseded = self.old_sessions.get(state.session)
         if superseded is not None and state.seq <= superseded:
             return None  # a late state of a superseded plant session
