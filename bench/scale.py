@@ -15,6 +15,15 @@ The steps above run back to back, with the core's code and data hot in the cache
 `ftc-controller run` at its default rate meets it, and `paced_vs_back_to_back` the ratio of the
 medians.
 
+How much of the 5-robot p99 is the step's own work, and how much the machine's: `own_work`
+replays the ticks of that run into fresh controllers `REPLAYS` times and keeps each tick's
+fastest (lab.core_bench.replayed_best; the core is deterministic, so each replay does the same
+work). An interrupt or another process on the core is in some replays of a tick, and rarely in
+all. It does so pinned to each CPU in turn (`by_cpu`): on these virtual machines one of the two
+CPUs has run the same steps 1.6-1.8 times slower than the other for minutes at a time, and
+which one it is changes, so an unpinned run's figures depend on where it lands. The goal is
+read on `sizes`, what a loop on this machine sees.
+
 A robot in a fault mode costs more than a nominal one: on every sample its isolation fits run
 on the window since the onset (controller.core.isolation). `faulty`: the 5-robot step, back to
 back, with two followers' drives delivering only 1 − γ of their commands (γ = 0.3) from the
@@ -27,13 +36,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 
 import numpy as np
 
 import controller
-from controller.core.api import TickOutput
+from controller.core.api import TickInput, TickOutput
 from controller.core.formation import Formation, FormationNode
-from lab.core_bench import step_samples
+from lab.core_bench import replayed_best, step_samples
 from protocol.messages import Mode
 
 SIZES = (5, 50, 500)
@@ -41,6 +51,7 @@ PAUSE_S = 0.01  # the idle time of a 100 Hz loop between ticks, near enough
 FAULTY = ("R2", "R4")  # two followers of tree(5)
 FAULTY_GAMMA = 0.3
 FAULT_MODES = frozenset({Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED})
+REPLAYS = 7  # `own_work`: each tick's fastest of this many replays
 
 
 def tree(n: int) -> Formation:
@@ -59,14 +70,35 @@ def tree(n: int) -> Formation:
     return Formation(tuple(nodes))
 
 
+def own_work(recorded: list[TickInput]) -> dict[str, dict[str, float]]:
+    """`replayed_best` of the recorded 5-robot ticks on each CPU this process may run on, pinned
+    to it in turn (where the system can pin; else on whichever it is given, as "any")."""
+    if not hasattr(os, "sched_setaffinity"):
+        return {"any": _percentiles(replayed_best(tree(SIZES[0]), recorded, REPLAYS))}
+    cpus = sorted(os.sched_getaffinity(0))
+    out = {}
+    try:
+        for cpu in cpus:
+            os.sched_setaffinity(0, {cpu})
+            out[str(cpu)] = _percentiles(replayed_best(tree(SIZES[0]), recorded, REPLAYS))
+    finally:
+        os.sched_setaffinity(0, cpus)
+    return out
+
+
+def _percentiles(us: list[float]) -> dict[str, float]:
+    return {"median_us": float(np.median(us)), "p99_us": float(np.percentile(us, 99))}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ticks", type=int, default=400)
     args = parser.parse_args()
     rows = {}
+    recorded: list[TickInput] = []
     for n in SIZES:
         ticks = args.ticks if n <= 50 else max(150, args.ticks // 4)
-        us = np.array(step_samples(tree(n), ticks))
+        us = np.array(step_samples(tree(n), ticks, inputs=recorded if n == SIZES[0] else None))
         rows[n] = {
             "ticks": len(us),
             "median_us": float(np.median(us)),
@@ -79,6 +111,7 @@ def main() -> None:
         "median_us": float(np.median(paced)),
         "p99_us": float(np.percentile(paced, 99)),
     }
+    own_row = {"replays": REPLAYS, "by_cpu": own_work(recorded)}
     outputs: list[TickOutput] = []
     faulty_us = step_samples(
         tree(SIZES[0]), args.ticks, losses=dict.fromkeys(FAULTY, FAULTY_GAMMA), outputs=outputs
@@ -104,6 +137,7 @@ def main() -> None:
                 "sizes": rows,
                 "paced_100hz": {"robots": SIZES[0], **paced_row},
                 "paced_vs_back_to_back": paced_row["median_us"] / rows[SIZES[0]]["median_us"],
+                "own_work": {"robots": SIZES[0], **own_row},
                 "faulty": faulty_row,
                 "faulty_vs_nominal": faulty_row["median_us"] / rows[SIZES[0]]["median_us"],
                 "growth_500_vs_5_per_robot": per_robot[-1] / per_robot[0],

@@ -114,6 +114,31 @@ def step_samples(
     return samples[WARMUP_TICKS:]
 
 
+def replayed_best(formation: Formation, inputs: list[TickInput], repeats: int) -> list[float]:
+    """The steps of a recorded loop (`step_samples`' `inputs`), replayed `repeats` times into
+    fresh controllers, each tick's fastest time in µs, after the warm-up ticks. The core is
+    deterministic, so every replay does the same work tick by tick: what the machine adds to
+    a step (an interrupt, another process on the core, the host's own load) is in some of
+    them and, for all but the rarest, not in the fastest. Their spread is the work's own;
+    a loop on this machine sees the single run's (`step_samples`). Under the same collector
+    policy as `step_samples`."""
+    best = [math.inf] * len(inputs)
+    gc_policy = GcPolicy()
+    gc_policy.freeze()
+    try:
+        for _ in range(repeats):
+            ctl = make_controller(formation)
+            for k, inp in enumerate(inputs):
+                t0 = time.perf_counter_ns()
+                ctl.step(inp)
+                took = (time.perf_counter_ns() - t0) / 1e3
+                best[k] = min(best[k], took)
+                gc_policy.collect_in_slack(round((DT * 1e6 - took) * 1e3))
+    finally:
+        gc_policy.restore()
+    return best[WARMUP_TICKS:]
+
+
 def step_time(ticks: int = 3000) -> None:
     s = sorted(step_samples(default_formation(), ticks))
     print(

@@ -57,3 +57,32 @@ def test_the_steps_run_under_the_services_collector_policy(
     gone = [DT * 1e9 - s for s in slacks[WARMUP_TICKS:]]
     assert all(abs(ns - us * 1e3) <= 1.0 for ns, us in zip(gone, samples, strict=True))
     assert gc.isenabled()
+
+
+def test_a_replay_keeps_each_ticks_fastest_under_the_same_policy(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """`replayed_best` times the recorded ticks again in fresh controllers: one time per tick
+    after the warm-up, each the fastest of its replays, with the collector off around every
+    step and back on afterwards."""
+    inputs: list[TickInput] = []
+    ticks = WARMUP_TICKS + 20
+    step_samples(tree(5), ticks, inputs=inputs)
+    seen: list[bool] = []
+    times: list[int] = []
+
+    class Recording(core_bench.GcPolicy):
+        def collect_in_slack(self, slack_ns: int) -> None:
+            seen.append(gc.isenabled())
+            times.append(round(DT * 1e9) - slack_ns)
+            super().collect_in_slack(slack_ns)
+
+    monkeypatch.setattr(core_bench, "GcPolicy", Recording)
+    best = core_bench.replayed_best(tree(5), inputs, repeats=3)
+    assert len(best) == ticks - WARMUP_TICKS and all(us > 0.0 for us in best)
+    assert seen == [False] * (3 * ticks)
+    # Each tick's figure is the smallest of its three replays' step times.
+    per_replay = [times[r * ticks : (r + 1) * ticks][WARMUP_TICKS:] for r in range(3)]
+    fastest = [min(ns) / 1e3 for ns in zip(*per_replay, strict=True)]
+    assert all(abs(b - f) <= 1e-3 for b, f in zip(best, fastest, strict=True))
+    assert gc.isenabled()
