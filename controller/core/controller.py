@@ -277,7 +277,8 @@ class Controller:
 
     # --- commands --------------------------------------------------------------------------
     def _send(self, robot: Robot, vw: tuple[float, float], answers: int) -> Command:
-        (v, w), track = vw, robot.ch.track
+        v, w = vw  # one tuple at a time: a nested unpacking is Python's, through iterators
+        track = robot.ch.track
         if robot.inverted and robot.fault is not None:
             v, w = invert(v, w, robot.fault, self.config.limits.track_m)
         v, w = track.limited(v, w)

@@ -85,11 +85,15 @@ def safe_commands(
     py: list[float] = []
     us: list[Velocity] = []
     turns: list[tuple[float, float]] = []  # cos θ, sin θ of each robot, for its way back
-    for p, (v, w), steered in zip(poses, commands, movable, strict=True):
+    if not len(poses) == len(commands) == len(movable):
+        raise ValueError("safe_commands needs one command and one movable flag per pose")
+    for k in range(len(poses)):  # by index: a zip, and the tuples it makes, are Python's
+        p = poses[k]
+        v, w = commands[k]
         c, s = math.cos(p.theta), math.sin(p.theta)
         px.append(p.x + look * c)
         py.append(p.y + look * s)
-        us.append(Velocity(c * v - look * s * w, s * v + look * c * w, steered))
+        us.append(Velocity(c * v - look * s * w, s * v + look * c * w, movable[k]))
         turns.append((c, s))
     reach = settings.clearance_m + 2.0 * look
     # constraints: (i, j, a = 2 (p_i − p_j), b = γ h): a·u_j − a·u_i ≤ b, i.e. a·(u_j − u_i) ≤ b
@@ -127,10 +131,13 @@ def safe_commands(
         return SafetyResult(tuple((float(v), float(w)) for v, w in commands), min_sep, {})
     solve(rows, us, settings.iterations, warm)
     out = []
-    for (v, w), u, (c, s) in zip(commands, us, turns, strict=True):
+    for k in range(len(us)):
+        u = us[k]
         if u.unchanged():
+            v, w = commands[k]
             out.append((float(v), float(w)))
         else:
+            c, s = turns[k]
             out.append((c * u.x + s * u.y, (-s * u.x + c * u.y) / look))
     multipliers = {(r.i, r.j): r.lam for r in rows if r.lam > 0.0}
     return SafetyResult(tuple(out), min_sep, multipliers)

@@ -249,11 +249,9 @@ class Steering:
         result = safe_commands(poses, delivered, movable, self.safety, warm)
         self._multipliers = {(ids[i], ids[j]): lam for (i, j), lam in result.multipliers.items()}
         safe = dict(wanted)
-        for rid, steered, keep, (v, w), before in zip(
-            ids, movable, keeps, result.commands, delivered, strict=True
-        ):
-            if steered and (v, w) != before:
-                safe[rid] = (v / keep, w)
+        for k, out in enumerate(result.commands):  # by index: a zip's tuples are Python's
+            if movable[k] and out != delivered[k]:
+                safe[ids[k]] = (out[0] / keeps[k], out[1])
         return safe, result.min_separation_m
 
     def _probe(self, robot: Robot) -> tuple[float, float]:

@@ -248,8 +248,10 @@ class RobotTrack:
         if self.drive is None:
             v, w = self._resync(cmd, self.history.get(prev.cmd_seq), prev, state, assumed_loss)
         else:
-            # Arguments spelled out: a starred call goes through Python's, not a C call.
-            (cv, cw), (dv, dw) = cmd, self.drive
+            # Arguments spelled out, one tuple unpacked at a time: a starred call, or a nested
+            # unpacking, goes through Python's protocols, not C.
+            cv, cw = cmd
+            dv, dw = self.drive
             v, w = self.limits.deliver(cv, cw, dv, dw, self.period_s)
             if self.syncing and (v, w) == self.limits.deliver(cv, cw, cv, cw, self.period_s):
                 self.syncing = False  # the drive has reached the command: the model is exact
