@@ -36,9 +36,9 @@ from ftccli.native import BUILD_DIR, Build, Choice
 MODULES = (
     "accommodate", "centred", "channel", "classify", "controller", "effect", "estimator",
     "hildreth", "isolation", "kinematics", "law", "laws", "modes", "onset", "pace", "pairs",
-    "placement", "policy", "probe", "promise", "pursuit", "reasons", "recurrence", "residual",
-    "robot", "route", "safety", "samples", "screen", "segment", "sensor", "settling", "shaper",
-    "statics", "steering", "stuck", "student", "tracking", "tracking_law",
+    "placement", "policy", "probe", "promise", "pursuit", "reasons", "recurrence", "reference",
+    "residual", "robot", "route", "safety", "samples", "screen", "segment", "sensor", "settling",
+    "shaper", "statics", "steering", "stuck", "student", "tracking", "tracking_law",
 )  # fmt: skip
 
 BUILD = Build(

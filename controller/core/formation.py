@@ -23,6 +23,7 @@ from collections.abc import Collection, Mapping
 from dataclasses import dataclass
 
 from controller.core.kinematics import Pose2, compose, inverse
+from controller.core.reference import Reference
 from protocol.errors import ConfigError
 from protocol.ids import name_problem
 
@@ -40,18 +41,6 @@ class FormationNode:
     @property
     def offset(self) -> Pose2:
         return Pose2(self.dx, self.dy, self.dtheta)
-
-
-@dataclass(frozen=True, slots=True)
-class Reference:
-    """Where a robot's desired pose comes from right now.
-
-    `ref` None: the robot holds the goal (drives to the leader's waypoint); otherwise its desired
-    pose is compose(pose of `ref`, `offset`).
-    """
-
-    ref: str | None
-    offset: Pose2
 
 
 @dataclass(frozen=True, slots=True)

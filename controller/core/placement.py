@@ -13,8 +13,9 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
 
-from controller.core.formation import Formation, Reference
+from controller.core.formation import Formation
 from controller.core.kinematics import Pose2, compose
+from controller.core.reference import Reference
 from controller.core.route import Route
 from controller.core.statics import hypot
 from protocol.messages import Waypoint
