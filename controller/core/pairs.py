@@ -34,6 +34,9 @@ from controller.core.statics import hypot, isfinite
 
 IndexArray = npt.NDArray[np.intp]
 FloatArray = npt.NDArray[np.float64]
+# Pairs as a tuple, which the compiled core iterates and unpacks in C (a Sequence's items go
+# through Python's iterator protocol, each pair's unpacking too).
+Pairs = tuple[tuple[int, int], ...]
 
 # Cells this much wider than the distance they must catch: a pair `within_m` apart is at most
 # one cell apart even when both cell indices round the wrong way.
@@ -55,7 +58,7 @@ _AROUND = tuple((dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1))
 _COLUMNS: Final = np.array([[-1], [0], [1]], dtype=np.int64)
 
 
-def _every_pair(n: int) -> tuple[tuple[int, int], ...]:
+def _every_pair(n: int) -> Pairs:
     return tuple((i, j) for i in range(n) for j in range(i + 1, n))
 
 
@@ -63,13 +66,11 @@ def _every_pair(n: int) -> tuple[tuple[int, int], ...]:
 _SMALL = tuple(_every_pair(n) for n in range(_GRID_MIN_POINTS + 1))
 
 
-def _all_pairs(n: int) -> Sequence[tuple[int, int]]:
+def _all_pairs(n: int) -> Pairs:
     return _SMALL[n] if n < len(_SMALL) else _every_pair(n)
 
 
-def _grid_pairs(
-    xs: Sequence[float], ys: Sequence[float], within_m: float
-) -> Sequence[tuple[int, int]] | None:
+def _grid_pairs(xs: Sequence[float], ys: Sequence[float], within_m: float) -> Pairs | None:
     """near_pairs' answer from the grid, or None where the grid is not trusted."""
     cell = within_m * (1.0 + _MARGIN)
     if not (isfinite(cell) and cell >= _MIN_CELL_M) or not all(
@@ -87,7 +88,7 @@ def _grid_pairs(
         later = [j for dx, dy in _AROUND for j in grid.get((kx + dx, ky + dy), ()) if j > i]
         later.sort()
         pairs.extend((i, j) for j in later)
-    return pairs
+    return tuple(pairs)
 
 
 def near_pair_arrays(
@@ -130,9 +131,7 @@ def near_pair_arrays(
     return (key // n).astype(np.intp), (key % n).astype(np.intp)
 
 
-def near_pairs(
-    xs: Sequence[float], ys: Sequence[float], within_m: float
-) -> Sequence[tuple[int, int]]:
+def near_pairs(xs: Sequence[float], ys: Sequence[float], within_m: float) -> Pairs:
     """Every pair (i, j), i < j, sorted, that may be closer than `within_m` (see the module
     docs): all pairs closer than that, and some farther ones."""
     pairs = None if len(xs) <= _GRID_MIN_POINTS else _grid_pairs(xs, ys, within_m)
@@ -143,7 +142,7 @@ def closest_distance_m(
     xs: Sequence[float],
     ys: Sequence[float],
     start_m: float,
-    near: Sequence[tuple[int, int]] | None = None,
+    near: Pairs | None = None,
     near_best_m: float | None = None,
     near_count: int | None = None,
 ) -> float:

@@ -21,12 +21,12 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 
 import numpy as np
 
 from controller.core.kinematics import Pose2
-from controller.core.pairs import ARRAY_MIN_POINTS, near_pair_arrays, near_pairs
+from controller.core.pairs import ARRAY_MIN_POINTS, Pairs, near_pair_arrays, near_pairs
 from controller.core.statics import hypot
 
 
@@ -48,7 +48,7 @@ def nearest_neighbours(poses: Mapping[str, Pose2], within_m: float) -> dict[str,
     ids = list(poses)
     xs = [p.x for p in poses.values()]
     ys = [p.y for p in poses.values()]
-    pairs: Iterable[tuple[int, int]] | None = None
+    pairs: Pairs | None = None
     if len(ids) >= ARRAY_MIN_POINTS:
         x, y = np.array(xs), np.array(ys)
         found_pairs = near_pair_arrays(x, y, within_m)
@@ -57,7 +57,7 @@ def nearest_neighbours(poses: Mapping[str, Pose2], within_m: float) -> dict[str,
             dx, dy = x[second] - x[first], y[second] - y[first]
             # A superset of the pairs hypot puts within reach (its rounding is ~1e-16).
             close = dx * dx + dy * dy <= within_m * within_m * (1.0 + 1e-9)
-            pairs = zip(first[close].tolist(), second[close].tolist(), strict=True)
+            pairs = tuple(zip(first[close].tolist(), second[close].tolist(), strict=True))
     if pairs is None:
         pairs = near_pairs(xs, ys, within_m)
     found: dict[str, tuple[str, float]] = {}
