@@ -53,6 +53,7 @@ class ModePolicy:
         self.session = session
         self._clock = clock
         self.target_s = config.target_settling_s
+        self._detect_ticks = config.detect_ticks  # read per sample: the compiled class's own
         self.tick = 0
         self.events: list[Event] = []
         self._event_seq = 0
@@ -126,7 +127,7 @@ class ModePolicy:
         cfg = self.config
         ch = robot.ch
         est = ch.rot if rotation else ch.est
-        if not est.evidence_held(cfg.detect_ticks):
+        if not est.evidence_held(self._detect_ticks):
             return False
         onset = est.locate_onset()
         fit = est.fit_since(onset)

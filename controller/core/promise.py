@@ -41,6 +41,8 @@ def promises(
 ) -> dict[str, float]:
     """Each compensated robot's promise (those with an `own_s`), from `order`: every robot
     after the robot it references (placement's reference order)."""
+    if not own_s:
+        return {}  # no robot compensated (every nominal tick): no chain to walk
     delay: dict[str, float] = {}
     out: dict[str, float] = {}
     for rid in order:
