@@ -212,19 +212,19 @@ class RobotChannel:
 
     def observe(
         self,
-        message: Held,
+        arrived: Held,
         now: float,
         start_t: float,
         near: tuple[str, float] | None,
         assumed_loss: float,
         watch: Watch,
     ) -> Observation:
-        """Take the robot's newest state, its numbers `held` from the message (see the module
-        docs). `start_t` is the controller time of the first tick, `near` the nearest robot
-        within contact distance."""
+        """Take the robot's newest state, `arrived` (its numbers, `held` from the message; see
+        the module docs). `start_t` is the controller time of the first tick, `near` the
+        nearest robot within contact distance."""
         last = self.track.last_fresh_t
         before = self.track.state
-        step = self.track.ingest(message, now, assumed_loss)
+        step = self.track.ingest(arrived, now, assumed_loss)
         if step is None:
             return Observation(None)
         state = self.track.state  # the message's numbers, as the track took them
