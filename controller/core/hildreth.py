@@ -14,7 +14,8 @@ Why records: the sweeps are the hottest loop of the core at large fleets (500 ro
 2 000 rows, a dozen sweeps a tick). On lists of Python floats every read unboxed a float and
 every write boxed a new one; a `Row` and a `Velocity` hold theirs as C doubles in the compiled
 core, and the sweep reads and writes them in place, with the same IEEE operations in the same
-order as the lists had them (the bits do not change; tests/controller/test_native.py).
+order as the lists had them: the closed loops' outputs kept their bits when the records came
+in, and tests/controller/test_native.py holds the compiled build to the source.
 
 This module knows nothing of poses, robots' geometry, modes or messages: rows and velocities.
 """
