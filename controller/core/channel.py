@@ -212,23 +212,21 @@ class RobotChannel:
 
     def observe(
         self,
-        arrived: Held,
+        state: Held,
         now: float,
         start_t: float,
         near: tuple[str, float] | None,
         assumed_loss: float,
         watch: Watch,
     ) -> Observation:
-        """Take the robot's newest state, `arrived` (its numbers, `held` from the message; see
-        the module docs). `start_t` is the controller time of the first tick, `near` the
-        nearest robot within contact distance."""
+        """Take the robot's newest state (its numbers, `held` from the message; see the module
+        docs). `start_t` is the controller time of the first tick, `near` the nearest robot
+        within contact distance."""
         last = self.track.last_fresh_t
         before = self.track.state
-        step = self.track.ingest(arrived, now, assumed_loss)
+        step = self.track.ingest(state, now, assumed_loss)  # which holds it as `track.state`
         if step is None:
             return Observation(None)
-        state = self.track.state  # the message's numbers, as the track took them
-        assert state is not None
         if step.arrival is Arrival.FRESH and before is not None:
             self.link.arrived(state.seq - before.seq - 1)
         quiet = now - (start_t if last is None else last)

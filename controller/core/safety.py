@@ -105,7 +105,7 @@ def safe_commands(
     cx, cy = [p.x for p in poses], [p.y for p in poses]
     within = settings.sensing_m + 2.0 * look
     on_arrays = (
-        _rows_on_arrays(cx, cy, px, py, us, settings, within, reach)
+        _rows_on_arrays(cx, cy, px, py, movable, us, settings, within, reach)
         if len(poses) >= ARRAY_MIN_POINTS
         else None
     )
@@ -148,6 +148,7 @@ def _rows_on_arrays(
     cy: list[float],
     px: list[float],
     py: list[float],
+    movable: Sequence[bool],
     us: Sequence[Velocity],
     settings: SafetySettings,
     within: float,
@@ -176,7 +177,7 @@ def _rows_on_arrays(
     dx = pxs[i] - pxs[j]
     dy = pys[i] - pys[j]
     dist2 = dx * dx + dy * dy
-    steerable = np.array([u.movable for u in us], dtype=bool)
+    steerable = np.array(movable, dtype=bool)
     keep = ~(dist2 > settings.sensing_m * settings.sensing_m) & (steerable[i] | steerable[j])
     dx, dy, dist2 = dx[keep], dy[keep], dist2[keep]
     h = dist2 - reach * reach
