@@ -185,15 +185,10 @@ class Controller:
         wanted = {r.id: self._steer.shape(r, pace) for r in self._in_order}
         safe, min_sep = self._steer.keep_apart(wanted)
         commands = tuple(self._send(r, safe[r.id], answers) for r in self._in_order)
-        return _tick_output(
-            tick=inputs.tick,
-            commands=commands,
-            robots=tuple(self._status(r) for r in self._in_order),
-            events=tuple(self._policy.events),
-            replies=replies,
-            min_separation_m=min_sep,
-            pace_mps=pace,
-        )
+        # By position, in the fields' order: a call by keyword costs a third more.
+        statuses = tuple(self._status(r) for r in self._in_order)
+        events = tuple(self._policy.events)
+        return _tick_output(inputs.tick, commands, statuses, events, replies, min_sep, pace)
 
     # --- requests ------------------------------------------------------------------------
     def _apply(self, req: GoalRequest) -> GoalReply:
@@ -296,19 +291,20 @@ class Controller:
     def _status(self, robot: Robot) -> RobotStatus:
         ref = self._place.ref(robot.id)
         track = robot.ch.track
-        return _robot_status(
-            robot=robot.id,
-            mode=robot.mode,
-            ref=None if ref is None else ref.ref,
-            gamma_est=robot.ch.est.gamma,
-            gain=robot.gain,
-            residual=robot.ch.residual,
-            error_m=robot.error_m,
-            settled=robot.settle.settled,
-            v=track.cmd_v,
-            w=track.cmd_w,
-            predicted_settling_s=robot.promised_s,
-            fault=robot.fault if robot.fault is not None else robot.ch.condition(),
+        return _robot_status(  # by position, in the fields' order (see `step`)
+            robot.id,
+            robot.mode,
+            None if ref is None else ref.ref,  # ref
+            robot.ch.est.gamma,  # gamma_est
+            robot.gain,
+            robot.ch.residual,
+            robot.error_m,
+            robot.settle.settled,
+            track.cmd_v,  # v
+            track.cmd_w,  # w
+            robot.promised_s,  # predicted_settling_s
+            None,  # link: the service's
+            robot.fault if robot.fault is not None else robot.ch.condition(),  # fault
         )
 
     def _promise(self) -> None:

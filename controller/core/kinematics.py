@@ -10,9 +10,10 @@ import math
 from dataclasses import dataclass, field
 from typing import Final
 
-from controller.core.statics import isfinite, remainder
+from controller.core.statics import remainder
 from protocol.errors import ConfigError
 
+PI: Final = math.pi
 TWO_PI: Final = 2.0 * math.pi
 # The core keeps its commands this fraction inside every limit, so that the robot's own limiter,
 # recomputing wheel speeds from (v, w) in its own floating point, never finds them over the limit.
@@ -37,6 +38,10 @@ class Pose2:
 
 def wrap(angle_rad: float) -> float:
     """The angle folded into [-pi, pi]."""
+    # An angle within [-pi, pi] is its own remainder (its quotient by 2 pi rounds to 0, and
+    # the tie at pi to the even 0): most angles are folded already, and skip the call.
+    if -PI <= angle_rad <= PI:
+        return angle_rad
     return remainder(angle_rad, TWO_PI)
 
 
@@ -107,7 +112,7 @@ class RobotLimits:
             "wheel_accel_max_radps2",
         ):
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and isfinite(value) and value > 0):
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ConfigError(f"limits.{name} must be a finite number > 0, got {value!r}")
 
     def __reduce__(self) -> tuple[type[RobotLimits], tuple[float, float, float, float]]:

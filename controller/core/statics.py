@@ -7,10 +7,12 @@ lookups (measured here, compiled, per read):
   read goes through `slot_tp_getattr_hook` and two type lookups (interpreted too: ~130 ns).
   The core compares modes a few dozen times a tick. Enums the core declares itself are
   compiled with it, and read fast as they are;
-- `math.hypot`, `math.remainder`, `math.atan2`, `math.isfinite`: mypyc has no primitive for
-  these (it has for `sqrt`, `sin`, `cos`), so each call first looks the function up in the
-  `math` module (~30 ns of a `hypot`'s ~110).
-The values are the same objects, so every comparison and result is the same.
+- `math.hypot`, `math.remainder`, `math.atan2`: mypyc has no primitive for these (it has for
+  `sqrt`, `sin`, `cos`), so each call first looks the function up in the `math` module (~30 ns
+  of a `hypot`'s ~110).
+The values are the same objects, so every comparison and result is the same. `isfinite` is the
+one written here: `x - x == 0.0` is true exactly for a finite float (inf - inf and nan are
+nan), and compiled it is a subtraction, where `math.isfinite` is a call through Python's.
 
 This module knows nothing but those names.
 """
@@ -32,4 +34,8 @@ STALE: Final = Mode.STALE
 hypot: Final = math.hypot
 remainder: Final = math.remainder
 atan2: Final = math.atan2
-isfinite: Final = math.isfinite
+
+
+def isfinite(x: float) -> bool:
+    """`math.isfinite(x)`, for a float (an int too large for one raises OverflowError, as there)."""
+    return x - x == 0.0

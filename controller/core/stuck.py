@@ -24,9 +24,6 @@ from __future__ import annotations
 
 from collections import deque
 
-_Range = tuple[float, float]
-_Run = tuple[_Range, _Range, _Range, _Range]  # measured v, w; predicted v, w: (min, max)
-
 
 class StuckTest:
     """Per robot. `add` one consecutive sample; `gap` when the stream breaks or is excluded."""
@@ -40,8 +37,15 @@ class StuckTest:
         "_min_w",
         "_samples",
         "_apart",
-        "_run",
         "_run_n",
+        "_v0",
+        "_v1",
+        "_w0",
+        "_w1",
+        "_p0",
+        "_p1",
+        "_q0",
+        "_q1",
         "suspect",
         "frozen",
     )
@@ -62,10 +66,13 @@ class StuckTest:
         # (measured v, measured w, predicted v, predicted w), oldest first
         self._samples: deque[tuple[float, float, float, float]] = deque(maxlen=window)
         self._apart = 0  # consecutive newest samples whose prediction is apart from the twist
-        # ranges (min, max) of measured v, w and predicted v, w over the run of consecutive
-        # samples whose measured twist has stayed within the tolerance: None before a sample
-        self._run: _Run | None = None
-        self._run_n = 0  # samples in the run
+        # The run of consecutive samples whose measured twist has stayed within the tolerance:
+        # its length (0: none yet) and the ranges over it of the measured v (_v0 to _v1) and
+        # w (_w0, _w1) and the predicted v (_p0, _p1) and w (_q0, _q1). Fields, not a tuple of
+        # pairs: compiled, they stay C doubles, where the pairs were five tuples a sample.
+        self._run_n = 0
+        self._v0 = self._v1 = self._w0 = self._w1 = 0.0
+        self._p0 = self._p1 = self._q0 = self._q1 = 0.0
         # the twist has stayed put for `confirm` samples while the prediction moved away from
         # it: a frozen drive is likely, and no loss should be named for it yet (a frozen turn
         # rate reads as a loss on rotation until the window is full: channel.isolate)
@@ -75,7 +82,7 @@ class StuckTest:
     def gap(self) -> None:
         self._samples.clear()
         self._apart = 0
-        self._run = None
+        self._run_n = 0
         self.suspect = False
 
     def reset(self) -> None:
@@ -95,13 +102,12 @@ class StuckTest:
             or abs(predicted_w - measured_w) >= self._min_w
         )
         self._apart = self._apart + 1 if apart else 0
-        run = self._run = self._extend_run(measured_v, measured_w, predicted_v, predicted_w)
+        self._extend_run(measured_v, measured_w, predicted_v, predicted_w)
         # The prediction must have moved while the twist stayed put over the whole run of
         # samples the twist has stayed put for (a command that drifts slowly away from a
         # frozen drive, 1 mm/s per tick, moves less than min_change in a window but more over
         # the run; a scaled drive follows the drift and breaks the run at once).
-        rv, rw = run[2], run[3]
-        moved = rv[1] - rv[0] >= self._min_v or rw[1] - rw[0] >= self._min_w
+        moved = self._p1 - self._p0 >= self._min_v or self._q1 - self._q0 >= self._min_w
         self.suspect = apart and moved and self._run_n >= self._confirm
         if len(samples) < self._window or self._apart < self._confirm or not moved:
             return False
@@ -115,15 +121,20 @@ class StuckTest:
     @property
     def steady_samples(self) -> int:
         """How many of the newest consecutive samples the measured twist has stayed put for."""
-        return 0 if self._run is None else self._run_n
+        return self._run_n
 
-    def _extend_run(self, mv: float, mw: float, pv: float, pw: float) -> _Run:
-        run = self._run
-        if run is not None:
-            (v0, v1), (w0, w1), (p0, p1), (q0, q1) = run
-            v0, v1, w0, w1 = min(v0, mv), max(v1, mv), min(w0, mw), max(w1, mw)
+    def _extend_run(self, mv: float, mw: float, pv: float, pw: float) -> None:
+        if self._run_n > 0:
+            v0, v1 = min(self._v0, mv), max(self._v1, mv)
+            w0, w1 = min(self._w0, mw), max(self._w1, mw)
             if v1 - v0 <= self._tol_v and w1 - w0 <= self._tol_w:
                 self._run_n += 1
-                return (v0, v1), (w0, w1), (min(p0, pv), max(p1, pv)), (min(q0, pw), max(q1, pw))
+                self._v0, self._v1, self._w0, self._w1 = v0, v1, w0, w1
+                self._p0, self._p1 = min(self._p0, pv), max(self._p1, pv)
+                self._q0, self._q1 = min(self._q0, pw), max(self._q1, pw)
+                return
         self._run_n = 1
-        return (mv, mv), (mw, mw), (pv, pv), (pw, pw)
+        self._v0 = self._v1 = mv
+        self._w0 = self._w1 = mw
+        self._p0 = self._p1 = pv
+        self._q0 = self._q1 = pw

@@ -36,6 +36,28 @@ def test_wrap() -> None:
     assert abs(wrap(1e5)) <= math.pi
 
 
+EDGES = (0.0, -0.0, math.pi, -math.pi, 5e-324, math.tau, -math.tau, 1e300, math.nan)
+
+
+@given(st.floats(allow_nan=True, allow_infinity=False) | st.sampled_from(EDGES))
+def test_wrap_is_the_remainder_bit_for_bit(angle: float) -> None:
+    # The fast path for angles already in [-pi, pi] must give what math.remainder gives: the
+    # same bits, the sign of a zero included, and nan for nan.
+    folded = math.remainder(angle, math.tau)
+    if math.isnan(folded):
+        assert math.isnan(wrap(angle))
+    else:
+        assert math.copysign(1.0, wrap(angle)) == math.copysign(1.0, folded)
+        assert wrap(angle) == folded
+
+
+def test_wrap_either_side_of_pi() -> None:
+    for edge in (math.nextafter(math.pi, 0.0), math.pi, math.nextafter(math.pi, 4.0)):
+        assert wrap(edge) == math.remainder(edge, math.tau)
+        assert wrap(-edge) == math.remainder(-edge, math.tau)
+    assert wrap(math.nextafter(math.pi, 4.0)) < 0.0  # past pi: folded to the other side
+
+
 def test_compose_and_inverse() -> None:
     a = Pose2(1.0, 2.0, math.pi / 2)
     b = Pose2(-1.0, 1.0, 0.3)
