@@ -30,7 +30,7 @@ from collections import deque
 from dataclasses import dataclass
 
 from controller.core.onset import hinge_onset
-from controller.core.segment import Segment
+from controller.core.segment import Point, Sample, Segment
 
 
 @dataclass(frozen=True, slots=True)
@@ -114,16 +114,15 @@ class LossEstimator:
         self._clear()
 
     def _clear(self) -> None:
-        # (|chord|, missing motion, segment, sample index), oldest first
-        self._samples: deque[tuple[float, float, int, int]] = deque()
+        self._samples: deque[Sample] = deque()  # oldest first
         self._segments: dict[int, Segment] = {}
         self._fresh: dict[int, Segment] = {}  # over the samples since the last rebuild
         self._zero_totals()
         self._since_rebuild = 0
         # running sums of the current segment before each of its last `window` samples
-        self._prefix: deque[tuple[float, float, int]] = deque(maxlen=self._window + 1)
-        # (P, index) of those points, increasing P: the least P of the last `span` points first
-        self._pmin: deque[tuple[float, int]] = deque()
+        self._prefix: deque[Point] = deque(maxlen=self._window + 1)
+        # Those of the points by increasing P: the least P of the last `span` points first
+        self._pmin: deque[Point] = deque()
         self._seg = 0
         self._open = False
         self._sign = 0.0
@@ -175,7 +174,7 @@ class LossEstimator:
     def locate_onset(self) -> int:
         """The sample index where the current segment's motion deficit bends upward most
         clearly (controller.core.onset), or the last evidence's onset when it cannot tell."""
-        found = hinge_onset(self._prefix, self._span)
+        found = hinge_onset([(p.cy, p.ca, p.idx) for p in self._prefix], self._span)
         return self.onset if found is None else found
 
     def fit_since(self, onset: int) -> Fit:
@@ -184,13 +183,13 @@ class LossEstimator:
         changing anything: the statistics a detection must stand on before it is declared."""
         segments: dict[int, Segment] = {}
         n = 0
-        for d, y, seg_id, idx in self._samples:
-            if idx < onset:
+        for sample in self._samples:
+            if sample.idx < onset:
                 continue
-            seg = segments.get(seg_id)
+            seg = segments.get(sample.seg)
             if seg is None:
-                seg = segments[seg_id] = Segment()
-            seg.push(d, y)
+                seg = segments[sample.seg] = Segment()
+            seg.push(sample.d, sample.y)
             n += 1
         sqq = sqp = spp = 0.0
         points = 0
@@ -206,7 +205,7 @@ class LossEstimator:
 
     def restart(self, onset: int) -> None:
         """Keep only samples from index `onset` on, so γ̂ describes the fault alone."""
-        while self._samples and self._samples[0][3] < onset:
+        while self._samples and self._samples[0].idx < onset:
             self._drop_oldest()
         self.since_restart = len(self._samples)
         self.candidate_run = 0
@@ -237,7 +236,7 @@ class LossEstimator:
             self._points += 1
             self._nseg += 1
         self._update(self._segments[self._seg], d, y, push=True)
-        self._samples.append((d, y, self._seg, idx))
+        self._samples.append(Sample(d, y, self._seg, idx))
         fresh = self._fresh.get(self._seg)
         if fresh is None:
             fresh = self._fresh[self._seg] = Segment()
@@ -278,14 +277,14 @@ class LossEstimator:
         self._spp += seg.cpp
 
     def _drop_oldest(self) -> None:
-        d, y, s, _ = self._samples.popleft()
-        seg = self._segments[s]
-        self._update(seg, d, y, push=False)
+        oldest = self._samples.popleft()
+        seg = self._segments[oldest.seg]
+        self._update(seg, oldest.d, oldest.y, push=False)
         if seg.samples == 0:  # only its last point is left: no information
-            del self._segments[s]
+            del self._segments[oldest.seg]
             self._points -= 1
             self._nseg -= 1
-            if s == self._seg:
+            if oldest.seg == self._seg:
                 self._open = False
         self.since_restart = min(self.since_restart, len(self._samples))
 
@@ -295,11 +294,11 @@ class LossEstimator:
         fresh, self._fresh = self._fresh, {}
         if len(self._samples) != self._since_rebuild:
             fresh = {}
-            for d, y, s, _ in self._samples:
-                seg = fresh.get(s)
+            for sample in self._samples:
+                seg = fresh.get(sample.seg)
                 if seg is None:
-                    seg = fresh[s] = Segment()
-                seg.push(d, y)
+                    seg = fresh[sample.seg] = Segment()
+                seg.push(sample.d, sample.y)
         self._since_rebuild = 0
         self._segments = fresh
         self._zero_totals()
@@ -311,27 +310,28 @@ class LossEstimator:
             self._nseg += 1
 
     def _push_prefix(self, cy: float, ca: float, idx: int) -> None:
-        self._prefix.append((cy, ca, idx))
+        point = Point(cy, ca, idx)
+        self._prefix.append(point)
         pmin = self._pmin
-        while pmin and pmin[-1][0] >= cy:
+        while pmin and pmin[-1].cy >= cy:
             pmin.pop()
-        pmin.append((cy, idx))
+        pmin.append(point)
 
     def _detect(self, idx: int) -> None:
         found = False
         pmin = self._pmin
-        while pmin and pmin[0][1] < idx - self._span:
+        while pmin and pmin[0].idx < idx - self._span:
             pmin.popleft()
         need = self._sigma * math.sqrt(self._noise_sq) + self._min_m
         cy, ca = self._cy, self._ca
         # The evidence needs cy − P_j ≥ need for some j: most ticks fail already on the least P.
-        if self._noise_n >= self._warmup and pmin and cy - pmin[0][0] >= need:
+        if self._noise_n >= self._warmup and pmin and cy - pmin[0].cy >= need:
             th = self._threshold
-            for py, pa, pidx in itertools.islice(reversed(self._prefix), self._span + 1):
-                s = cy - py
-                if s >= need and s >= th * (ca - pa):
+            for point in itertools.islice(reversed(self._prefix), self._span + 1):
+                s = cy - point.cy
+                if s >= need and s >= th * (ca - point.ca):
                     found = True
-                    self.onset = pidx
+                    self.onset = point.idx
                     break
         self.candidate = found
         self.candidate_run = self.candidate_run + 1 if found else 0

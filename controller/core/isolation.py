@@ -84,6 +84,20 @@ class Fits:
     samples: int
 
 
+class _Sample:
+    """One sample of the window (a record, not a tuple: compiled, its numbers stay unboxed)."""
+
+    __slots__ = ("tick", "seg", "a_v", "y_v", "a_w", "y_w")
+
+    def __init__(self, tick: int, seg: int, a_v: float, y_v: float, a_w: float, y_w: float) -> None:
+        self.tick = tick
+        self.seg = seg
+        self.a_v = a_v
+        self.y_v = y_v
+        self.a_w = a_w
+        self.y_w = y_w
+
+
 class IsolationWindow:
     """The last `window` excited samples of one robot, both channels, with their plant ticks.
     `add` a sample, `gap` at a skipped tick (a new segment starts), `fit(since_tick)`.
@@ -104,8 +118,7 @@ class IsolationWindow:
 
     def __init__(self, window: int) -> None:
         self._window = window
-        # (plant tick, segment, a_v, y_v, a_w, y_w), oldest first
-        self._samples: deque[tuple[int, int, float, float, float, float]] = deque()
+        self._samples: deque[_Sample] = deque()  # oldest first
         self._segs: deque[SegmentSums] = deque()  # the segments of the samples held, oldest first
         self._since = 0  # the samples held: those from this plant tick on...
         self._held = 0  # ...`_held` of them (while `_live`, the last `_held` of the window)
@@ -137,14 +150,14 @@ class IsolationWindow:
             self._idle += 1
             # No fit asked for a whole window (a robot back to NOMINAL), or a tick that steps
             # back (the held samples would no longer be the newest): stop keeping the sums.
-            if self._idle > self._window or (samples and tick < samples[-1][0]):
+            if self._idle > self._window or (samples and tick < samples[-1].tick):
                 live = self._live = False
                 self._segs.clear()
         if len(samples) == self._window:
             oldest = samples.popleft()
             if live and self._held > len(samples):
                 self._leave(oldest)
-        samples.append((tick, self._seg, a_v, y_v, a_w, y_w))
+        samples.append(_Sample(tick, self._seg, a_v, y_v, a_w, y_w))
         if live and tick >= self._since:
             segs = self._segs
             if not segs or segs[-1].seg != self._seg:
@@ -161,7 +174,7 @@ class IsolationWindow:
             self._recompute(since_tick)
         else:
             first = len(self._samples) - self._held
-            while self._held and self._samples[first][0] < since_tick:
+            while self._held and self._samples[first].tick < since_tick:
                 self._leave(self._samples[first])
                 first += 1
             self._since = since_tick
@@ -186,11 +199,10 @@ class IsolationWindow:
         gl, gr, _ = _pair(0.5 * m.minus, 0.5 * m.minus_p, 0.5 * m.plus, 0.5 * m.plus_p, total, dof)
         return Fits(by, gv, gw, gw_se, gl, gr, total, rows, segments, n)
 
-    def _leave(self, sample: tuple[int, int, float, float, float, float]) -> None:
+    def _leave(self, sample: _Sample) -> None:
         """The oldest sample held leaves the fit: its segment's first point goes."""
         seg = self._segs[0]
-        _, _, a_v, y_v, a_w, y_w = sample
-        seg.leave(a_v, a_w, y_v, y_w)
+        seg.leave(sample.a_v, sample.a_w, sample.y_v, sample.y_w)
         if seg.k == 1:  # its last point alone: no sample of it is left
             self._segs.popleft()
         self._held -= 1
@@ -204,7 +216,8 @@ class IsolationWindow:
         seg_now = None
         last_tick = None
         growing = True
-        for tick, seg, a_v, y_v, a_w, y_w in self._samples:
+        for sample in self._samples:
+            tick, seg = sample.tick, sample.seg
             growing = growing and (last_tick is None or tick >= last_tick)
             last_tick = tick
             if tick < since_tick:
@@ -213,7 +226,7 @@ class IsolationWindow:
                 if seg_now is not None:
                     self._segs.append(SegmentSums.of(seg_now, increments))
                 seg_now, increments = seg, []
-            increments.append((a_v, a_w, y_v, y_w))
+            increments.append((sample.a_v, sample.a_w, sample.y_v, sample.y_w))
             held += 1
         if seg_now is not None:
             self._segs.append(SegmentSums.of(seg_now, increments))

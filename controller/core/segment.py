@@ -1,8 +1,13 @@
-"""Running least-squares sums over the points of one segment of consecutive residual samples.
+"""Running least-squares sums over the points of one segment of consecutive residual samples,
+and the records of the estimator's window: its samples and the current segment's points.
 
 A segment of m samples has m + 1 points (Q, P): the running sums of |chord| and of the motion
 missing, from the segment's start. The estimator pools segments (one intercept each); a segment
 ends at any skipped tick. This module knows nothing but the sums.
+
+The records are classes, not tuples: compiled (controller.native), their numbers stay C doubles
+and integers, where a tuple boxes each one into an object of its own (four to five objects a
+sample, allocated and freed on every tick).
 """
 
 from __future__ import annotations
@@ -60,3 +65,28 @@ class Segment:
         self.q0, self.p0 = q + d, p + y
         self.samples -= 1
         self._centre()
+
+
+class Sample:
+    """One excited sample of the window: |chord| `d`, the motion missing `y`, the segment it
+    belongs to and its index among the estimator's samples."""
+
+    __slots__ = ("d", "y", "seg", "idx")
+
+    def __init__(self, d: float, y: float, seg: int, idx: int) -> None:
+        self.d = d
+        self.y = y
+        self.seg = seg
+        self.idx = idx
+
+
+class Point:
+    """A point of the current segment: its running sums P (`cy`, the motion missing) and Q
+    (`ca`, |chord|) before sample `idx`."""
+
+    __slots__ = ("cy", "ca", "idx")
+
+    def __init__(self, cy: float, ca: float, idx: int) -> None:
+        self.cy = cy
+        self.ca = ca
+        self.idx = idx
