@@ -110,8 +110,7 @@ class Controller:
             config, self._robots, self._order, self._place, self._policy, self._clock_t
         )
         # The plant's clock as last seen: the newest state's time and the controller time it
-        # arrived. Events without a state of their own (timeouts, requests) are stamped with
-        # the plant time extrapolated from it, so every Event.t is on the plant's clock.
+        # arrived. Events with no state (timeouts, requests) are stamped from it (`_clock_t`).
         self._plant_t = 0.0
         self._plant_t_at: float | None = None
 
@@ -168,7 +167,7 @@ class Controller:
             # Every state, oldest first: two states of one robot in one tick (the loop's phase
             # against the plant's) are two residual samples; keeping only the newest would
             # break the drive model's chain at every such tick (docs/CONTROLLER.md).
-            near = self._neighbours({rid: states[-1] for rid, states in arrived.items()})
+            near = self._neighbours(arrived)
             for robot in self._in_order:
                 for state in arrived.get(robot.id, ()):
                     self._ingest(robot, state, now, near.get(robot.id))
@@ -231,16 +230,23 @@ class Controller:
         return True, ""
 
     # --- states, evidence and modes -----------------------------------------------------------
-    def _neighbours(self, latest: dict[str, Held]) -> dict[str, tuple[str, float]]:
-        """Each robot's nearest neighbour within contact distance, from this tick's poses."""
-        poses: dict[str, Pose2] = {}
-        for rid in self._order:
-            state = latest.get(rid)
-            if state is not None:
-                poses[rid] = Pose2(state.x, state.y, state.theta)
-            elif (pose := self._pose_of(rid)) is not None:
-                poses[rid] = pose
-        return nearest_neighbours(poses, self.config.contact_distance_m)
+    def _neighbours(self, arrived: dict[str, list[Held]]) -> dict[str, tuple[str, float]]:
+        """Each robot's nearest neighbour within contact distance, from its newest pose."""
+        ids: list[str] = []
+        xs: list[float] = []
+        ys: list[float] = []
+        for robot in self._in_order:
+            states = arrived.get(robot.id)
+            if states is not None:  # each type read on its own: compiled, a field each
+                x, y = states[-1].x, states[-1].y
+            elif (pose := robot.ch.track.pose) is not None:
+                x, y = pose.x, pose.y
+            else:
+                continue
+            ids.append(robot.id)
+            xs.append(x)
+            ys.append(y)
+        return nearest_neighbours(ids, xs, ys, self.config.contact_distance_m)
 
     def _ingest(
         self, robot: Robot, state: Held, now: float, near: tuple[str, float] | None
@@ -329,9 +335,8 @@ class Controller:
 
     def _clock_t(self, robot: Robot | None = None) -> float:
         """Now on the plant's clock, for events no state caused (a timeout, a request): the
-        newest state's plant time plus the controller time since it arrived — `robot`'s own
-        when it has one (a timeout's event then comes after the last state it saw), else the
-        newest of any robot; the controller's own time before any state."""
+        newest state's plant time plus the controller time since it arrived — `robot`'s own when
+        it has one (its timeout then comes after its last state), else any robot's; else ours."""
         track = robot.ch.track if robot is not None else None
         if track is not None and track.state is not None and track.last_fresh_t is not None:
             elapsed = max(0.0, self._t - track.last_fresh_t)

@@ -23,7 +23,6 @@ This module knows nothing of poses, robots' geometry, modes or messages: rows an
 from __future__ import annotations
 
 import enum
-from collections.abc import Mapping, Sequence
 from typing import Final
 
 # Up to this many rows they are swept together, as one group: finding the groups costs more.
@@ -89,9 +88,9 @@ class Row:
 
 def solve(
     rows: list[Row],
-    us: Sequence[Velocity],
+    us: list[Velocity],
     iterations: int,
-    warm: Mapping[tuple[int, int], float] | None,
+    warm: dict[tuple[int, int], float] | None,
 ) -> None:
     """Run up to `iterations` sweeps over `rows` (robots `us`, by index), started from the
     multipliers `warm` holds by pair (i, j); leave the answer in each row's `lam` and each
@@ -131,7 +130,7 @@ def solve(
             u.reset()
 
 
-def _start(rows: list[Row], warm: Mapping[tuple[int, int], float]) -> None:
+def _start(rows: list[Row], warm: dict[tuple[int, int], float]) -> None:
     """Start the rows from the multipliers `warm` holds for their pairs: λ_k, and u moved by
     each as a sweep's step of λ_k would have moved it."""
     for r in rows:

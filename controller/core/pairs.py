@@ -139,8 +139,8 @@ def near_pairs(xs: Sequence[float], ys: Sequence[float], within_m: float) -> Pai
 
 
 def closest_distance_m(
-    xs: Sequence[float],
-    ys: Sequence[float],
+    xs: list[float],
+    ys: list[float],
     start_m: float,
     near: Pairs | None = None,
     near_best_m: float | None = None,
@@ -166,9 +166,7 @@ def closest_distance_m(
     best = near_best_m
     while True:
         if best is None:
-            best = math.inf
-            for i, j in pairs:
-                best = min(best, hypot(xs[i] - xs[j], ys[i] - ys[j]))
+            best = least_hypot(xs, ys, pairs)
         if best <= within or len(pairs) == every:
             return best
         within *= 2.0
@@ -176,3 +174,28 @@ def closest_distance_m(
         spans = grid is not None and within >= max(max(xs) - min(xs), max(ys) - min(ys))
         pairs = _all_pairs(n) if grid is None or spans else grid
         best = None
+
+
+# Squared distances within this relative band of the least hold the pair `math.hypot` finds
+# closest: its rounding and the square's are ~1e-16, so a pair outside is farther for both.
+_BAND: Final = 1.0 + 1e-9
+# Below this a squared distance may be subnormal (or 0 for a distance that is not), where the
+# band's argument fails: then every pair is measured.
+_TINY_M2: Final = 1e-280
+
+
+def least_hypot(xs: list[float], ys: list[float], pairs: Pairs) -> float:
+    """The least `hypot(xs[i] - xs[j], ys[i] - ys[j])` over `pairs` (inf for none), the same
+    float as over every pair, with `hypot` (~0.1 µs a call) only on the pairs whose squared
+    distance is near the least. Lists, not sequences: compiled, a list's item is read in C."""
+    least2 = math.inf
+    for i, j in pairs:
+        dx, dy = xs[i] - xs[j], ys[i] - ys[j]
+        least2 = min(least2, dx * dx + dy * dy)
+    within2 = least2 * _BAND if least2 >= _TINY_M2 else math.inf
+    best = math.inf
+    for i, j in pairs:
+        dx, dy = xs[i] - xs[j], ys[i] - ys[j]
+        if dx * dx + dy * dy <= within2 or not within2 < math.inf:
+            best = min(best, hypot(dx, dy))
+    return best

@@ -30,7 +30,6 @@ This module knows nothing of modes, formations or messages.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,10 +39,10 @@ from controller.core.kinematics import Pose2
 from controller.core.pairs import (
     ARRAY_MIN_POINTS,
     closest_distance_m,
+    least_hypot,
     near_pair_arrays,
     near_pairs,
 )
-from controller.core.statics import hypot
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,7 +60,7 @@ class SafetyResult:
     min_separation_m: float  # closest pair of centres this tick (inf for fewer than 2 robots)
     # The multiplier of every constraint that bound, by pair (i, j), i < j: the next tick's
     # start (`safe_commands`' `warm`).
-    multipliers: Mapping[tuple[int, int], float]
+    multipliers: dict[tuple[int, int], float]
 
     @property
     def active(self) -> int:
@@ -70,11 +69,11 @@ class SafetyResult:
 
 
 def safe_commands(
-    poses: Sequence[Pose2],
-    commands: Sequence[tuple[float, float]],
-    movable: Sequence[bool],
+    poses: list[Pose2],
+    commands: list[tuple[float, float]],
+    movable: list[bool],
     settings: SafetySettings,
-    warm: Mapping[tuple[int, int], float] | None = None,
+    warm: dict[tuple[int, int], float] | None = None,
 ) -> SafetyResult:
     """The commands closest to `commands` that keep every pair apart (see the module docs).
     `warm`: multipliers to start from, by pair (i, j), i < j (the last tick's answer for the
@@ -114,9 +113,7 @@ def safe_commands(
         min_sep = closest_distance_m(cx, cy, within, near_best_m=near_best, near_count=near_count)
     else:
         near = near_pairs(cx, cy, within)
-        near_best = math.inf
         for i, j in near:
-            near_best = min(near_best, hypot(cx[i] - cx[j], cy[i] - cy[j]))
             dx = px[i] - px[j]
             dy = py[i] - py[j]
             dist2 = dx * dx + dy * dy
@@ -126,7 +123,7 @@ def safe_commands(
                 continue
             h = dist2 - reach * reach
             rows.append(Row(i, j, 2.0 * dx, 2.0 * dy, settings.gain_per_s * h, us[i], us[j]))
-        min_sep = closest_distance_m(cx, cy, within, near, near_best)
+        min_sep = closest_distance_m(cx, cy, within, near, least_hypot(cx, cy, near))
     if not rows:
         return SafetyResult(tuple((float(v), float(w)) for v, w in commands), min_sep, {})
     solve(rows, us, settings.iterations, warm)
@@ -148,8 +145,8 @@ def _rows_on_arrays(
     cy: list[float],
     px: list[float],
     py: list[float],
-    movable: Sequence[bool],
-    us: Sequence[Velocity],
+    movable: list[bool],
+    us: list[Velocity],
     settings: SafetySettings,
     within: float,
     reach: float,

@@ -21,11 +21,9 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Mapping
 
 import numpy as np
 
-from controller.core.kinematics import Pose2
 from controller.core.pairs import ARRAY_MIN_POINTS, Pairs, near_pair_arrays, near_pairs
 from controller.core.statics import hypot
 
@@ -38,16 +36,16 @@ class Exclusion(enum.Enum):
     TRANSIENT = "transient"
 
 
-def nearest_neighbours(poses: Mapping[str, Pose2], within_m: float) -> dict[str, tuple[str, float]]:
-    """For each robot with another robot closer than `within_m`: (that robot, distance in m),
-    the nearest one (the smaller id between two as near). Linear in the number of robots: the
-    pairs that may be that close come from the grid of controller.core.pairs (on numpy arrays
-    from ARRAY_MIN_POINTS robots on), and each is measured once, with `math.hypot`."""
-    if within_m <= 0.0 or len(poses) < 2:
+def nearest_neighbours(
+    ids: list[str], xs: list[float], ys: list[float], within_m: float
+) -> dict[str, tuple[str, float]]:
+    """For each robot `ids[k]` at (`xs[k]`, `ys[k]`) with another robot closer than `within_m`:
+    (that robot, distance in m), the nearest one (the smaller id between two as near). Linear
+    in the number of robots: the pairs that may be that close come from the grid of
+    controller.core.pairs (on numpy arrays from ARRAY_MIN_POINTS robots on), and each is
+    measured once, with `math.hypot`. The caller's lists, not poses: it has the numbers."""
+    if within_m <= 0.0 or len(ids) < 2:
         return {}
-    ids = list(poses)
-    xs = [p.x for p in poses.values()]
-    ys = [p.y for p in poses.values()]
     pairs: Pairs | None = None
     if len(ids) >= ARRAY_MIN_POINTS:
         x, y = np.array(xs), np.array(ys)

@@ -11,7 +11,7 @@ reckoning), no I/O; it does not know messages beyond the ones it reads.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from typing import Final
 
 from controller.core.config import CoreConfig, Law
@@ -38,7 +38,7 @@ class Steering:
     def __init__(
         self,
         config: CoreConfig,
-        robots: Mapping[str, Robot],
+        robots: dict[str, Robot],  # a dict: compiled, a lookup is a C call, a Mapping's Python's
         order: tuple[str, ...],
         place: Placement,
         policy: ModePolicy,

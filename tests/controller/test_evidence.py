@@ -45,7 +45,9 @@ def test_nearest_neighbours_equal_the_brute_force_answer(seed: int) -> None:
     poses["R1"] = poses["R0"]  # one place, two robots
     poses["T0"], poses["T1"] = Pose2(20.0, 20.0, 0.0), Pose2(20.3, 20.0, 0.0)
     poses["T2"] = Pose2(20.6, 20.0, 0.0)  # T1's two neighbours as near: the smaller id wins
-    assert nearest_neighbours(poses, 0.45) == _brute(poses, 0.45)
+    ids = list(poses)
+    xs, ys = [p.x for p in poses.values()], [p.y for p in poses.values()]
+    assert nearest_neighbours(ids, xs, ys, 0.45) == _brute(poses, 0.45)
 
 
 def test_contact_holds_samples_back_until_after_the_robots_part() -> None:

@@ -9,7 +9,13 @@ import random
 import numpy as np
 import pytest
 
-from controller.core.pairs import _grid_pairs, closest_distance_m, near_pair_arrays, near_pairs
+from controller.core.pairs import (
+    _grid_pairs,
+    closest_distance_m,
+    least_hypot,
+    near_pair_arrays,
+    near_pairs,
+)
 
 
 def _points(seed: int) -> tuple[list[float], list[float], float]:
@@ -74,3 +80,24 @@ def test_non_finite_coordinates_fall_back_to_every_pair() -> None:
     ys = [0.0] * 22
     assert (0, 21) in near_pairs(xs, ys, 0.5)
     assert closest_distance_m(xs, ys, 0.5) == 1.0
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_least_hypot_is_the_least_of_every_hypot(seed: int) -> None:
+    """Measured with hypot only near the least squared distance: the same float as hypot over
+    every pair, at any scale (subnormal squares and 1e200 included), with ties, coincident
+    points and non-finite coordinates."""
+    rnd = random.Random(seed)
+    scale = rnd.choice([1e-170, 1e-150, 1e-5, 1.0, 3.0, 1e150, 1e200])
+    n = rnd.randint(0, 12)
+    xs = [scale * rnd.choice([rnd.uniform(-1, 1), 0.5, -0.5, 0.25]) for _ in range(n)]
+    ys = [scale * rnd.choice([rnd.uniform(-1, 1), 0.5, 0.0]) for _ in range(n)]
+    if n > 2 and seed % 4 == 0:
+        xs[1], ys[1] = xs[0], ys[0]
+    if n > 2 and seed % 5 == 0:
+        xs[2] = rnd.choice([math.inf, -math.inf, math.nan])
+    pairs = tuple((i, j) for i in range(n) for j in range(i + 1, n))
+    every = math.inf
+    for i, j in pairs:
+        every = min(every, math.hypot(xs[i] - xs[j], ys[i] - ys[j]))
+    assert repr(least_hypot(xs, ys, pairs)) == repr(every)
