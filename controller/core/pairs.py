@@ -18,6 +18,10 @@ pair is returned: slower, never wrong.
 loop over every candidate pair costs more than numpy's fixed cost per call: the same pairs in
 the same order, as two index arrays.
 
+`closest_distance_m` and `least_hypot` give the closest two points' distance, the same float
+as `math.hypot`'s least over every pair, calling it only for the pairs whose squared distance
+is within 1e-9 of the least (a call costs ~0.1 µs; a square, a few nanoseconds compiled).
+
 This module knows nothing of robots, poses or commands.
 """
 
