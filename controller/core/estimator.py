@@ -30,7 +30,7 @@ from collections import deque
 from dataclasses import dataclass
 
 from controller.core.onset import hinge_onset
-from controller.core.segment import Point, Sample, Segment
+from controller.core.segment import LeastPoints, Point, Sample, Segment
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,8 +121,7 @@ class LossEstimator:
         self._since_rebuild = 0
         # running sums of the current segment before each of its last `window` samples
         self._prefix: deque[Point] = deque(maxlen=self._window + 1)
-        # Those of the points by increasing P: the least P of the last `span` points first
-        self._pmin: deque[Point] = deque()
+        self._pmin = LeastPoints()  # the least P of the last `span` points
         self._seg = 0
         self._open = False
         self._sign = 0.0
@@ -312,20 +311,15 @@ class LossEstimator:
     def _push_prefix(self, cy: float, ca: float, idx: int) -> None:
         point = Point(cy, ca, idx)
         self._prefix.append(point)
-        pmin = self._pmin
-        while pmin and pmin[-1].cy >= cy:
-            pmin.pop()
-        pmin.append(point)
+        self._pmin.push(point)
 
     def _detect(self, idx: int) -> None:
         found = False
-        pmin = self._pmin
-        while pmin and pmin[0].idx < idx - self._span:
-            pmin.popleft()
+        least = self._pmin.least(idx - self._span)
         need = self._sigma * math.sqrt(self._noise_sq) + self._min_m
         cy, ca = self._cy, self._ca
         # The evidence needs cy − P_j ≥ need for some j: most ticks fail already on the least P.
-        if self._noise_n >= self._warmup and pmin and cy - pmin[0].cy >= need:
+        if self._noise_n >= self._warmup and least is not None and cy - least.cy >= need:
             th = self._threshold
             for point in itertools.islice(reversed(self._prefix), self._span + 1):
                 s = cy - point.cy
