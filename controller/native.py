@@ -34,7 +34,7 @@ from __future__ import annotations
 from ftccli.native import BUILD_DIR, Build, Choice
 
 MODULES = (
-    "accommodate", "centred", "channel", "classify", "controller", "effect", "estimator",
+    "accommodate", "centred", "channel", "classify", "controller", "effect", "estimator", "fifo",
     "hildreth", "isolation", "kinematics", "law", "laws", "modes", "onset", "pace", "pairs",
     "placement", "policy", "probe", "promise", "pursuit", "reasons", "recurrence", "reference",
     "residual", "robot", "route", "safety", "samples", "screen", "segment", "sensor", "settling",

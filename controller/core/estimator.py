@@ -24,11 +24,10 @@ This module knows nothing of robots, modes, messages, geometry or time.
 
 from __future__ import annotations
 
-import itertools
 import math
-from collections import deque
 from dataclasses import dataclass
 
+from controller.core.fifo import Fifo
 from controller.core.onset import hinge_onset
 from controller.core.segment import LeastPoints, Point, Sample, Segment
 
@@ -114,13 +113,13 @@ class LossEstimator:
         self._clear()
 
     def _clear(self) -> None:
-        self._samples: deque[Sample] = deque()  # oldest first
+        self._samples: Fifo[Sample] = Fifo()  # oldest first
         self._segments: dict[int, Segment] = {}
         self._fresh: dict[int, Segment] = {}  # over the samples since the last rebuild
         self._zero_totals()
         self._since_rebuild = 0
         # running sums of the current segment before each of its last `window` samples
-        self._prefix: deque[Point] = deque(maxlen=self._window + 1)
+        self._prefix: Fifo[Point] = Fifo(maxlen=self._window + 1)
         self._pmin = LeastPoints()  # the least P of the last `span` points
         self._seg = 0
         self._open = False
@@ -173,7 +172,7 @@ class LossEstimator:
     def locate_onset(self) -> int:
         """The sample index where the current segment's motion deficit bends upward most
         clearly (controller.core.onset), or the last evidence's onset when it cannot tell."""
-        found = hinge_onset([(p.cy, p.ca, p.idx) for p in self._prefix], self._span)
+        found = hinge_onset([(p.cy, p.ca, p.idx) for p in self._prefix.items()], self._span)
         return self.onset if found is None else found
 
     def fit_since(self, onset: int) -> Fit:
@@ -182,7 +181,7 @@ class LossEstimator:
         changing anything: the statistics a detection must stand on before it is declared."""
         segments: dict[int, Segment] = {}
         n = 0
-        for sample in self._samples:
+        for sample in self._samples.items():
             if sample.idx < onset:
                 continue
             seg = segments.get(sample.seg)
@@ -204,7 +203,7 @@ class LossEstimator:
 
     def restart(self, onset: int) -> None:
         """Keep only samples from index `onset` on, so γ̂ describes the fault alone."""
-        while self._samples and self._samples[0].idx < onset:
+        while self._samples and self._samples.first().idx < onset:
             self._drop_oldest()
         self.since_restart = len(self._samples)
         self.candidate_run = 0
@@ -293,7 +292,7 @@ class LossEstimator:
         fresh, self._fresh = self._fresh, {}
         if len(self._samples) != self._since_rebuild:
             fresh = {}
-            for sample in self._samples:
+            for sample in self._samples.items():
                 seg = fresh.get(sample.seg)
                 if seg is None:
                     seg = fresh[sample.seg] = Segment()
@@ -321,7 +320,7 @@ class LossEstimator:
         # The evidence needs cy − P_j ≥ need for some j: most ticks fail already on the least P.
         if self._noise_n >= self._warmup and least is not None and cy - least.cy >= need:
             th = self._threshold
-            for point in itertools.islice(reversed(self._prefix), self._span + 1):
+            for point in self._prefix.newest(self._span + 1):
                 s = cy - point.cy
                 if s >= need and s >= th * (ca - point.ca):
                     found = True

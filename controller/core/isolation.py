@@ -43,6 +43,7 @@ from dataclasses import dataclass
 from typing import Final
 
 from controller.core.centred import Moments, SegmentSums
+from controller.core.fifo import Fifo
 
 
 class Hypothesis(enum.Enum):
@@ -118,7 +119,7 @@ class IsolationWindow:
 
     def __init__(self, window: int) -> None:
         self._window = window
-        self._samples: deque[_Sample] = deque()  # oldest first
+        self._samples: Fifo[_Sample] = Fifo()  # oldest first
         self._segs: deque[SegmentSums] = deque()  # the segments of the samples held, oldest first
         self._since = 0  # the samples held: those from this plant tick on...
         self._held = 0  # ...`_held` of them (while `_live`, the last `_held` of the window)
@@ -150,7 +151,7 @@ class IsolationWindow:
             self._idle += 1
             # No fit asked for a whole window (a robot back to NOMINAL), or a tick that steps
             # back (the held samples would no longer be the newest): stop keeping the sums.
-            if self._idle > self._window or (samples and tick < samples[-1].tick):
+            if self._idle > self._window or (samples and tick < samples.last().tick):
                 live = self._live = False
                 self._segs.clear()
         if len(samples) == self._window:
@@ -174,8 +175,8 @@ class IsolationWindow:
             self._recompute(since_tick)
         else:
             first = len(self._samples) - self._held
-            while self._held and self._samples[first].tick < since_tick:
-                self._leave(self._samples[first])
+            while self._held and self._samples.at(first).tick < since_tick:
+                self._leave(self._samples.at(first))
                 first += 1
             self._since = since_tick
         n = self._held
@@ -216,7 +217,7 @@ class IsolationWindow:
         seg_now = None
         last_tick = None
         growing = True
-        for sample in self._samples:
+        for sample in self._samples.items():
             tick, seg = sample.tick, sample.seg
             growing = growing and (last_tick is None or tick >= last_tick)
             last_tick = tick

@@ -22,7 +22,7 @@ nothing of modes, messages or the loss estimator.
 
 from __future__ import annotations
 
-from collections import deque
+from controller.core.fifo import Fifo
 
 
 class StuckTest:
@@ -64,7 +64,7 @@ class StuckTest:
         self._tol_v, self._tol_w = tolerance_mps, tolerance_radps
         self._min_v, self._min_w = min_change_mps, min_change_radps
         # (measured v, measured w, predicted v, predicted w), oldest first
-        self._samples: deque[tuple[float, float, float, float]] = deque(maxlen=window)
+        self._samples: Fifo[tuple[float, float, float, float]] = Fifo(maxlen=window)
         self._apart = 0  # consecutive newest samples whose prediction is apart from the twist
         # The run of consecutive samples whose measured twist has stayed within the tolerance:
         # its length (0: none yet) and the ranges over it of the measured v (_v0 to _v1) and
@@ -111,8 +111,9 @@ class StuckTest:
         self.suspect = apart and moved and self._run_n >= self._confirm
         if len(samples) < self._window or self._apart < self._confirm or not moved:
             return False
-        mv = [s[0] for s in samples]
-        mw = [s[1] for s in samples]
+        window = samples.items()
+        mv = [s[0] for s in window]
+        mw = [s[1] for s in window]
         if max(mv) - min(mv) > self._tol_v or max(mw) - min(mw) > self._tol_w:
             return False
         self.frozen = (mv[-1], mw[-1])

@@ -1,0 +1,61 @@
+"""The core's queue (controller.core.fifo.Fifo) does what a deque does, item for item."""
+
+from __future__ import annotations
+
+from collections import deque
+from itertools import islice
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from controller.core.fifo import Fifo
+
+ops = st.lists(
+    st.one_of(
+        st.tuples(st.just("append"), st.integers(0, 10**6)),
+        st.tuples(st.sampled_from(["popleft", "first", "last", "clear"]), st.just(0)),
+        st.tuples(st.sampled_from(["at", "newest"]), st.integers(0, 80)),
+        st.tuples(st.just("burst"), st.integers(50, 300)),  # long runs: the dead head dropped
+    ),
+    max_size=300,
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from([0, 1, 3, 70]), ops)
+def test_a_fifo_is_a_deque(maxlen: int, script: list[tuple[str, int]]) -> None:
+    fifo: Fifo[int] = Fifo(maxlen)
+    ref: deque[int] = deque(maxlen=maxlen or None)
+    for op, arg in script:
+        if op == "append":
+            fifo.append(arg)
+            ref.append(arg)
+        elif op == "burst":
+            for k in range(arg):
+                fifo.append(k)
+                ref.append(k)
+                if k % 3:
+                    assert fifo.popleft() == ref.popleft()
+        elif op == "clear":
+            fifo.clear()
+            ref.clear()
+        elif op == "newest":
+            assert fifo.newest(arg) == list(islice(reversed(ref), arg))
+        elif not ref:
+            read = {"popleft": fifo.popleft, "first": fifo.first, "last": fifo.last}.get(op)
+            with pytest.raises(IndexError):
+                fifo.at(arg) if read is None else read()
+        elif op == "popleft":
+            assert fifo.popleft() == ref.popleft()
+        elif op == "first":
+            assert fifo.first() == ref[0]
+        elif op == "last":
+            assert fifo.last() == ref[-1]
+        elif arg < len(ref):
+            assert fifo.at(arg) == ref[arg]
+        else:
+            with pytest.raises(IndexError):
+                fifo.at(arg)
+        assert len(fifo) == len(ref) and bool(fifo) == bool(ref)
+        assert fifo.items() == list(ref)
