@@ -20,15 +20,17 @@ _DROP_AT: Final = 64
 
 
 class Fifo(Generic[T]):
-    """Items oldest first. `maxlen` > 0: appending to a full queue drops its oldest item (as a
-    deque with that `maxlen` does)."""
+    """Items oldest first. With a `maxlen`, appending to a full queue drops its oldest item, as a
+    deque with that `maxlen` does (0: every item at once)."""
 
     __slots__ = ("_items", "_head", "_maxlen")
 
-    def __init__(self, maxlen: int = 0) -> None:
+    def __init__(self, maxlen: int | None = None) -> None:
+        if maxlen is not None and maxlen < 0:
+            raise ValueError("maxlen must be non-negative")
         self._items: list[T] = []
         self._head = 0
-        self._maxlen = maxlen
+        self._maxlen = -1 if maxlen is None else maxlen  # an int: compiled, no box to test
 
     def __len__(self) -> int:
         return len(self._items) - self._head
@@ -38,7 +40,7 @@ class Fifo(Generic[T]):
 
     def append(self, item: T) -> None:
         self._items.append(item)
-        if self._maxlen > 0 and len(self._items) - self._head > self._maxlen:
+        if self._maxlen >= 0 and len(self._items) - self._head > self._maxlen:
             self.popleft()
 
     def popleft(self) -> T:

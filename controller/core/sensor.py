@@ -26,9 +26,9 @@ This module knows nothing of modes, gains, messages beyond `FaultReport`, or tim
 from __future__ import annotations
 
 import math
-from collections import deque
 from typing import Final
 
+from controller.core.fifo import Fifo
 from controller.core.statics import hypot, remainder
 from protocol.messages import FaultClass, FaultReport
 
@@ -58,7 +58,7 @@ class BiasTracker:
         self._sigma = jump_sigma
         self._confirm = confirm
         # integrated residual (x, y, θ) of the current run of consecutive samples, newest last
-        self._chain: deque[tuple[float, float, float]] = deque(maxlen=2 * confirm + 2)
+        self._chain: Fifo[tuple[float, float, float]] = Fifo(maxlen=2 * confirm + 2)
         self._pending = -1  # samples still to come before a candidate is judged (-1: none)
         self._scale_sq = 0.0  # running mean square of the residual, clipped at the limit
         self._seen = 0
@@ -88,7 +88,7 @@ class BiasTracker:
         self._seen += 1
         clipped = min(size, limit)
         self._scale_sq += (clipped * clipped - self._scale_sq) / min(self._seen, 100)
-        cx, cy, ct = self._chain[-1] if self._chain else (0.0, 0.0, 0.0)
+        cx, cy, ct = self._chain.last() if self._chain else (0.0, 0.0, 0.0)
         self._chain.append((cx + x_m, cy + y_m, ct + theta_rad))
         if self._pending < 0:
             if size <= limit and abs(theta_rad) <= self._min_rad:
@@ -99,7 +99,7 @@ class BiasTracker:
             self._pending -= 1
             return False
         self._pending = -1
-        points = list(self._chain)
+        points = self._chain.items()
         after = points[-self._confirm :]
         before = points[: -self._confirm - 1][-self._confirm :] or [(0.0, 0.0, 0.0)]
         shift = [
@@ -174,10 +174,11 @@ class HeadingNoise:
 class LinkRate:
     """Fraction of one robot's states missing over its last `window` states."""
 
-    __slots__ = ("_gaps", "_lost")
+    __slots__ = ("_gaps", "_window", "_lost")
 
     def __init__(self, window: int) -> None:
-        self._gaps: deque[int] = deque(maxlen=window)
+        self._gaps: Fifo[int] = Fifo(maxlen=window)
+        self._window = window
         self._lost = 0
 
     def reset(self) -> None:
@@ -187,8 +188,8 @@ class LinkRate:
     def arrived(self, missing: int) -> None:
         """A fresh state arrived, `missing` states after the previous one (0: none lost)."""
         missing = max(0, min(missing, 10**6))
-        if len(self._gaps) == self._gaps.maxlen:
-            self._lost -= self._gaps[0]
+        if len(self._gaps) == self._window:
+            self._lost -= self._gaps.first()
         self._gaps.append(missing)
         self._lost += missing
 
@@ -199,7 +200,7 @@ class LinkRate:
 
     @property
     def full(self) -> bool:
-        return len(self._gaps) == self._gaps.maxlen
+        return len(self._gaps) == self._window
 
 
 def is_bias(report: FaultReport | None) -> bool:

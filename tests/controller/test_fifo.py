@@ -23,10 +23,10 @@ ops = st.lists(
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.sampled_from([0, 1, 3, 70]), ops)
-def test_a_fifo_is_a_deque(maxlen: int, script: list[tuple[str, int]]) -> None:
+@given(st.sampled_from([None, 0, 1, 3, 70]), ops)
+def test_a_fifo_is_a_deque(maxlen: int | None, script: list[tuple[str, int]]) -> None:
     fifo: Fifo[int] = Fifo(maxlen)
-    ref: deque[int] = deque(maxlen=maxlen or None)
+    ref: deque[int] = deque(maxlen=maxlen)
     for op, arg in script:
         if op == "append":
             fifo.append(arg)
@@ -35,7 +35,7 @@ def test_a_fifo_is_a_deque(maxlen: int, script: list[tuple[str, int]]) -> None:
             for k in range(arg):
                 fifo.append(k)
                 ref.append(k)
-                if k % 3:
+                if k % 3 and ref:
                     assert fifo.popleft() == ref.popleft()
         elif op == "clear":
             fifo.clear()
@@ -59,3 +59,10 @@ def test_a_fifo_is_a_deque(maxlen: int, script: list[tuple[str, int]]) -> None:
                 fifo.at(arg)
         assert len(fifo) == len(ref) and bool(fifo) == bool(ref)
         assert fifo.items() == list(ref)
+
+
+def test_a_negative_maxlen_is_refused_as_by_a_deque() -> None:
+    with pytest.raises(ValueError):
+        deque(maxlen=-1)
+    with pytest.raises(ValueError):
+        Fifo(-1)
