@@ -74,6 +74,8 @@ class LossEstimator:
         "_prefix",
         "_pmin",
         "_seg",
+        "_cur",
+        "_cur_fresh",
         "_open",
         "_sign",
         "_cy",
@@ -122,6 +124,9 @@ class LossEstimator:
         self._prefix: Fifo[Point] = Fifo(maxlen=self._window + 1)
         self._pmin = LeastPoints()  # the least P of the last `span` points
         self._seg = 0
+        # The current segment's entries in `_segments` and `_fresh` (until one opens, none)
+        self._cur = Segment()
+        self._cur_fresh: Segment | None = None
         self._open = False
         self._sign = 0.0
         self._cy = 0.0
@@ -230,14 +235,15 @@ class LossEstimator:
             self._prefix.clear()
             self._pmin.clear()
             self._push_prefix(0.0, 0.0, idx)
-            self._segments[self._seg] = Segment()
+            self._cur = self._segments[self._seg] = Segment()
+            self._cur_fresh = None
             self._points += 1
             self._nseg += 1
-        self._update(self._segments[self._seg], d, y, push=True)
+        self._update(self._cur, d, y, push=True)
         self._samples.append(Sample(d, y, self._seg, idx))
-        fresh = self._fresh.get(self._seg)
+        fresh = self._cur_fresh
         if fresh is None:
-            fresh = self._fresh[self._seg] = Segment()
+            fresh = self._cur_fresh = self._fresh[self._seg] = Segment()
         fresh.push(d, y)
         self.since_restart += 1
         while len(self._samples) > self._window:
@@ -299,6 +305,7 @@ class LossEstimator:
                 seg.push(sample.d, sample.y)
         self._since_rebuild = 0
         self._segments = fresh
+        self._cur, self._cur_fresh = fresh[self._seg], None  # it holds the sample just added
         self._zero_totals()
         for seg in fresh.values():
             self._sqq += seg.cqq
