@@ -56,6 +56,12 @@ class Fifo(Generic[T]):
         self._head = head
         return item
 
+    def pop(self) -> T:
+        """The newest item, removed (IndexError when empty, as a deque's)."""
+        if self._head >= len(self._items):
+            raise IndexError("pop from an empty Fifo")
+        return self._items.pop()
+
     def first(self) -> T:
         """The oldest item (IndexError when empty)."""
         if self._head >= len(self._items):

@@ -12,7 +12,7 @@ sample, allocated and freed on every tick).
 
 from __future__ import annotations
 
-from typing import Final
+from controller.core.fifo import Fifo
 
 
 class Segment:
@@ -94,41 +94,29 @@ class Point:
         self.idx = idx
 
 
-# Points before a LeastPoints' head are gone; they are dropped from its list once they are this
-# many and at least half of it, so that a long segment costs O(1) a point.
-_DROP_AT: Final = 64
-
-
 class LeastPoints:
     """Points by increasing P, each newer than the one before: the least P of the points from
-    a given index on is the first (a monotone queue). A list and the index of its head, not a
-    deque: compiled, a list's items are read in C, a deque's through Python."""
+    a given index on is the first (a monotone queue, on a `fifo.Fifo`)."""
 
-    __slots__ = ("_points", "_head")
+    __slots__ = ("_points",)
 
     def __init__(self) -> None:
-        self._points: list[Point] = []
-        self._head = 0
+        self._points: Fifo[Point] = Fifo()
 
     def clear(self) -> None:
         self._points.clear()
-        self._head = 0
 
     def push(self, point: Point) -> None:
         """The newest point: every point whose P is not below its own can no longer be least."""
         points = self._points
-        while len(points) > self._head and points[-1].cy >= point.cy:
+        while points and points.last().cy >= point.cy:
             points.pop()
         points.append(point)
 
     def least(self, since_idx: int) -> Point | None:
         """The point of least P among those from index `since_idx` on (None: none); older
         points are gone for good."""
-        points, head = self._points, self._head
-        while head < len(points) and points[head].idx < since_idx:
-            head += 1
-        if head >= _DROP_AT and 2 * head >= len(points):
-            del points[:head]
-            head = 0
-        self._head = head
-        return points[head] if head < len(points) else None
+        points = self._points
+        while points and points.first().idx < since_idx:
+            points.popleft()
+        return points.first() if points else None

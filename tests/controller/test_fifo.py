@@ -14,7 +14,7 @@ from controller.core.fifo import Fifo
 ops = st.lists(
     st.one_of(
         st.tuples(st.just("append"), st.integers(0, 10**6)),
-        st.tuples(st.sampled_from(["popleft", "first", "last", "clear"]), st.just(0)),
+        st.tuples(st.sampled_from(["popleft", "pop", "first", "last", "clear"]), st.just(0)),
         st.tuples(st.sampled_from(["at", "newest"]), st.integers(0, 80)),
         st.tuples(st.just("burst"), st.integers(50, 300)),  # long runs: the dead head dropped
     ),
@@ -43,11 +43,14 @@ def test_a_fifo_is_a_deque(maxlen: int | None, script: list[tuple[str, int]]) ->
         elif op == "newest":
             assert fifo.newest(arg) == list(islice(reversed(ref), arg))
         elif not ref:
-            read = {"popleft": fifo.popleft, "first": fifo.first, "last": fifo.last}.get(op)
+            reads = {"popleft": fifo.popleft, "pop": fifo.pop, "first": fifo.first}
+            read = fifo.last if op == "last" else reads.get(op)
             with pytest.raises(IndexError):
                 fifo.at(arg) if read is None else read()
         elif op == "popleft":
             assert fifo.popleft() == ref.popleft()
+        elif op == "pop":
+            assert fifo.pop() == ref.pop()
         elif op == "first":
             assert fifo.first() == ref[0]
         elif op == "last":
@@ -66,3 +69,14 @@ def test_a_negative_maxlen_is_refused_as_by_a_deque() -> None:
         deque(maxlen=-1)
     with pytest.raises(ValueError):
         Fifo(-1)
+
+
+def test_a_long_run_drops_the_dead_head() -> None:
+    """Popped items are only an index moved on, until they are most of the list."""
+    fifo: Fifo[int] = Fifo()
+    for k in range(10_000):
+        fifo.append(k)
+        if k >= 10:
+            assert fifo.popleft() == k - 10
+    assert len(fifo) == 10 and fifo.items() == list(range(9_990, 10_000))
+    assert len(fifo._items) < 200

@@ -43,10 +43,10 @@ def test_least_is_the_newest_of_the_least_points_since(script: list[tuple[str, f
             assert got is want
 
 
-def test_a_long_segment_keeps_the_list_short() -> None:
+def test_a_long_segment_keeps_only_the_points_that_may_be_least() -> None:
     queue = LeastPoints()
     for i in range(10_000):
         queue.push(Point(float(i), 0.0, i))  # increasing P: every point stays a candidate
         least = queue.least(i - 10)
         assert least is not None and least.idx == max(0, i - 10)
-    assert len(queue._points) < 200
+    assert len(queue._points) == 11
