@@ -1,9 +1,10 @@
 """Running least-squares sums over the points of one segment of consecutive residual samples,
-and the records of the estimator's window: its samples and the current segment's points.
+and the records of the estimator's window: its samples, the current segment's points, and the
+least of those points (`LeastPoints`, on a `fifo.Fifo`).
 
 A segment of m samples has m + 1 points (Q, P): the running sums of |chord| and of the motion
 missing, from the segment's start. The estimator pools segments (one intercept each); a segment
-ends at any skipped tick. This module knows nothing but the sums.
+ends at any skipped tick. This module knows nothing but the sums and the points.
 
 The records are classes, not tuples: compiled (controller.native), their numbers stay C doubles
 and integers, where a tuple boxes each one into an object of its own (four to five objects a

@@ -37,5 +37,6 @@ atan2: Final = math.atan2
 
 
 def isfinite(x: float) -> bool:
-    """`math.isfinite(x)`, for a float (an int too large for one raises OverflowError, as there)."""
+    """`math.isfinite(x)` for a float (the core's numbers; what users write, a config's values,
+    is checked with `math.isfinite` itself)."""
     return x - x == 0.0
