@@ -124,7 +124,7 @@ class LossEstimator:
         self._prefix: Fifo[Point] = Fifo(maxlen=self._window + 1)
         self._pmin = LeastPoints()  # the least P of the last `span` points
         self._seg = 0
-        # The current segment's entries in `_segments` and `_fresh` (until one opens, none)
+        # The current segment's entries in `_segments` and `_fresh` (a placeholder until one opens)
         self._cur = Segment()
         self._cur_fresh: Segment | None = None
         self._open = False

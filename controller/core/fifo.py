@@ -38,6 +38,11 @@ class Fifo(Generic[T]):
     def __bool__(self) -> bool:
         return len(self._items) > self._head
 
+    @property
+    def full(self) -> bool:
+        """A `maxlen` is set and the queue holds that many items (a deque never says)."""
+        return self._maxlen >= 0 and len(self._items) - self._head >= self._maxlen
+
     def append(self, item: T) -> None:
         self._items.append(item)
         if self._maxlen >= 0 and len(self._items) - self._head > self._maxlen:

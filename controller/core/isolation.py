@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import enum
 import math
-from collections import deque
 from dataclasses import dataclass
 from typing import Final
 
@@ -120,7 +119,7 @@ class IsolationWindow:
     def __init__(self, window: int) -> None:
         self._window = window
         self._samples: Fifo[_Sample] = Fifo()  # oldest first
-        self._segs: deque[SegmentSums] = deque()  # the segments of the samples held, oldest first
+        self._segs: Fifo[SegmentSums] = Fifo()  # the segments of the samples held, oldest first
         self._since = 0  # the samples held: those from this plant tick on...
         self._held = 0  # ...`_held` of them (while `_live`, the last `_held` of the window)
         self._live = False  # the segments' sums are kept up to date (fits are asked for)
@@ -161,9 +160,9 @@ class IsolationWindow:
         samples.append(_Sample(tick, self._seg, a_v, y_v, a_w, y_w))
         if live and tick >= self._since:
             segs = self._segs
-            if not segs or segs[-1].seg != self._seg:
+            if not segs or segs.last().seg != self._seg:
                 segs.append(SegmentSums(self._seg))
-            segs[-1].join(a_v, a_w, y_v, y_w)
+            segs.last().join(a_v, a_w, y_v, y_w)
             self._held += 1
             self._updates += 1
 
@@ -183,7 +182,7 @@ class IsolationWindow:
         if n < 3:
             return None
         m = Moments()
-        for seg in self._segs:
+        for seg in self._segs.items():
             m.add(seg)
         segments = len(self._segs)
         rows = n + segments
@@ -202,7 +201,7 @@ class IsolationWindow:
 
     def _leave(self, sample: _Sample) -> None:
         """The oldest sample held leaves the fit: its segment's first point goes."""
-        seg = self._segs[0]
+        seg = self._segs.first()
         seg.leave(sample.a_v, sample.a_w, sample.y_v, sample.y_w)
         if seg.k == 1:  # its last point alone: no sample of it is left
             self._segs.popleft()

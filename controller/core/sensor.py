@@ -174,11 +174,10 @@ class HeadingNoise:
 class LinkRate:
     """Fraction of one robot's states missing over its last `window` states."""
 
-    __slots__ = ("_gaps", "_window", "_lost")
+    __slots__ = ("_gaps", "_lost")
 
     def __init__(self, window: int) -> None:
         self._gaps: Fifo[int] = Fifo(maxlen=window)
-        self._window = window
         self._lost = 0
 
     def reset(self) -> None:
@@ -188,7 +187,7 @@ class LinkRate:
     def arrived(self, missing: int) -> None:
         """A fresh state arrived, `missing` states after the previous one (0: none lost)."""
         missing = max(0, min(missing, 10**6))
-        if len(self._gaps) == self._window:
+        if self._gaps.full:
             self._lost -= self._gaps.first()
         self._gaps.append(missing)
         self._lost += missing
@@ -200,7 +199,7 @@ class LinkRate:
 
     @property
     def full(self) -> bool:
-        return len(self._gaps) == self._window
+        return self._gaps.full
 
 
 def is_bias(report: FaultReport | None) -> bool:

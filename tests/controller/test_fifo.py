@@ -61,6 +61,7 @@ def test_a_fifo_is_a_deque(maxlen: int | None, script: list[tuple[str, int]]) ->
             with pytest.raises(IndexError):
                 fifo.at(arg)
         assert len(fifo) == len(ref) and bool(fifo) == bool(ref)
+        assert fifo.full == (maxlen is not None and len(ref) == maxlen)
         assert fifo.items() == list(ref)
 
 
