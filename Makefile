@@ -48,7 +48,7 @@ typecheck: $(STAMP)
 # kind their bounds allow for (tests/netutil.py). Together: the whole suite.
 TIMELESS := tests/controller tests/calibration tests/lab tests/integration tests/protocol \
             tests/test_cli_help.py tests/test_cli_edges.py tests/test_layers.py \
-            tests/test_suite_groups.py
+            tests/test_suite_groups.py tests/test_bench_goals.py
 unit: native
 	$(BIN)/pytest -n 2 --durations=10 $(TIMELESS)
 	$(BIN)/pytest -n 2 --dist loadgroup --durations=10 $(foreach t,$(TIMELESS),--ignore=$(t))

@@ -6,16 +6,20 @@ Each benchmark runs as its own process (so one cannot warm the caches of the nex
 is reported, not fatal) and prints JSON; the summary holds each one's JSON under its name, or
 its exit code and the tail of its error output. `--quick` shortens the long ones (for a smoke
 run; the numbers in the docs come from the full run). Speed goals are measured here, never
-asserted in tests.
+asserted in tests: `goals` in the summary (bench/goals.py) says, for each, the figure measured
+and whether it held, and the same is printed as a table on stderr.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import subprocess
 import sys
 import time
+
+from bench import goals
 
 # name -> (arguments after `python`, the same shortened for --quick)
 BENCHES: dict[str, tuple[list[str], list[str]]] = {
@@ -69,6 +73,9 @@ def main() -> int:
         full, quick = BENCHES[name]
         print(f"bench: {name} ...", file=sys.stderr, flush=True)
         summary[name] = run_one(quick if args.quick else full)
+    verdicts = goals.verdicts(summary)
+    summary["goals"] = [dataclasses.asdict(v) for v in verdicts]
+    print(goals.table(verdicts), file=sys.stderr)
     json.dump(summary, sys.stdout, indent=2)
     print()
     return 1 if any("error" in v for v in summary.values() if isinstance(v, dict)) else 0

@@ -43,7 +43,7 @@ import numpy as np
 import controller
 from controller.core.api import TickInput, TickOutput
 from controller.core.formation import Formation, FormationNode
-from lab.core_bench import replayed_best, step_samples
+from lab.core_bench import WARMUP_TICKS, replayed_best, step_samples
 from protocol.messages import Mode
 
 SIZES = (5, 50, 500)
@@ -94,6 +94,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ticks", type=int, default=400)
     args = parser.parse_args()
+    if args.ticks <= WARMUP_TICKS:
+        parser.error(f"--ticks must be more than the {WARMUP_TICKS} warm-up ticks, not timed")
     rows = {}
     recorded: list[TickInput] = []
     for n in SIZES:

@@ -1,0 +1,97 @@
+"""The performance goals (issue #18's table), read off one `make bench` summary.
+
+`python -m bench` adds `goals` to its summary: for each goal, the figure its bench measured, the
+bound, and whether it held. Every figure is one the bench itself prints (its JSON, unchanged);
+a goal whose bench was not run, failed, or printed no such figure reads `met: null`, never a
+pass. This module only reads that JSON: it runs nothing and knows no bench's internals beyond
+its output's keys.
+"""
+
+from __future__ import annotations
+
+import operator
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+Summary = Mapping[str, Any]
+
+
+@dataclass(frozen=True, slots=True)
+class Goal:
+    what: str
+    bench: str  # the summary's key, bench/__main__.BENCHES
+    figure: Callable[[Any], float]  # from that bench's JSON (`result`)
+    at_most: bool  # True: the figure must be <= bound; False: >= bound
+    bound: float
+    unit: str
+
+
+@dataclass(frozen=True, slots=True)
+class Verdict:
+    what: str
+    measured: float | None
+    bound: str
+    met: bool | None
+
+
+def _plant(robots: int) -> Callable[[Any], float]:
+    def figure(result: Any) -> float:
+        (run,) = (r for r in result["runs"] if r["mode"] == "in_process" and r["robots"] == robots)
+        return float(run["real_time_factor"])
+
+    return figure
+
+
+def _eight_fleets(result: Any) -> float:
+    if result["fleets"] != 8 or result["rate_hz"] != 100.0:
+        raise ValueError("not 8 fleets at 100 Hz")  # a --quick run: no verdict
+    return float(result["overruns_total"])
+
+
+GOALS: tuple[Goal, ...] = (
+    Goal("core step p99, 5 robots", "scale", lambda r: r["sizes"]["5"]["p99_us"], True, 100, "µs"),
+    Goal("core step p50, 500 robots", "scale", lambda r: r["sizes"]["500"]["median_us"], True,
+         3000, "µs"),
+    Goal("core step p99, 500 robots", "scale", lambda r: r["sizes"]["500"]["p99_us"], True,
+         5000, "µs"),
+    Goal("RobotState decode / unpackb", "codec", lambda r: r["robot_state_decode_ratio"], True,
+         2.0, "×"),
+    Goal("round trip / raw ping-pong, p50", "latency", lambda r: r["ratio_p50"], True, 1.5, "×"),
+    Goal("round trip / raw ping-pong, p99", "latency", lambda r: r["ratio_p99"], True, 1.5, "×"),
+    Goal("1 kHz loop period error p99", "loop_jitter",
+         lambda r: r["results"]["1000_hz"]["period_err_p99_us"], True, 150, "µs"),
+    Goal("1 kHz loop overruns", "loop_jitter",
+         lambda r: r["results"]["1000_hz"]["overrun_fraction"], True, 0.001, "of ticks"),
+    Goal("plant in lockstep, 5 robots", "plant_rtf", _plant(5), False, 150, "× real time"),
+    Goal("plant in lockstep, 50 robots", "plant_rtf", _plant(50), False, 30, "× real time"),
+    Goal("8 fleets at 100 Hz: overruns", "fleets", _eight_fleets, True, 0, "ticks"),
+)  # fmt: skip
+
+
+def verdict(goal: Goal, summary: Summary) -> Verdict:
+    """How `goal` fared in `summary` (bench/__main__'s: name -> {"result": JSON} or an error)."""
+    bound = f"{'<=' if goal.at_most else '>='} {goal.bound:g} {goal.unit}"
+    try:
+        measured = float(goal.figure(summary[goal.bench]["result"]))
+    except (KeyError, IndexError, TypeError, ValueError):
+        return Verdict(goal.what, None, bound, None)
+    if measured != measured:  # NaN: the bench had nothing to measure
+        return Verdict(goal.what, None, bound, None)
+    holds = (operator.le if goal.at_most else operator.ge)(measured, goal.bound)
+    return Verdict(goal.what, measured, bound, holds)
+
+
+def verdicts(summary: Summary) -> list[Verdict]:
+    return [verdict(goal, summary) for goal in GOALS]
+
+
+def table(rows: list[Verdict]) -> str:
+    """The verdicts as aligned text lines (for stderr)."""
+    width = max(len(r.what) for r in rows)
+    marks = {True: "met", False: "NOT met", None: "no figure"}
+    return "\n".join(
+        f"{r.what:<{width}}  {'—' if r.measured is None else f'{r.measured:.4g}':>9}  "
+        f"{r.bound:<18}  {marks[r.met]}"
+        for r in rows
+    )
