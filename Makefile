@@ -58,10 +58,11 @@ test: $(STAMP)
 	@$(MAKE) --no-print-directory -j2 lint typecheck native
 	@$(MAKE) --no-print-directory unit
 
-# Every benchmark and one JSON summary (bench/__main__.py); BENCH_ARGS=--quick for a smoke run.
+# Every benchmark and one JSON summary on stdout, nothing else there (bench/__main__.py: its
+# goals table and progress go to stderr); BENCH_ARGS=--quick for a smoke run.
 BENCH_ARGS ?=
 bench: native
-	$(BIN)/python -m bench $(BENCH_ARGS)
+	@$(BIN)/python -m bench $(BENCH_ARGS)
 
 # Run tests many times, optionally beside CPU-bound load, and report every failure with its
 # output (tools/stress.py): make stress TESTS=tests/hil N=20 LOAD=1

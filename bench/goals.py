@@ -91,7 +91,12 @@ def table(rows: list[Verdict]) -> str:
     width = max(len(r.what) for r in rows)
     marks = {True: "met", False: "NOT met", None: "no figure"}
     return "\n".join(
-        f"{r.what:<{width}}  {'—' if r.measured is None else f'{r.measured:.4g}':>9}  "
-        f"{r.bound:<18}  {marks[r.met]}"
-        for r in rows
+        f"{r.what:<{width}}  {_figure(r.measured):>9}  {r.bound:<18}  {marks[r.met]}" for r in rows
     )
+
+
+def _figure(x: float | None) -> str:
+    """Four significant digits, without an exponent for the figures these goals have."""
+    if x is None:
+        return "—"
+    return f"{x:.0f}" if abs(x) >= 1000 else f"{x:.4g}"

@@ -105,3 +105,4 @@ def test_no_figure_is_no_verdict() -> None:
     text = goals.table(goals.verdicts(summary))
     assert len(text.splitlines()) == len(goals.GOALS)
     assert "no figure" in text and "NOT met" in text and "  met" in text
+    assert goals._figure(28400.4) == "28400" and goals._figure(0.00043333) == "0.0004333"
