@@ -36,6 +36,8 @@ class Verdict:
 
 
 def _plant(robots: int) -> Callable[[Any], float]:
+    # The whole loop's factor, the stand-in controller's law included (what a lockstep user of
+    # the Simulator sees): the stricter of the two the bench prints, beside the plant alone's.
     def figure(result: Any) -> float:
         (run,) = (r for r in result["runs"] if r["mode"] == "in_process" and r["robots"] == robots)
         return float(run["real_time_factor"])
