@@ -55,6 +55,7 @@ from protocol.query import ask
 from protocol.session import Role, ZenohSettings, open_session
 
 REPO = Path(__file__).resolve().parent.parent
+GOAL = {"fleets": 8, "rate_hz": 100.0, "overruns_total": 0}  # the docstring's goal
 FAULTY_ROBOT = "F1"
 FAULT_AFTER_S = 2.0
 
@@ -318,7 +319,7 @@ def main() -> None:
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         result = measure(args.fleets, args.seconds, args.rate, Path(tmp))
-    result["goal"] = {"fleets": 8, "rate_hz": 100.0, "overruns_total": 0}
+    result["goal"] = GOAL
     print(json.dumps(result, indent=2))
 
 

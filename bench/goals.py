@@ -3,16 +3,20 @@
 `python -m bench` adds `goals` to its summary: for each goal, the figure its bench measured, the
 bound, and whether it held. Every figure is one the bench itself prints (its JSON, unchanged);
 a goal whose bench was not run, failed, or printed no such figure reads `met: null`, never a
-pass. This module only reads that JSON: it runs nothing and knows no bench's internals beyond
-its output's keys.
+pass. The bounds are the benches' own where they declare one (codec, latency, loop_jitter,
+fleets: the same constants they print); the goals of scale and plant_rtf live here. This module
+only reads that JSON: it runs nothing and knows no bench's internals beyond its output's keys.
 """
 
 from __future__ import annotations
 
+import math
 import operator
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
+
+from bench import codec, fleets, latency, loop_jitter
 
 Summary = Mapping[str, Any]
 
@@ -45,10 +49,13 @@ def _plant(robots: int) -> Callable[[Any], float]:
     return figure
 
 
-def _eight_fleets(result: Any) -> float:
-    if result["fleets"] != 8 or result["rate_hz"] != 100.0:
-        raise ValueError("not 8 fleets at 100 Hz")  # a --quick run: no verdict
+def _fleets_goal(result: Any) -> float:
+    if result["fleets"] != fleets.GOAL["fleets"] or result["rate_hz"] != fleets.GOAL["rate_hz"]:
+        raise ValueError("not the goal's fleets and rate")  # a --quick run: no verdict
     return float(result["overruns_total"])
+
+
+_KHZ = loop_jitter.GOALS["1000_hz"]
 
 
 GOALS: tuple[Goal, ...] = (
@@ -58,16 +65,21 @@ GOALS: tuple[Goal, ...] = (
     Goal("core step p99, 500 robots", "scale", lambda r: r["sizes"]["500"]["p99_us"], True,
          5000, "µs"),
     Goal("RobotState decode / unpackb", "codec", lambda r: r["robot_state_decode_ratio"], True,
-         2.0, "×"),
-    Goal("round trip / raw ping-pong, p50", "latency", lambda r: r["ratio_p50"], True, 1.5, "×"),
-    Goal("round trip / raw ping-pong, p99", "latency", lambda r: r["ratio_p99"], True, 1.5, "×"),
+         codec.GOAL_RATIO, "×"),
+    Goal("round trip / raw ping-pong, p50", "latency", lambda r: r["ratio_p50"], True,
+         latency.GOAL_RATIO, "×"),
+    Goal("round trip / raw ping-pong, p99", "latency", lambda r: r["ratio_p99"], True,
+         latency.GOAL_RATIO, "×"),
     Goal("1 kHz loop period error p99", "loop_jitter",
-         lambda r: r["results"]["1000_hz"]["period_err_p99_us"], True, 150, "µs"),
+         lambda r: r["results"]["1000_hz"]["period_err_p99_us"], True,
+         _KHZ["period_err_p99_us"], "µs"),
     Goal("1 kHz loop overruns", "loop_jitter",
-         lambda r: r["results"]["1000_hz"]["overrun_fraction"], True, 0.001, "of ticks"),
+         lambda r: r["results"]["1000_hz"]["overrun_fraction"], True,
+         _KHZ["overrun_fraction"], "of ticks"),
     Goal("plant in lockstep, 5 robots", "plant_rtf", _plant(5), False, 150, "× real time"),
     Goal("plant in lockstep, 50 robots", "plant_rtf", _plant(50), False, 30, "× real time"),
-    Goal("8 fleets at 100 Hz: overruns", "fleets", _eight_fleets, True, 0, "ticks"),
+    Goal("8 fleets at 100 Hz: overruns", "fleets", _fleets_goal, True,
+         fleets.GOAL["overruns_total"], "ticks"),
 )  # fmt: skip
 
 
@@ -78,7 +90,7 @@ def verdict(goal: Goal, summary: Summary) -> Verdict:
         measured = float(goal.figure(summary[goal.bench]["result"]))
     except (KeyError, IndexError, TypeError, ValueError):
         return Verdict(goal.what, None, bound, None)
-    if measured != measured:  # NaN: the bench had nothing to measure
+    if math.isnan(measured):  # the bench had nothing to measure
         return Verdict(goal.what, None, bound, None)
     holds = (operator.le if goal.at_most else operator.ge)(measured, goal.bound)
     return Verdict(goal.what, measured, bound, holds)

@@ -38,6 +38,7 @@ from protocol.messages import Command, Pose, RobotState, Status, TickDone, Twist
 from protocol.session import Role, ZenohSettings, open_session
 
 BIN = Path(sys.executable).parent
+GOAL_RATIO = 1.5  # the round trip against raw ping-pong, p50 and p99
 ROBOTS = default_formation().robots  # the default fleet's, in formation order
 ECHO = """
 import sys, time, zenoh
@@ -182,7 +183,7 @@ def main() -> None:
                 "raw_ping_pong": raw_s,
                 "ratio_p50": ftc_s["p50_us"] / raw_s["p50_us"],
                 "ratio_p99": ftc_s["p99_us"] / raw_s["p99_us"],
-                "goal_ratio": 1.5,
+                "goal_ratio": GOAL_RATIO,
                 "breakdown": {
                     "controller_compute_p50_us": None if loop is None else loop.compute_p50_us,
                     "controller_compute_p99_us": None if loop is None else loop.compute_p99_us,

@@ -31,6 +31,11 @@ from protocol.session import Role, ZenohSettings, open_session
 
 FLEET = "bench"
 
+GOALS = {
+    "100_hz": {"period_err_p99_us": 200.0, "overrun_fraction": 0.0},
+    "1000_hz": {"period_err_p99_us": 150.0, "overrun_fraction": 0.001},
+}
+
 
 def measure(
     rate_hz: float, seconds: float, workdir: Path, rt: tuple[str, ...] = ()
@@ -88,17 +93,13 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for rate in (float(r) for r in args.rates.split(",")):
             results[f"{rate:g}_hz"] = measure(rate, args.seconds, Path(tmp), rt)
-    goals = {
-        "100_hz": {"period_err_p99_us": 200.0, "overrun_fraction": 0.0},
-        "1000_hz": {"period_err_p99_us": 150.0, "overrun_fraction": 0.001},
-    }
     print(
         json.dumps(
             {
                 "seconds": args.seconds,
                 "controller_flags": list(rt),
                 "results": results,
-                "goals": goals,
+                "goals": GOALS,
             },
             indent=2,
         )
