@@ -1,13 +1,23 @@
 """State-to-command round trip through ftc-controller, beside a raw Zenoh ping-pong.
 
-    .venv/bin/python bench/latency.py [--ticks 2000] [--robots 5]
+    .venv/bin/python bench/latency.py [--ticks 2000] [--robots 5] [--pause-ms 0]
 
 Plays the plant itself (a protocol-level stand-in, so the number is the controller's and the
 wire's, not the physics'): publishes the states of tick k for every robot and measures, at the
 plant, the time until the commands answering tick k have arrived from an `ftc-controller run
 --lockstep` subprocess (lockstep, so the controller ticks on arrival instead of on its own clock).
-Then, in the same run, a raw zenoh-python ping-pong between this process and an echo subprocess
-with the same payload size. Prints JSON with p50/p99 of both and their ratio (goal: <= 1.5).
+Then, in the same run, a raw zenoh-python ping-pong between this process and an echo subprocess:
+as many messages a round as there are robots, of a state's size. Prints JSON with p50/p99 of
+both and their ratio (goal: <= 1.5).
+
+Both clocks start as the first message goes out and stop as the last answer arrives: the
+stand-in's building and encoding of its states comes before, its decoding of the commands after
+(`bench_encode_p50_us`, `bench_decode_p50_us`), as the raw side's payload is made before and never
+decoded. Both sides run their rounds back to back, as lockstep does, or `--pause-ms` apart (a
+pause lets the caches go cold and costs each process a wake-up: the same on both sides, or the
+ratio compares a hot controller with a cold echo). The echo answers each ping as it arrives,
+so its work overlaps the later pings' transit; the controller starts a tick only once its last
+state and the plant's TickDone (one message more) are in, so all of its work adds to the trip.
 
 Where the round trip goes: the controller's own Status gives the compute time of its ticks
 (`core.step` and the publishing of the commands, p50/p99 over the run), and this process times
@@ -68,9 +78,15 @@ def summary(samples_s: list[float]) -> dict[str, float]:
 
 
 def ftc_round_trips(
-    z: zenoh.Session, keys: Keys, robots: tuple[str, ...], ticks: int, local: dict[str, list[float]]
+    z: zenoh.Session,
+    keys: Keys,
+    robots: tuple[str, ...],
+    ticks: int,
+    pause_s: float,
+    local: dict[str, list[float]],
 ) -> list[float]:
-    """Round trips, s; `local` collects this side's own work per tick (publish, decode), s."""
+    """Round trips, s, `pause_s` apart; `local` collects this side's own work per tick
+    (encode, publish, decode), s."""
     pubs = {r: z.declare_publisher(keys.state(r)) for r in robots}
     # A lockstep controller answers a tick once the plant says all its states are out.
     done_pub = z.declare_publisher(keys.plant_tick)
@@ -80,37 +96,64 @@ def ftc_round_trips(
     last_cmd: dict[str, int] = {}
     for k in range(ticks):
         t = k * 0.01
-        sent = time.perf_counter()
-        for r in robots:
-            state = RobotState(
-                r, session, k, k, t, Pose(0.1 * k, 0.0, 0.0), Twist(0.0, 0.0), last_cmd.get(r, -1)
+        # The plant's building and encoding of its states is the plant's work, not the
+        # controller's nor the wire's: done before the clock starts, as the raw ping-pong's
+        # payload is made before its clock starts.
+        before = time.perf_counter()
+        payloads = [
+            encode(
+                RobotState(
+                    r,
+                    session,
+                    k,
+                    k,
+                    t,
+                    Pose(0.1 * k, 0.0, 0.0),
+                    Twist(0.0, 0.0),
+                    last_cmd.get(r, -1),
+                )
             )
-            pubs[r].put(encode(state))
-        done_pub.put(encode(TickDone(session, k, t, robots)))
+            for r in robots
+        ]
+        done = encode(TickDone(session, k, t, robots))
+        sent = time.perf_counter()
+        for r, payload in zip(robots, payloads, strict=True):
+            pubs[r].put(payload)
+        done_pub.put(done)
         published = time.perf_counter()
         decoding = 0.0
         answered: set[str] = set()
+        arrived = sent
         deadline = sent + 1.0
         while len(answered) < len(robots) and time.perf_counter() < deadline:
             sample = cmds.try_recv()
             if sample is None:
                 time.sleep(0.00005)
                 continue
-            before = time.perf_counter()
+            # Its arrival ends the round trip if it answers the last robot; decoding it is the
+            # plant's work again, timed apart.
+            at = time.perf_counter()
             cmd = decode(sample.payload.to_bytes(), Command)
-            decoding += time.perf_counter() - before
+            decoding += time.perf_counter() - at
             if cmd.tick >= k:
                 answered.add(cmd.robot)
                 last_cmd[cmd.robot] = cmd.seq
+                arrived = at
         if len(answered) == len(robots) and k >= 50:  # skip the warm-up
-            rtts.append(time.perf_counter() - sent)
+            rtts.append(arrived - sent)
+            local["encode"].append(sent - before)
             local["publish"].append(published - sent)
             local["decode"].append(decoding)
+        if pause_s:
+            time.sleep(pause_s)
     return rtts
 
 
-def raw_round_trips(z: zenoh.Session, payload_bytes: int, per_round: int, n: int) -> list[float]:
-    """As many messages of the same size per round as the ftc round trip has robots."""
+def raw_round_trips(
+    z: zenoh.Session, payload_bytes: int, per_round: int, n: int, pause_s: float
+) -> list[float]:
+    """As many messages of the same size per round as the ftc round trip has robots, rounds
+    `pause_s` apart."""
     pub = z.declare_publisher("bench/ping", congestion_control=zenoh.CongestionControl.DROP)
     sub = z.declare_subscriber("bench/pong", zenoh.handlers.FifoChannel(1024))
     payload = os.urandom(payload_bytes)
@@ -127,7 +170,8 @@ def raw_round_trips(z: zenoh.Session, payload_bytes: int, per_round: int, n: int
                 got += 1
         if got == per_round and i >= 50:
             rtts.append(time.perf_counter() - sent)
-        time.sleep(0.002)
+        if pause_s:
+            time.sleep(pause_s)
     return rtts
 
 
@@ -135,6 +179,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--ticks", type=int, default=2000)
     parser.add_argument("--robots", type=int, default=5)
+    parser.add_argument(
+        "--pause-ms",
+        type=float,
+        default=0.0,
+        help="idle between rounds, on both sides (0: back to back, as lockstep runs)",
+    )
     args = parser.parse_args()
     robots = ROBOTS[: args.robots]
     ep = f"tcp/127.0.0.1:{free_port()}"
@@ -153,8 +203,9 @@ def main() -> None:
                 if time.monotonic() > deadline:
                     raise SystemExit("controller did not come up")
             status = z.declare_subscriber(keys.controller_status, zenoh.handlers.RingChannel(1))
-            local: dict[str, list[float]] = {"publish": [], "decode": []}
-            ftc = ftc_round_trips(z, keys, robots, args.ticks, local)
+            local: dict[str, list[float]] = {"encode": [], "publish": [], "decode": []}
+            pause_s = args.pause_ms / 1000
+            ftc = ftc_round_trips(z, keys, robots, args.ticks, pause_s, local)
             time.sleep(0.3)  # the controller's next Status covers the run's ticks
             last = status.try_recv()
             loop = None if last is None else decode(last.payload.to_bytes(), Status).loop
@@ -165,7 +216,7 @@ def main() -> None:
                     )
                 )
             )
-            raw = raw_round_trips(z, payload, len(robots), min(args.ticks, 2000))
+            raw = raw_round_trips(z, payload, len(robots), min(args.ticks, 2000), pause_s)
         finally:
             for proc in (controller, echo):
                 proc.send_signal(signal.SIGINT)
@@ -179,6 +230,7 @@ def main() -> None:
             {
                 "robots": len(robots),
                 "payload_bytes": payload,
+                "pause_ms": args.pause_ms,
                 "ftc_state_to_command": ftc_s,
                 "raw_ping_pong": raw_s,
                 "ratio_p50": ftc_s["p50_us"] / raw_s["p50_us"],
@@ -187,6 +239,7 @@ def main() -> None:
                 "breakdown": {
                     "controller_compute_p50_us": None if loop is None else loop.compute_p50_us,
                     "controller_compute_p99_us": None if loop is None else loop.compute_p99_us,
+                    "bench_encode_p50_us": summary(local["encode"])["p50_us"],
                     "bench_publish_p50_us": summary(local["publish"])["p50_us"],
                     "bench_decode_p50_us": summary(local["decode"])["p50_us"],
                     "rest_p50_us": ftc_s["p50_us"]
