@@ -12,7 +12,7 @@ This module knows nothing but the queue.
 
 from __future__ import annotations
 
-from typing import Final, Generic, TypeVar
+from typing import Final, Generic, TypeVar, cast
 
 T = TypeVar("T")
 
@@ -54,6 +54,10 @@ class Fifo(Generic[T]):
         if head >= len(items):
             raise IndexError("pop from an empty Fifo")
         item = items[head]
+        # The slot lets go of it now, so that each item is freed as the queue leaves it: held
+        # until the head is dropped, the `_DROP_AT` items were all freed on one tick, and as
+        # the robots' queues fill in step, that tick took half as long again as its neighbours.
+        items[head] = cast(T, None)
         head += 1
         if head >= _DROP_AT and 2 * head >= len(items):
             del items[:head]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import weakref
 from collections import deque
 from itertools import islice
 
@@ -81,3 +82,27 @@ def test_a_long_run_drops_the_dead_head() -> None:
             assert fifo.popleft() == k - 10
     assert len(fifo) == 10 and fifo.items() == list(range(9_990, 10_000))
     assert len(fifo._items) < 200
+
+
+class _Record:
+    """An item a weak reference can follow."""
+
+    __slots__ = ("__weakref__",)
+
+
+def test_a_popped_item_is_let_go_at_once() -> None:
+    """Held until the dead head was dropped, every `_DROP_AT` pops freed that many items on one
+    tick, in every robot's queues at once (a tick half as long again as its neighbours)."""
+    for maxlen in (None, 3):
+        fifo: Fifo[_Record] = Fifo(maxlen)
+        refs = []
+        for _ in range(5):
+            item = _Record()
+            refs.append(weakref.ref(item))
+            fifo.append(item)
+        del item
+        fifo.popleft()  # the value returned is not kept
+        kept = 4 if maxlen is None else 2  # a full queue drops its oldest on each append too
+        assert all(ref() is None for ref in refs[: 5 - kept])
+        assert all(ref() is not None for ref in refs[5 - kept :])
+        assert len(fifo) == kept
