@@ -4,13 +4,15 @@
 
 Starts `deploy/router.py`, then per fleet `fN` an `ftc-plant run` and an `ftc-controller run`,
 every one a client of the router (`--mode client -e ROUTER --fleet fN`, docs/DEPLOY.md), sends
-each fleet's leader a goal so that every formation drives, and measures for `--seconds`:
+each fleet's leader a goal through its controller's goal queryable so that every formation
+drives, and measures for `--seconds`:
 
 - per fleet: ticks and overruns of its controller over the window (from its Status at the start
   and the end of the window), its period error and compute time p99 (last Status);
 - a fault (`loe`, gamma 0.4, on F1 of fleet f0) injected two seconds into the window, through the
   plant's queryable: the time from the plant's reply (plus the wait for the next control step)
-  to the controller's first DETECTED event for F1, as seen here (wall clock);
+  to the controller's first DETECTED event for F1, as seen here (wall clock), and the speed F1
+  was commanded in its controller's last Status before (a standing robot shows no LoE);
 - the router's CPU over the window (from /proc), and the plants' and controllers' together;
 - that no fleet received another's commands: every Command seen on `ftc/fN/robot/*/cmd` carries
   fleet fN's controller session, and every plant follows its own fleet's controller, with no
@@ -24,7 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
 import tempfile
 import threading
@@ -47,9 +48,13 @@ from protocol.messages import (
     FaultReply,
     FaultRequest,
     FaultSpec,
+    GoalOp,
+    GoalReply,
+    GoalRequest,
     Mode,
     PlantStatus,
     Status,
+    Waypoint,
 )
 from protocol.query import ask
 from protocol.session import Role, ZenohSettings, open_session
@@ -145,21 +150,18 @@ def inject_fault(z: zenoh.Session, fleet: str) -> tuple[float, float]:
     return replied, max(0.0, reply.fault.start_t - reply.t)
 
 
-# An overloaded machine (the point of this bench) starves the one-shot `ftc-controller goal`
-# clients too: seen here, one took over a minute to exit after its goal had been answered (it
-# was in the interpreter's final garbage collection). A client not done by then is stopped and
-# counted with the refused goals, instead of ending the run and its measurements.
-GOAL_CLIENT_S = 90.0
-
-
-def _finished(proc: subprocess.Popen[bytes], timeout_s: float) -> int:
-    """The client's exit code, or -9 once it was killed for taking longer than `timeout_s`."""
-    try:
-        return proc.wait(timeout=timeout_s)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait(timeout=10)
-        return -9
+def send_goals(z: zenoh.Session, names: list[str]) -> int:
+    """Each fleet's leader the goal (6, 0), through its controller's goal queryable, as
+    `ftc-controller goal 6 0` sends it; how many were refused or not answered. From this
+    session, not one client process a fleet: on an overloaded machine (the point of this bench)
+    those took up to a minute each to start and exit, and the first fleets' formations had
+    arrived, standing still, by the time the fault went in (an LoE no motion can show)."""
+    request = GoalRequest(GoalOp.GOAL, waypoints=(Waypoint(6.0, 0.0, 0.0),))
+    refused = 0
+    for name in names:
+        reply = ask(z, Keys(name).controller_goal, request, GoalReply, 10.0)
+        refused += reply is None or not reply.ok
+    return refused
 
 
 def measure(fleets: int, seconds: float, rate_hz: float, workdir: Path) -> dict[str, object]:
@@ -205,15 +207,7 @@ def measure(fleets: int, seconds: float, rate_hz: float, workdir: Path) -> dict[
                     )
 
             wait_until(all_controlling, 60.0 + 5.0 * fleets, "every controller driving its plant")
-            goals = [
-                subprocess.Popen(
-                    [str(BIN / "ftc-controller"), "goal", "6", "0", *zflags(endpoint, n)],
-                    stdout=subprocess.DEVNULL,
-                    stderr=subprocess.DEVNULL,
-                )
-                for n in names
-            ]
-            goal_failures = sum(1 for proc in goals if _finished(proc, GOAL_CLIENT_S) != 0)
+            goal_failures = send_goals(z, names)
             time.sleep(1.0)
             with watch.lock:
                 before = {n: watch.status[n].loop for n in names}
@@ -221,6 +215,9 @@ def measure(fleets: int, seconds: float, rate_hz: float, workdir: Path) -> dict[
             start = time.monotonic()
             time.sleep(FAULT_AFTER_S)
             replied, pending_s = inject_fault(z, names[0])
+            with watch.lock:  # its last Status: was it driving when the fault went in?
+                shown = watch.status[names[0]].robots
+            speed = max((abs(r.v) for r in shown if r.robot == FAULTY_ROBOT), default=0.0)
             time.sleep(max(0.0, seconds - (time.monotonic() - start)))
             time.sleep(0.3)  # one more Status per controller (10 Hz)
             wall = time.monotonic() - start
@@ -283,6 +280,7 @@ def measure(fleets: int, seconds: float, rate_hz: float, workdir: Path) -> dict[
         "fault_detection": {
             "fleet": names[0],
             "robot": FAULTY_ROBOT,
+            "commanded_speed_at_fault_m_s": round(speed, 3),  # ~0: standing, nothing to see
             "detected": bool(detected),
             "latency_ms": round((min(detected) - replied - pending_s) * 1e3, 1)
             if detected
