@@ -37,28 +37,39 @@ class SegmentSums:
         self.last = (0.0, 0.0, 0.0, 0.0)
 
     @classmethod
-    def of(cls, seg: int, increments: list[tuple[float, float, float, float]]) -> SegmentSums:
-        """The segment of these samples (a_v, a_w, y_v, y_w), its sums in two passes: the mean
-        first, then the products of the points centred on it, so that no large sum is
-        subtracted from another."""
+    def of(
+        cls, seg: int, a_v: list[float], a_w: list[float], y_v: list[float], y_w: list[float]
+    ) -> SegmentSums:
+        """The segment of these samples, column by column (sample i is a_v[i], a_w[i], y_v[i],
+        y_w[i]), its sums in two passes: the mean first, then the products of the points
+        centred on it, so that no large sum is subtracted from another. In columns, not a tuple
+        a sample: each pass reads floats from lists, and `fsum` takes a list, with no tuple
+        built or generator resumed per point (this runs on the 100 samples of a window at once,
+        every 100 samples of a robot in a fault mode)."""
         out = cls(seg)
-        points = [out.first]
+        p_av, p_aw, p_pv, p_pw = [0.0], [0.0], [0.0], [0.0]  # the points: running sums from 0
         s_av = s_aw = s_pv = s_pw = 0.0
-        for a_v, a_w, y_v, y_w in increments:
-            s_av, s_aw, s_pv, s_pw = s_av + a_v, s_aw + a_w, s_pv + y_v, s_pw + y_w
-            points.append((s_av, s_aw, s_pv, s_pw))
-        k = out.k = len(points)
-        out.last = points[-1]
-        m_av = out.m_av = math.fsum(p[0] for p in points) / k
-        m_aw = out.m_aw = math.fsum(p[1] for p in points) / k
-        m_pv = out.m_pv = math.fsum(p[2] for p in points) / k
-        m_pw = out.m_pw = math.fsum(p[3] for p in points) / k
+        for i in range(len(a_v)):
+            s_av += a_v[i]
+            s_aw += a_w[i]
+            s_pv += y_v[i]
+            s_pw += y_w[i]
+            p_av.append(s_av)
+            p_aw.append(s_aw)
+            p_pv.append(s_pv)
+            p_pw.append(s_pw)
+        k = out.k = len(p_av)
+        out.last = (s_av, s_aw, s_pv, s_pw)
+        m_av = out.m_av = math.fsum(p_av) / k
+        m_aw = out.m_aw = math.fsum(p_aw) / k
+        m_pv = out.m_pv = math.fsum(p_pv) / k
+        m_pw = out.m_pw = math.fsum(p_pw) / k
         aa = ww = minus = plus = av_pv = aw_pw = minus_p = plus_p = total = 0.0
-        for av, aw, pv, pw in points:
-            av -= m_av
-            aw -= m_aw
-            pv -= m_pv
-            pw -= m_pw
+        for i in range(k):
+            av = p_av[i] - m_av
+            aw = p_aw[i] - m_aw
+            pv = p_pv[i] - m_pv
+            pw = p_pw[i] - m_pw
             dm, dp = av - aw, av + aw
             aa += av * av
             ww += aw * aw

@@ -212,8 +212,12 @@ class IsolationWindow:
         kept up to date from now on if the window's ticks never step back."""
         self._segs.clear()
         held = 0
-        increments: list[tuple[float, float, float, float]] = []
-        seg_now = None
+        # The current segment's samples, a column each (`SegmentSums.of` reads columns).
+        a_v: list[float] = []
+        a_w: list[float] = []
+        y_v: list[float] = []
+        y_w: list[float] = []
+        seg_now = -1  # segments are numbered from 1
         last_tick = None
         growing = True
         for sample in self._samples.items():
@@ -223,13 +227,16 @@ class IsolationWindow:
             if tick < since_tick:
                 continue
             if seg != seg_now:
-                if seg_now is not None:
-                    self._segs.append(SegmentSums.of(seg_now, increments))
-                seg_now, increments = seg, []
-            increments.append((sample.a_v, sample.a_w, sample.y_v, sample.y_w))
+                if a_v:
+                    self._segs.append(SegmentSums.of(seg_now, a_v, a_w, y_v, y_w))
+                seg_now, a_v, a_w, y_v, y_w = seg, [], [], [], []
+            a_v.append(sample.a_v)
+            a_w.append(sample.a_w)
+            y_v.append(sample.y_v)
+            y_w.append(sample.y_w)
             held += 1
-        if seg_now is not None:
-            self._segs.append(SegmentSums.of(seg_now, increments))
+        if a_v:
+            self._segs.append(SegmentSums.of(seg_now, a_v, a_w, y_v, y_w))
         self._since = since_tick
         self._updates = 0
         self._held = held
