@@ -154,8 +154,8 @@ def send_goals(z: zenoh.Session, names: list[str]) -> int:
     """Each fleet's leader the goal (6, 0), through its controller's goal queryable, as
     `ftc-controller goal 6 0` sends it; how many were refused or not answered. From this
     session, not one client process a fleet: on an overloaded machine (the point of this bench)
-    those took up to a minute each to start and exit, and the first fleets' formations had
-    arrived, standing still, by the time the fault went in (an LoE no motion can show)."""
+    those took seconds to start and exit (one over a minute), and the first fleets' formations
+    had arrived, standing still, by the time the fault went in (an LoE no motion can show)."""
     request = GoalRequest(GoalOp.GOAL, waypoints=(Waypoint(6.0, 0.0, 0.0),))
     refused = 0
     for name in names:
