@@ -154,6 +154,15 @@ class StateInbox:
         self._arrived.clear()
         return tuple(out)
 
+    def whole_tick(self) -> tuple[int, float] | None:
+        """`collect`; then the tick and plant time that every robot's newest state is of, when
+        every robot has one and they are all of one tick (None otherwise)."""
+        self.collect()
+        if len(self._newest) < len(self._robots):
+            return None
+        ticks = {(state.tick, state.t) for state in self._newest.values()}
+        return ticks.pop() if len(ticks) == 1 else None
+
     def collect(self) -> dict[str, int]:
         """Decode and admit everything waiting; the newest tick held per robot."""
         items, refused = self._intake.drain()

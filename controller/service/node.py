@@ -3,11 +3,11 @@
 Per tick: take the newest state of every robot without blocking, collect goal requests, run the
 core once, publish one Command per robot (congestion DROP), the tick's Events (BLOCK: never
 dropped) and the goal replies; optionally record the tick. Real time runs on absolute deadlines
-(`pacing`); lockstep runs a tick whenever the plant announces (`TickDone`) that a tick's states
-are out. Status goes out at 10 Hz between ticks: in real time only in the slack before the next
-deadline when the slack holds what the last few cost (building one takes ~0.2-1 ms, most of a
-1 kHz period: sent inside a tick, every hundredth tick started late), and at once if it is a
-whole status period overdue.
+(`pacing`); lockstep runs a tick once every robot's state of the plant's next tick is in, or
+the plant announces (`TickDone`) that a tick's states are out. Status goes out at 10 Hz between
+ticks: in real time only in the slack before the next deadline when the slack holds what the
+last few cost (building one takes ~0.2-1 ms, most of a 1 kHz period: sent inside a tick, every
+hundredth tick started late), and at once if it is a whole status period overdue.
 This module owns time and the wire; every decision about robots belongs to the core.
 """
 
@@ -113,11 +113,20 @@ class ControllerNode:
         self._options = options
         self._sink = sink
         self.counters = RejectCounters()
-        # Lockstep wakes when the plant's TickDone arrives (the callback only sets a flag), not
-        # on each state: the states of a tick arrive before its TickDone (same link and
-        # priority), and a wake-up per state would cost a thread switch each for nothing.
+        # Lockstep wakes when a state arrives that may complete a tick (one per robot of the
+        # formation since the last take), or when the plant's TickDone arrives; the callbacks
+        # only count and set a flag. Not on every state: a wake-up per state would cost a
+        # thread switch each for nothing.
         self._arrived = threading.Event()
-        self._inbox = StateInbox(session, keys, core.robots, self.counters)
+        self._states_in = 0  # formation states queued (Zenoh's thread counts them)
+        self._states_taken = 0  # how many of them had arrived at the last take
+        self._inbox = StateInbox(
+            session,
+            keys,
+            core.robots,
+            self.counters,
+            on_arrival=self._on_state if options.lockstep else None,
+        )
         self._goals = GoalDesk(session, keys, self.counters)
         self._takeover = TakeoverDesk(session, keys, session_id, self.counters)
         self._cmd_pubs = {
@@ -222,19 +231,40 @@ class ControllerNode:
             self._arrived.wait(timeout=0.05)
             self._arrived.clear()
             self._poll_liveliness()
-            done = self._newest_tick_done(answered)
-            if done is None:
+            due = self._next_tick(answered, stop)
+            if due is None:
                 if not self._plant_alive and not mourned and answered >= 0:
                     answered += 1
                     self._tick(answered, last_t, None, (), plant_alive=False)
                     self._status_if_due()
                     mourned = True
                 continue
-            states = self._states_of(done, stop)
-            last_t = done.t
-            self._tick(done.tick, done.t, None, states, plant_alive=True)
+            tick, last_t, states = due
+            self._tick(tick, last_t, None, states, plant_alive=True)
             self._status_if_due()
-            answered, mourned = done.tick, False
+            answered, mourned = tick, False
+
+    def _next_tick(
+        self, answered: int, stop: threading.Event
+    ) -> tuple[int, float, tuple[RobotState, ...]] | None:
+        """The tick after `answered` to run now, its plant time and its states, or None.
+
+        The plant's TickDone for it, or, sooner, the states alone: once every robot of the
+        formation has sent its state of one tick after `answered`, nothing the TickDone could
+        add is missing (it would name those robots, or more, not ours), so the tick runs
+        without waiting one more message and thread switch for it, and the TickDone, when it
+        comes, is of a tick already answered. Either way the tick sees exactly the states the
+        plant sent for it. A robot whose state the plant did not send (a `drop` fault) leaves
+        the formation's states incomplete: then only the TickDone, which lists who was sent,
+        starts the tick."""
+        if (done := self._newest_tick_done(answered)) is not None:
+            self._states_taken = self._states_in
+            return done.tick, done.t, self._states_of(done, stop)
+        whole = self._inbox.whole_tick()
+        if whole is None or whole[0] <= answered:
+            return None
+        self._states_taken = self._states_in
+        return whole[0], whole[1], self._inbox.take()
 
     def _newest_tick_done(self, answered: int) -> TickDone | None:
         """The newest valid `TickDone` after tick `answered`; bad ones are counted."""
@@ -269,6 +299,14 @@ class ControllerNode:
                 )
                 return self._inbox.take()
             time.sleep(0.0005)
+
+    def _on_state(self) -> None:
+        # Zenoh's thread: only count, and wake the loop when this may be a tick's last state.
+        # A count lost to a race (two links' threads at once) or a spurious wake-up costs only
+        # time: the loop decides from the states themselves, and the TickDone still comes.
+        self._states_in += 1
+        if self._states_in - self._states_taken >= len(self._robots):
+            self._arrived.set()
 
     def _on_tick_done(self, sample: zenoh.Sample) -> None:
         # Zenoh's thread: only keep the bytes (bounded) and wake the loop.

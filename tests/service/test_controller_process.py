@@ -17,7 +17,7 @@ from typer.testing import CliRunner
 from controller.cli import app
 from protocol.codec import decode, encode, to_wire
 from protocol.errors import RejectReason
-from protocol.messages import GoalReply, Mode, Pose, RobotState, Status, Twist
+from protocol.messages import Command, GoalReply, Mode, Pose, RobotState, Status, TickDone, Twist
 from protocol.session import Role, ZenohSettings, open_session
 from tests.fakeplant import FakePlant
 from tests.hil.harness import Rig
@@ -140,3 +140,39 @@ def test_garbage_is_counted_exactly_and_the_loop_keeps_ticking(rig: Rig) -> None
         assert {r.reason: r.count for r in after.rejected} == expected
         later = _status(rig, lambda s: s.tick > after.tick + 50)
         assert all(r.mode is Mode.NOMINAL for r in later.robots)
+
+
+def test_lockstep_runs_a_tick_on_its_states_or_else_on_its_tick_done(rig: Rig) -> None:
+    """Once every robot's state of a tick is in, nothing the plant's TickDone could add is
+    missing: the tick runs without it. A robot whose state the plant did not send (a `drop`
+    fault) leaves the states incomplete: then the tick waits for the TickDone, which lists who
+    was sent."""
+    rig.start_controller("--lockstep")
+    robots = ("L", "F1", "F2", "F3", "F4")
+    with _plant_session(rig) as z:
+        pubs = {r: z.declare_publisher(rig.keys.state(r)) for r in robots}
+        tick_pub = z.declare_publisher(rig.keys.plant_tick)
+        cmds = z.declare_subscriber(rig.keys.all_cmds, zenoh.handlers.FifoChannel(256))
+        rig.wait_alive("controller")
+        newest: dict[str, Command] = {}
+
+        def publish(tick: int, senders: tuple[str, ...]) -> None:
+            for r in senders:
+                state = RobotState(
+                    r, 4242, tick, tick, tick * 0.01, Pose(0.0, 0.0, 0.0), Twist(0.0, 0.0), -1
+                )
+                pubs[r].put(encode(state))
+
+        def answered(tick: int) -> bool | None:
+            while (sample := cmds.try_recv()) is not None:
+                cmd = decode(sample.payload.to_bytes(), Command)
+                newest[cmd.robot] = cmd
+            return all(r in newest and newest[r].tick >= tick for r in robots) or None
+
+        publish(0, robots)  # no TickDone follows
+        wait_for(lambda: answered(0), 10.0, "the commands of tick 0, answered on its states")
+        publish(1, robots[:-1])
+        time.sleep(0.5)
+        assert answered(1) is None, "tick 1 ran before its TickDone, without F4's state"
+        tick_pub.put(encode(TickDone(4242, 1, 0.01, robots[:-1])))
+        wait_for(lambda: answered(1), 10.0, "the commands of tick 1, after its TickDone")
