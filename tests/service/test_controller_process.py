@@ -144,9 +144,10 @@ def test_garbage_is_counted_exactly_and_the_loop_keeps_ticking(rig: Rig) -> None
 
 def test_lockstep_runs_a_tick_on_its_states_or_else_on_its_tick_done(rig: Rig) -> None:
     """Once every robot's state of a tick is in, nothing the plant's TickDone could add is
-    missing: the tick runs without it. A robot whose state the plant did not send (a `drop`
-    fault) leaves the states incomplete: then the tick waits for the TickDone, which lists who
-    was sent."""
+    missing: the tick runs without it, and the TickDone that comes after is of a tick already
+    answered (no second answer). A robot whose state the plant did not send (a `drop` fault)
+    leaves the states incomplete: then the tick waits for the TickDone, which lists who was
+    sent."""
     rig.start_controller("--lockstep")
     robots = ("L", "F1", "F2", "F3", "F4")
     with _plant_session(rig) as z:
@@ -154,7 +155,7 @@ def test_lockstep_runs_a_tick_on_its_states_or_else_on_its_tick_done(rig: Rig) -
         tick_pub = z.declare_publisher(rig.keys.plant_tick)
         cmds = z.declare_subscriber(rig.keys.all_cmds, zenoh.handlers.FifoChannel(256))
         rig.wait_alive("controller")
-        newest: dict[str, Command] = {}
+        answers: list[Command] = []
 
         def publish(tick: int, senders: tuple[str, ...]) -> None:
             for r in senders:
@@ -165,14 +166,18 @@ def test_lockstep_runs_a_tick_on_its_states_or_else_on_its_tick_done(rig: Rig) -
 
         def answered(tick: int) -> bool | None:
             while (sample := cmds.try_recv()) is not None:
-                cmd = decode(sample.payload.to_bytes(), Command)
-                newest[cmd.robot] = cmd
-            return all(r in newest and newest[r].tick >= tick for r in robots) or None
+                answers.append(decode(sample.payload.to_bytes(), Command))
+            return {c.robot for c in answers if c.tick == tick} == set(robots) or None
 
-        publish(0, robots)  # no TickDone follows
+        publish(0, robots)
         wait_for(lambda: answered(0), 10.0, "the commands of tick 0, answered on its states")
+        tick_pub.put(encode(TickDone(4242, 0, 0.0, robots)))  # late, as a plant's may be
         publish(1, robots[:-1])
         time.sleep(0.5)
         assert answered(1) is None, "tick 1 ran before its TickDone, without F4's state"
         tick_pub.put(encode(TickDone(4242, 1, 0.01, robots[:-1])))
         wait_for(lambda: answered(1), 10.0, "the commands of tick 1, after its TickDone")
+        # One answer per robot and tick: the late TickDone of tick 0 ran nothing.
+        assert sorted((c.tick, c.robot) for c in answers) == sorted(
+            (tick, r) for tick in (0, 1) for r in robots
+        )
