@@ -17,7 +17,8 @@ decoded. Both sides run their rounds back to back, as lockstep does, or `--pause
 pause lets the caches go cold and costs each process a wake-up: the same on both sides, or the
 ratio compares a hot controller with a cold echo). The echo answers each ping as it arrives,
 so its work overlaps the later pings' transit; the controller starts a tick only once its last
-state and the plant's TickDone (one message more) are in, so all of its work adds to the trip.
+state is in, so all of its work adds to the trip. The stand-in sends each tick's TickDone after
+its states, as the plant does; the controller needs it only when a state is missing.
 
 Where the round trip goes: the controller's own Status gives the compute time of its ticks
 (`core.step` and the publishing of the commands, p50/p99 over the run), and this process times
@@ -88,7 +89,7 @@ def ftc_round_trips(
     """Round trips, s, `pause_s` apart; `local` collects this side's own work per tick
     (encode, publish, decode), s."""
     pubs = {r: z.declare_publisher(keys.state(r)) for r in robots}
-    # A lockstep controller answers a tick once the plant says all its states are out.
+    # As the plant in lockstep: the states, then the TickDone naming the robots sent.
     done_pub = z.declare_publisher(keys.plant_tick)
     cmds = z.declare_subscriber(keys.all_cmds, zenoh.handlers.FifoChannel(1024))
     session = secrets.randbits(64)

@@ -153,8 +153,8 @@ class ControllerNode:
         self._liveliness = session.liveliness().declare_subscriber(
             keys.alive_plant, zenoh.handlers.RingChannel(16), history=True
         )
-        # Lockstep ticks on the plant's TickDone; the callback only keeps its bytes and wakes
-        # the loop (a bounded deque: a flood cannot grow it).
+        # Lockstep's TickDone (needed when a state is missing): the callback only keeps its
+        # bytes and wakes the loop (a bounded deque: a flood cannot grow it).
         self._robots = frozenset(core.robots)
         self._tick_done: deque[bytes] = deque(maxlen=64)
         self._wakeup = (
@@ -214,7 +214,7 @@ class ControllerNode:
             self._gc.collect_in_slack(next_deadline_ns - clock.now_ns())
 
     def _run_lockstep(self, stop: threading.Event) -> None:
-        """A tick per plant tick, started by the plant's `TickDone` for it, never by a timer:
+        """A tick per plant tick, started by its states or its `TickDone`, never by a timer:
         whatever the machine's load, tick k sees exactly the states the plant sent for k, so
         two runs are identical. The states of a tick prove the plant was alive when it sent
         them, so those ticks run with plant_alive=True whenever its token's DELETE happens to

@@ -33,7 +33,7 @@ def _lockstep_run(workdir: Path, name: str) -> tuple[list[Event], list[dict[str,
     with Rig(workdir / name) as rig:
         (workdir / name).mkdir(exist_ok=True)
         # Neither side may fall back to the wall clock: the plant waits for every command as
-        # long as the test lasts, the controller ticks on the plant's TickDone only.
+        # long as the test lasts, the controller ticks on the plant's states or TickDone only.
         plant = rig.start_plant(
             "--lockstep",
             "--lockstep-timeout",
