@@ -5,8 +5,9 @@
     .venv/bin/python -m bench.plant_rtf --robots 5 --seconds 20 --physics-dt 0.0005
 
 In-process: the stand-in controller reads `Simulator.states()`, computes a proportional
-go-to-goal command per robot (goals on a circle, so robots cross and collide), hands each to
-`Simulator.command` and calls `step()`: lockstep with no transport. With `--wire`, the same
+go-to-goal command per robot (goals on a circle, so robots cross and collide; from
+plant.world.BATCH_MIN_ROBOTS robots on, for all of them at once on arrays: `Laws`), hands each
+to `Simulator.command` and calls `step()`: lockstep with no transport. With `--wire`, the same
 controller runs here against `ftc-plant run --lockstep` in another process, over loopback Zenoh
 (states in, commands out). Reported per run: simulated seconds, wall seconds, real-time factor
 (simulated / wall), physics steps per second (space steps, each advancing every robot) and
@@ -40,14 +41,17 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable, Sequence
+from itertools import repeat
 from pathlib import Path
 
+import numpy as np
 import pymunk
 import zenoh
 
 import plant
 from plant.scene import Scene, default_scene, numbered_scene
 from plant.sim import Simulator
+from plant.world import BATCH_MIN_ROBOTS
 from protocol import Keys, decode, encode
 from protocol.build import constructor
 from protocol.messages import Command, RobotState, Twist
@@ -80,6 +84,45 @@ def law(state: RobotState, goal: tuple[float, float]) -> Twist:
     return _twist(v, w)
 
 
+class Laws:
+    """`law` for every robot of a tick at once, on numpy arrays (from
+    plant.world.BATCH_MIN_ROBOTS robots on, where the plant's world takes arrays too): for fifty
+    robots the per-robot law costs about a sixth of the loop, which then weighs on the plant's
+    figure.
+    The same law up to rounding (numpy's `arctan2` and `hypot` are not libm's bit for bit, and
+    the turn is wrapped with `round` where `law` takes `math.remainder`): a bench's stand-in
+    needs no bits of its own."""
+
+    def __init__(self, robots: Sequence[str], targets: dict[str, tuple[float, float]]) -> None:
+        self._robots = tuple(robots)
+        self._goal_x = np.array([targets[r][0] for r in robots])
+        self._goal_y = np.array([targets[r][1] for r in robots])
+
+    def commands(self, states: Sequence[RobotState], seq: int) -> list[Command]:
+        """Every robot's command of tick `seq` (states in scene order, none missing: this bench
+        injects no faults, so the plant drops none)."""
+        if tuple(s.robot for s in states) != self._robots:
+            raise ValueError("the stand-in expects every robot's state, in scene order")
+        poses = [s.pose for s in states]
+        dx = self._goal_x - np.array([p.x for p in poses])
+        dy = self._goal_y - np.array([p.y for p in poses])
+        turn = np.arctan2(dy, dx) - np.array([p.theta for p in poses])
+        turn -= math.tau * np.round(turn / math.tau)
+        v = np.clip(0.8 * np.hypot(dx, dy) * np.cos(turn), -0.8, 0.8)
+        w = np.clip(2.0 * turn, -3.0, 3.0)
+        twists = map(_twist, v.tolist(), w.tolist())
+        return list(
+            map(
+                _command,
+                self._robots,
+                repeat(SESSION),
+                repeat(seq),
+                [s.tick for s in states],
+                twists,
+            )
+        )
+
+
 def free_port() -> int:
     with socket.socket() as sock:
         sock.bind(("127.0.0.1", 0))
@@ -100,6 +143,7 @@ def in_process(
         scene_of(count), seed=0, session=1, control_period_s=1 / rate_hz, physics_dt_s=physics_dt_s
     )
     targets = goals(sim.robots)
+    laws = Laws(sim.robots, targets) if len(sim.robots) >= BATCH_MIN_ROBOTS else None
     ticks = round(seconds * rate_hz)
     clock = time.perf_counter
     in_plant = 0.0
@@ -108,9 +152,12 @@ def in_process(
         t0 = clock()
         states = sim.states()
         t1 = clock()
-        commands = [
-            _command(s.robot, SESSION, seq, s.tick, law(s, targets[s.robot])) for s in states
-        ]
+        if laws is not None:
+            commands = laws.commands(states, seq)
+        else:
+            commands = [
+                _command(s.robot, SESSION, seq, s.tick, law(s, targets[s.robot])) for s in states
+            ]
         t2 = clock()
         for cmd in commands:
             sim.command(cmd)
