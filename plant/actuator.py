@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from types import FunctionType
 
 import numpy as np
 import numpy.typing as npt
@@ -101,6 +102,11 @@ def _excess(v_mps: float, w_radps: float, cap_radps: float, limits: DriveLimits)
     if peak <= cap_radps * (1.0 + LIMIT_REL_TOL):
         return None
     return cap_radps / peak
+
+
+# Whether this module runs compiled (plant.native): a function mypyc compiled is a built-in,
+# not a Python function. The compiled limits on floats cost less than numpy's call on arrays.
+COMPILED = not isinstance(_excess, FunctionType)
 
 
 def saturate(motion: Motion, limits: DriveLimits) -> Motion:

@@ -24,7 +24,8 @@ arrived, or before any command; its states then carry `cmd_timeout` and `cmd_seq
 
 The numbers of every robot are kept as lists indexed by robot in scene order (structure of
 arrays), and the limits of the drive (plant.actuator.DriveLimiters) and the world's physics run
-for all robots at once, on numpy arrays from plant.world.BATCH_MIN_ROBOTS robots on. Faults
+for all robots at once, on numpy arrays from plant.world.BATCH_MIN_ROBOTS robots on (the limits
+only in the interpreted source: `LIMITS_BATCH_MIN_ROBOTS`). Faults
 touch few robots: only the robots holding a fault take the per-robot fault models
 (plant.fault_models), in scene order, so that the draws keep their order.
 
@@ -39,7 +40,7 @@ from itertools import compress, repeat
 
 import numpy as np
 
-from plant.actuator import DriveLimiters, DriveLimits, Motion
+from plant.actuator import COMPILED, DriveLimiters, DriveLimits, Motion
 from plant.fault_models import FaultedDrive, measure
 from plant.faults import FaultBook
 from plant.scene import Scene, place_robots
@@ -58,6 +59,12 @@ from protocol.messages import (
 )
 from protocol.receive import Held, RejectCounters, StreamGate
 
+# The drive's limits on arrays from this many robots on (plant.actuator.DriveLimiters). Compiled
+# (plant.native), a robot's limits on floats cost about 0.17 µs, less than one numpy call made
+# from compiled code: floats were the cheaper at every size measured (a step's limits for 16
+# robots 3 against 23 µs, 50: 8 against 27 µs, 500: 42 against 72 µs), so only the interpreted
+# source takes the arrays. The same bits either way.
+LIMITS_BATCH_MIN_ROBOTS = 2**62 if COMPILED else BATCH_MIN_ROBOTS
 _TIMEOUT_EPS_S = 1e-9
 # The tick of "no command yet": so far back that every timeout has passed (and int64 holds it).
 _NEVER = -(2**60)
@@ -113,7 +120,7 @@ class Simulator:
         self.world = World(scene.robots, poses, physics_dt_s=self.physics_dt_s, substeps=substeps)
         self.faults = FaultBook(self.robots, control_period_s)
         limits = [DriveLimits.of(spec) for spec in scene.robots]
-        self._limiters = DriveLimiters(limits, control_period_s, BATCH_MIN_ROBOTS)
+        self._limiters = DriveLimiters(limits, control_period_s, LIMITS_BATCH_MIN_ROBOTS)
         self._drives = [FaultedDrive(lim, control_period_s) for lim in limits]
         self._remembering: set[int] = set()  # robots whose drive keeps a stuck fault's memory
         n = len(self.robots)

@@ -90,11 +90,13 @@ def test_the_batched_limits_agree_with_one_limiter_per_robot() -> None:
 def test_a_run_is_the_same_on_either_path(monkeypatch: pytest.MonkeyPatch) -> None:
     # 8 robots crowded into 2 m x 2 m, driven to the origin: they collide; faults of every
     # actuator kind, measurement faults with draws, a command timeout.
+    for name in ("BATCH_MIN_ROBOTS", "LIMITS_BATCH_MIN_ROBOTS"):
+        monkeypatch.setattr(plant.sim, name, 1000)
     monkeypatch.setattr(plant.world, "BATCH_MIN_ROBOTS", 1000)
-    monkeypatch.setattr(plant.sim, "BATCH_MIN_ROBOTS", 1000)
     on_floats = crowd_digest(8, 80)
+    for name in ("BATCH_MIN_ROBOTS", "LIMITS_BATCH_MIN_ROBOTS"):
+        monkeypatch.setattr(plant.sim, name, 1)
     monkeypatch.setattr(plant.world, "BATCH_MIN_ROBOTS", 1)
-    monkeypatch.setattr(plant.sim, "BATCH_MIN_ROBOTS", 1)
     assert crowd_digest(8, 80) == on_floats
 
 

@@ -19,6 +19,7 @@ from types import FrameType, ModuleType
 import pytest
 
 import plant
+import plant.actuator
 import plant.sim
 import plant.world
 from plant import native
@@ -83,6 +84,15 @@ def test_a_patched_module_global_reaches_the_compiled_code(
     monkeypatch.setattr(plant.world, "BATCH_MIN_ROBOTS", 1000)
     monkeypatch.setattr(plant.sim, "BATCH_MIN_ROBOTS", 1000)
     assert not Simulator(scene).world._batched
+
+
+def test_only_the_interpreted_plant_limits_the_drives_on_arrays() -> None:
+    """Compiled, the drive's limits run robot by robot at any size (cheaper than numpy's calls
+    from compiled code); interpreted, on arrays from BATCH_MIN_ROBOTS robots on."""
+    assert plant.actuator.COMPILED == plant.BUILD.native
+    big = Simulator(numbered_scene(plant.world.BATCH_MIN_ROBOTS, half_size_m=3.0))
+    assert big.world._batched
+    assert (big._limiters._each is not None) == plant.BUILD.native
 
 
 def _from_source(name: str) -> ModuleType:
