@@ -2,7 +2,8 @@
 
 Declared on the session it is given:
 - per robot: a `RobotState` publisher (congestion DROP, priority REAL_TIME) and a `RobotTruth`
-  publisher (DROP, DATA_LOW);
+  publisher (DROP, DATA_LOW), whose truths are encoded and put only while a subscriber matches
+  it (Zenoh's matching listener tells);
 - one `Command` subscriber on `robot/*/cmd` whose callback only hands each sample to an
   `Intake` (protocol.intake): payloads over the command size limit are counted `oversize` from
   their length, at most 32 per robot key wait between two steps (older ones are counted
@@ -108,6 +109,7 @@ class PlantNode:
         self.keys = keys
         self.options = options
         self._known = frozenset(sim.robots)
+        self._cmd_keys = {robot: keys.cmd(robot) for robot in sim.robots}
         self._rejected = RejectCounters()  # what the node refuses; the simulator counts its own
         self._late_steps = 0
         self._lockstep_timeouts = 0
@@ -127,6 +129,12 @@ class PlantNode:
             )
             for r in sim.robots
         }
+        # Whether anyone subscribes to a robot's truth, kept by Zenoh's matching listeners: an
+        # answer per robot and tick from `matching_status` cost ~60 µs of a ~600 µs tick's CPU.
+        self._truth_read: dict[str, bool] = {}
+        self._truth_listeners = [
+            self._watch_truth(robot, pub) for robot, pub in self._truth_pubs.items()
+        ]
         self._status_pub = plant_status_publisher(session, keys)
         self._tick_pub = tick_publisher(session, keys) if options.lockstep else None
         # Every command key through one bounded front door, drained each step: newest wins (the
@@ -156,6 +164,15 @@ class PlantNode:
         self._session_token = session.liveliness().declare_token(
             keys.alive_plant_session(sim.session)
         )
+
+    def _watch_truth(self, robot: str, pub: zenoh.Publisher) -> _Declared:
+        def on_change(status: zenoh.MatchingStatus) -> None:
+            self._truth_read[robot] = status.matching
+
+        listener = pub.declare_matching_listener(zenoh.handlers.Callback(on_change))
+        # The status now, unless a change was already reported (which is newer).
+        self._truth_read.setdefault(robot, _matching(pub))
+        return listener
 
     # ---- callbacks: Zenoh threads; only note, never block, never call Zenoh ----------------
 
@@ -196,7 +213,7 @@ class PlantNode:
             except DecodeError as exc:
                 self._reject(exc.reason)
                 continue
-            if cmd.robot != self.keys.robot_of(key):  # naming another robot than its key does
+            if key != self._cmd_keys[cmd.robot]:  # naming another (known) robot than its key
                 self._reject(RejectReason.UNKNOWN_ROBOT)
                 continue
             if self.sim.command(cmd) is not None:
@@ -260,10 +277,11 @@ class PlantNode:
             done = TickDone(self.sim.session, self.sim.tick, self.sim.t, tuple(sent))
             self._tick_pub.put(encode(done))
         # Ground truth is for analysis tools, usually absent: skip the encoding nobody reads.
-        for truth in self.sim.truths():
-            pub = self._truth_pubs[truth.robot]
-            if _matching(pub):
-                pub.put(encode(truth))
+        if any(self._truth_read.values()):
+            read = self._truth_read
+            for truth in self.sim.truths():
+                if read[truth.robot]:
+                    self._truth_pubs[truth.robot].put(encode(truth))
 
     def _publish_status(self, force: bool = False) -> None:
         now = time.monotonic()
@@ -352,6 +370,7 @@ class PlantNode:
             self._cmd_sub,
             self._status_pub,
             *((self._tick_pub,) if self._tick_pub is not None else ()),
+            *self._truth_listeners,
             *self._truth_pubs.values(),
             *self._state_pubs.values(),
         )

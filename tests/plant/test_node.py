@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import random
 import signal
+import time
 from collections import Counter
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -95,6 +96,13 @@ def test_states_truths_status_and_liveliness(tmp_path: Path) -> None:
             assert s.cmd_seq == -1 and s.flags == 1  # no controller: braking, flagged
         truth = wait_for(lambda: next(iter(_drain(truths, RobotTruth)), None), 10.0, "a truth")
         assert truth.session == status.session
+        # Truths are put only while someone subscribes (matching listeners): a subscriber
+        # declared after the last one went gets them again.
+        truths.undeclare()
+        time.sleep(0.2)
+        again = z.declare_subscriber(KEYS.truth("F2"), zenoh.handlers.RingChannel(64))
+        truth = wait_for(lambda: next(iter(_drain(again, RobotTruth)), None), 10.0, "truth again")
+        assert truth.robot == "F2" and truth.tick > status.tick
         code, took_s = plant.interrupt(signal.SIGTERM)
         assert code == 0 and took_s < STOP_ALLOWED_S
         gone = wait_for(alive.try_recv, 10.0, "the token's deletion")
