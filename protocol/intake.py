@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import threading
 from collections import Counter, deque
-from collections.abc import Callable, Collection
+from collections.abc import Callable, Collection, Mapping
+from types import MappingProxyType
 from typing import Protocol
 
 from protocol.codec import max_bytes
@@ -29,6 +30,7 @@ from protocol.keys import Keys
 from protocol.messages import Message
 
 PER_KEY = 32  # messages waiting per key: 320 ms of a 100 Hz stream
+_NONE: Mapping[RejectReason, int] = MappingProxyType({})  # no refusals since the last drain
 
 
 class Payload(Protocol):
@@ -92,17 +94,22 @@ class Intake:
             self._n += 1
             self._marks.append((self._n, event))
 
-    def drain(self) -> tuple[list[tuple[str, bytes | None]], Counter[RejectReason]]:
+    def drain(self) -> tuple[list[tuple[str, bytes | None]], Mapping[RejectReason, int]]:
         """Everything queued and every mark, in arrival order, as (key, payload) and (event,
         None); and the refusals since the last drain."""
         with self._lock:
-            entries: list[tuple[int, str, bytes | None]] = [
-                item for queue in self._queues.values() for item in queue
-            ]
-            entries += [(n, event, None) for n, event in self._marks]
+            entries: list[tuple[int, str, bytes | None]] = []
             for queue in self._queues.values():
-                queue.clear()
-            self._marks.clear()
-            refused, self._refused = self._refused, Counter()
-        entries.sort(key=lambda entry: entry[0])
+                if queue:
+                    entries += queue
+                    queue.clear()
+            if self._marks:
+                entries += [(n, event, None) for n, event in self._marks]
+                self._marks.clear()
+            refused: Mapping[RejectReason, int] = self._refused
+            if refused:
+                self._refused = Counter()
+            else:
+                refused = _NONE  # a Counter costs a Python-level __init__: not on every tick
+        entries.sort()  # by arrival number: unique, so the keys and payloads are never compared
         return [(key, payload) for _, key, payload in entries], refused

@@ -179,7 +179,6 @@ class StreamGate:
         self._last_t = now_s
         self._gone = False
         self._departed = False
-        self._departed = False
         if self.other == session:
             self.other = None
 

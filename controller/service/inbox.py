@@ -101,6 +101,7 @@ class StateInbox:
         it must only note."""
         self._keys = keys
         self._robots = frozenset(robots)
+        self._state_keys = {robot: keys.state(robot) for robot in self._robots}
         self._counters = counters
         self._clock = clock
         self._gate = StreamGate(counters)
@@ -189,7 +190,7 @@ class StateInbox:
         except DecodeError as exc:
             self._reject(exc.reason, f"state on {key} dropped: {exc}")
             return None
-        if self._keys.robot_of(key) != state.robot:
+        if key != self._state_keys[state.robot]:  # the decoder took only our robots
             self._reject(RejectReason.OUT_OF_RANGE, f"state for {state.robot!r} arrived on {key}")
             return None
         followed = self._gate.followed

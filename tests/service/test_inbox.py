@@ -9,6 +9,7 @@ import zenoh
 
 from controller.service.inbox import StateInbox
 from protocol import encode
+from protocol.errors import RejectReason
 from protocol.messages import Pose, RobotState, Twist
 from protocol.receive import RejectCounters
 from protocol.session import Role, ZenohSettings, open_session
@@ -50,3 +51,26 @@ def test_states_that_arrive_within_one_tick_all_reach_the_core_oldest_first(
     wait_for(lambda: inbox.collect().get("F1") == 3 or None, 10.0, "states 1-3")
     assert [s.seq for s in inbox.take()] == [1, 2, 3]
     assert [s.seq for s in inbox.drain()] == [3]
+
+
+def test_a_state_on_another_robot_s_key_is_refused_and_counted(
+    wire: tuple[zenoh.Session, StateInbox, ZenohSettings],
+) -> None:
+    """A state's robot must be the one its key names: F1's state on L's key never reaches the
+    core, and is counted out of range; on its own key it is taken."""
+    plant, inbox, settings = wire
+    counters: RejectCounters = inbox._counters
+    wrong = plant.declare_publisher(settings.keys.state("L"))
+    right = plant.declare_publisher(settings.keys.state("F1"))
+
+    def refused() -> int:
+        counts = {r.reason: r.count for r in counters.snapshot()}
+        return counts.get(RejectReason.OUT_OF_RANGE, 0)
+
+    def put_and_collect(pub: zenoh.Publisher, seq: int) -> dict[str, int]:
+        pub.put(encode(_state("F1", seq)))
+        return inbox.collect()
+
+    wait_for(lambda: put_and_collect(wrong, 0) and None or refused() or None, 10.0, "refused")
+    assert "F1" not in inbox.collect()
+    wait_for(lambda: put_and_collect(right, 1).get("F1") == 1 or None, 10.0, "F1's own key")
