@@ -13,10 +13,12 @@ drives, and measures for `--seconds`:
   plant's queryable: the time from the plant's reply (plus the wait for the next control step)
   to the controller's first DETECTED event for F1, as seen here (wall clock), and the speed F1
   was commanded in its controller's last Status before (a standing robot shows no LoE);
-- the router's CPU over the window (from /proc), and the plants' and controllers' together;
-- that no fleet received another's commands: every Command seen on `ftc/fN/robot/*/cmd` carries
-  fleet fN's controller session, and every plant follows its own fleet's controller, with no
-  other controller session seen and no `session_conflict` counted.
+- the router's CPU over the window (from /proc), the plants' and controllers' together, and this
+  process's own (`bench`: what watching every fleet costs the machine they share);
+- that no fleet received another's commands: every Command seen in the window (queued, decoded
+  after it: `Watch`) on `ftc/fN/robot/*/cmd` carries fleet fN's controller session, and every
+  plant follows its own fleet's controller, with no other controller session seen and no
+  `session_conflict` counted.
 
 Goal (issue 18): 8 fleets at 100 Hz with 0 overruns on 2 cores, or the measured limit.
 """
@@ -75,22 +77,45 @@ def cpu_s(pid: int) -> float:
 
 
 class Watch:
-    """What this client sees of every fleet: newest Status and PlantStatus, the events, and the
-    sessions of the commands on each fleet's keys. Callbacks only note (under a lock)."""
+    """What this client sees of every fleet: newest Status and PlantStatus, the events (callbacks
+    that only note, under a lock), and the sessions of the commands on each fleet's keys.
+
+    The commands, 500 a second per fleet, are the only busy stream: taken in callbacks and
+    decoded as they came, they cost this process 0.1 cores of the two the fleets share. So they
+    queue in Zenoh (a FIFO, no Python per sample) from `watch_commands` on, and are decoded by
+    `command_sessions` after the window. The queue is made larger than the window can fill:
+    full, it would stall this session's receiving."""
 
     def __init__(self, z: zenoh.Session) -> None:
         self.lock = threading.Lock()
         self.status: dict[str, Status] = {}
         self.plant: dict[str, PlantStatus] = {}
         self.events: list[tuple[float, str, Event]] = []
-        self.cmd_sessions: dict[str, Counter[int]] = {}
         self.undecodable = 0
+        self._z = z
+        self._commands: zenoh.Subscriber[zenoh.Handler[zenoh.Sample]] | None = None
         self._subs = [
             z.declare_subscriber("ftc/*/controller/status", self._on_status),
             z.declare_subscriber("ftc/*/plant/status", self._on_plant),
             z.declare_subscriber("ftc/*/controller/event", self._on_event),
-            z.declare_subscriber("ftc/*/robot/*/cmd", self._on_cmd),
         ]
+
+    def watch_commands(self, capacity: int) -> None:
+        """Queue every command from now on (at most `capacity` of them)."""
+        self._commands = self._z.declare_subscriber(
+            "ftc/*/robot/*/cmd", zenoh.handlers.FifoChannel(capacity)
+        )
+
+    def command_sessions(self) -> dict[str, Counter[int]]:
+        """Stop queueing; the controller sessions of the queued commands, counted by fleet."""
+        assert self._commands is not None, "watch_commands first"
+        sub, self._commands = self._commands, None
+        sessions: dict[str, Counter[int]] = {}
+        while (sample := sub.try_recv()) is not None:
+            if (cmd := self._decoded(sample, Command)) is not None:
+                sessions.setdefault(self._fleet(sample), Counter())[cmd.session] += 1
+        sub.undeclare()  # type: ignore[no-untyped-call]
+        return sessions
 
     @staticmethod
     def _fleet(sample: zenoh.Sample) -> str:
@@ -120,11 +145,6 @@ class Watch:
         if (event := self._decoded(sample, Event)) is not None:
             with self.lock:
                 self.events.append((now, self._fleet(sample), event))
-
-    def _on_cmd(self, sample: zenoh.Sample) -> None:
-        if (cmd := self._decoded(sample, Command)) is not None:
-            with self.lock:
-                self.cmd_sessions.setdefault(self._fleet(sample), Counter())[cmd.session] += 1
 
 
 def zflags(endpoint: str, fleet: str) -> list[str]:
@@ -211,7 +231,10 @@ def measure(fleets: int, seconds: float, rate_hz: float, workdir: Path) -> dict[
             time.sleep(1.0)
             with watch.lock:
                 before = {n: watch.status[n].loop for n in names}
+            # Twice what the window's commands can be (robots x rate x seconds), and 10 s more.
+            watch.watch_commands(round(2 * fleets * 5 * rate_hz * (seconds + 10.0)))
             cpu_before = {p.name: cpu_s(p.pid) for p in programs}
+            cpu_before["bench"] = cpu_s(os.getpid())
             start = time.monotonic()
             time.sleep(FAULT_AFTER_S)
             replied, pending_s = inject_fault(z, names[0])
@@ -222,11 +245,13 @@ def measure(fleets: int, seconds: float, rate_hz: float, workdir: Path) -> dict[
             time.sleep(0.3)  # one more Status per controller (10 Hz)
             wall = time.monotonic() - start
             cpu_after = {p.name: cpu_s(p.pid) for p in programs}
+            cpu_after["bench"] = cpu_s(os.getpid())
             with watch.lock:
                 after = {n: watch.status[n] for n in names}
                 plants = dict(watch.plant)
                 events = list(watch.events)
-                cmd_sessions = {k: Counter(v) for k, v in watch.cmd_sessions.items()}
+            cmd_sessions = watch.command_sessions()
+            with watch.lock:
                 undecodable = watch.undecodable
     finally:
         reap(programs)
@@ -299,8 +324,10 @@ def measure(fleets: int, seconds: float, rate_hz: float, workdir: Path) -> dict[
             "controllers": round(
                 sum(v for k, v in share.items() if k.startswith("controller-")), 3
             ),
+            "bench": round(share["bench"], 3),  # this process: the watcher of every fleet
         },
         "isolation": {
+            "commands_seen": sum(sum(c.values()) for c in cmd_sessions.values()),
             "commands_with_a_foreign_session": foreign_cmds,
             "plants_not_following_their_own_controller": foreign_plants,
             "undecodable_messages": undecodable,
