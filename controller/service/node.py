@@ -30,6 +30,7 @@ from controller.service.pacing import Pacer, SlackJob, SystemClock, TickSlot
 from controller.service.realtime import GcPolicy
 from controller.service.stats import LoopStatistics
 from controller.service.takeover import TakeoverDesk
+from ftccli.timerslack import precise_sleeps
 from protocol.codec import decode, encode
 from protocol.errors import DecodeError
 from protocol.keys import Keys
@@ -199,6 +200,10 @@ class ControllerNode:
         return stop.is_set() or self._takeover.poll()
 
     def _run_realtime(self, stop: threading.Event) -> None:
+        # This thread's sleeps end within the machine's wake-up of the time asked, not up to
+        # Linux's default timer slack of 50 µs later: the pacer spins only the last 150 µs.
+        if not precise_sleeps():
+            log.info("timer slack not settable here: sleeps may end up to 50 µs later")
         clock = SystemClock()
         period_ns = round(1e9 / self._options.rate_hz)
         pacer = Pacer(period_ns, clock)

@@ -53,6 +53,9 @@ def test_status_goal_target_and_clean_stop(rig: Rig) -> None:
         rig.wait_alive("controller")
         first = _status(rig, lambda s: all(r.mode is Mode.NOMINAL for r in s.robots) and s.robots)
         assert first.target_settling_s == 7.5  # CoreConfig's default, before the request
+        # The loop's thread (the main one) sleeps with 1 ns of timer slack (ftccli.timerslack).
+        slack = Path(f"/proc/{controller.pid}/timerslack_ns").read_text().strip()
+        assert slack == "1"
 
         proc = rig.controller_cli("status", "--json", "--once")
         assert proc.returncode == 0, proc.stderr

@@ -1,12 +1,17 @@
-"""The loop driver's deadline arithmetic, overrun skip-ahead and statistics, on a fake clock."""
+"""The loop driver's deadline arithmetic, overrun skip-ahead and statistics, on a fake clock;
+and the timer slack of the thread that sleeps to the deadlines."""
 
 from __future__ import annotations
+
+import sys
+import threading
 
 import numpy as np
 import pytest
 
 from controller.service.pacing import Pacer, SlackJob
 from controller.service.stats import LoopStatistics
+from ftccli.timerslack import PRECISE_NS, precise_sleeps, timer_slack_ns
 
 MS = 1_000_000
 
@@ -150,3 +155,26 @@ def test_a_slack_job_waits_for_slack_but_never_a_whole_period() -> None:
 def test_a_slack_job_needs_a_period() -> None:
     with pytest.raises(ValueError):
         SlackJob(0)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="timer slack is Linux's")
+def test_precise_sleeps_sets_the_calling_thread_s_slack_and_its_later_threads_only() -> None:
+    """1 ns for the thread that asks and the threads it starts afterwards; every other thread
+    (this one, and so Zenoh's, started before the loop asks) keeps its own."""
+    before = timer_slack_ns()
+    seen: dict[str, object] = {}
+
+    def loop() -> None:
+        seen["own_before"] = timer_slack_ns()
+        seen["set"] = precise_sleeps()
+        seen["own"] = timer_slack_ns()
+        helper = threading.Thread(target=lambda: seen.setdefault("helper", timer_slack_ns()))
+        helper.start()
+        helper.join(10.0)
+
+    thread = threading.Thread(target=loop)
+    thread.start()
+    thread.join(10.0)
+    assert seen == {"own_before": before, "set": True, "own": PRECISE_NS, "helper": PRECISE_NS}
+    assert before is not None and before > PRECISE_NS  # Linux's default is 50 µs
+    assert timer_slack_ns() == before
