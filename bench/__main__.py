@@ -40,6 +40,11 @@ BENCHES: dict[str, tuple[list[str], list[str]]] = {
         ["-m", "bench.false_alarms", "--seeds", "2", "--fault-seeds", "2", "--minutes", "1"],
     ),
     "fleets": (["-m", "bench.fleets"], ["-m", "bench.fleets", "--fleets", "2", "--seconds", "5"]),
+    # The same with the controllers on SCHED_FIFO, as a real-time deployment runs them.
+    "fleets_rt": (
+        ["-m", "bench.fleets", "--rt-priority", "50"],
+        ["-m", "bench.fleets", "--fleets", "2", "--seconds", "5", "--rt-priority", "50"],
+    ),
     "isolation": (
         ["-m", "bench.isolation", "--trials", "12"],
         ["-m", "bench.isolation", "--trials", "1"],

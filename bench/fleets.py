@@ -1,6 +1,6 @@
 """N fleets of 5 robots through one Zenoh router on this machine. Prints JSON.
 
-    .venv/bin/python -m bench.fleets [--fleets 8] [--seconds 20] [--rate 100]
+    .venv/bin/python -m bench.fleets [--fleets 8] [--seconds 20] [--rate 100] [--rt-priority N]
 
 Starts `deploy/router.py`, then per fleet `fN` an `ftc-plant run` and an `ftc-controller run`,
 every one a client of the router (`--mode client -e ROUTER --fleet fN`, docs/DEPLOY.md), sends
@@ -8,7 +8,8 @@ each fleet's leader a goal through its controller's goal queryable so that every
 drives, and measures for `--seconds`:
 
 - per fleet: ticks and overruns of its controller over the window (from its Status at the start
-  and the end of the window), its period error and compute time p99 (last Status);
+  and the end of the window), its period error and compute time p99 (last Status), and the
+  steps its plant started late (`late_steps` of its PlantStatus, over the window);
 - a fault (`loe`, gamma 0.4, on F1 of fleet f0) injected two seconds into the window, through the
   plant's queryable: the time from the plant's reply (plus the wait for the next control step)
   to the controller's first DETECTED event for F1, as seen here (wall clock), and the speed F1
@@ -19,6 +20,12 @@ drives, and measures for `--seconds`:
   after it: `Watch`) on `ftc/fN/robot/*/cmd` carries fleet fN's controller session, and every
   plant follows its own fleet's controller, with no other controller session seen and no
   `session_conflict` counted.
+
+`--rt-priority N` runs every controller with SCHED_FIFO priority N (`ftc-controller run
+--rt-priority`), as a real-time deployment runs its control loops; the plants, the router and
+this process keep the normal scheduler. Where SCHED_FIFO is not permitted the controllers run
+anyway, on the normal one: `controllers_on_sched_fifo` says how many did get it (each one's
+main thread, read with `sched_getscheduler`).
 
 Goal (issue 18): 8 fleets at 100 Hz with 0 overruns on 2 cores, or the measured limit.
 """
@@ -184,7 +191,9 @@ def send_goals(z: zenoh.Session, names: list[str]) -> int:
     return refused
 
 
-def measure(fleets: int, seconds: float, rate_hz: float, workdir: Path) -> dict[str, object]:
+def measure(
+    fleets: int, seconds: float, rate_hz: float, workdir: Path, rt_priority: int | None = None
+) -> dict[str, object]:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     names = [f"f{i}" for i in range(fleets)]
     programs: list[Program] = []
@@ -212,6 +221,7 @@ def measure(fleets: int, seconds: float, rate_hz: float, workdir: Path) -> dict[
                         "--rate",
                         str(rate_hz),
                         *zflags(endpoint, name),
+                        *(("--rt-priority", str(rt_priority)) if rt_priority is not None else ()),
                     ],
                     workdir / f"controller-{name}.log",
                 )  # fmt: skip
@@ -227,10 +237,16 @@ def measure(fleets: int, seconds: float, rate_hz: float, workdir: Path) -> dict[
                     )
 
             wait_until(all_controlling, 60.0 + 5.0 * fleets, "every controller driving its plant")
+            on_fifo = sum(
+                os.sched_getscheduler(p.pid) == os.SCHED_FIFO
+                for p in programs
+                if p.name.startswith("controller-")
+            )
             goal_failures = send_goals(z, names)
             time.sleep(1.0)
             with watch.lock:
                 before = {n: watch.status[n].loop for n in names}
+                plants_before = {n: p.late_steps for n, p in watch.plant.items()}
             # Twice what the window's commands can be (robots x rate x seconds), and 10 s more.
             watch.watch_commands(round(2 * fleets * 5 * rate_hz * (seconds + 10.0)))
             cpu_before = {p.name: cpu_s(p.pid) for p in programs}
@@ -256,6 +272,7 @@ def measure(fleets: int, seconds: float, rate_hz: float, workdir: Path) -> dict[
     finally:
         reap(programs)
 
+    late = {n: p.late_steps - plants_before.get(n, 0) for n, p in plants.items() if n in after}
     per_fleet = {}
     for n in names:
         loop = after[n].loop
@@ -265,6 +282,7 @@ def measure(fleets: int, seconds: float, rate_hz: float, workdir: Path) -> dict[
             "period_err_p99_us": loop.period_err_p99_us,
             "period_err_max_us": loop.period_err_max_us,
             "compute_p99_us": loop.compute_p99_us,
+            "plant_late_steps": late.get(n),
         }
     detected = [
         at
@@ -292,7 +310,7 @@ def measure(fleets: int, seconds: float, rate_hz: float, workdir: Path) -> dict[
         or any(r.reason is RejectReason.SESSION_CONFLICT and r.count for r in p.rejected)
     ]
     share = {name: (cpu_after[name] - cpu_before[name]) / wall for name in cpu_before}
-    overruns = [f["overruns"] for f in per_fleet.values()]
+    overruns = [after[n].loop.overruns - before[n].overruns for n in names]
     return {
         "fleets": fleets,
         "robots_per_fleet": 5,
@@ -301,7 +319,10 @@ def measure(fleets: int, seconds: float, rate_hz: float, workdir: Path) -> dict[
         "per_fleet": per_fleet,
         "overruns_total": sum(overruns),
         "fleets_with_overruns": sum(1 for o in overruns if o),
-        "period_err_p99_us_worst": max(f["period_err_p99_us"] for f in per_fleet.values()),
+        "period_err_p99_us_worst": max(after[n].loop.period_err_p99_us for n in names),
+        "controller_rt_priority": rt_priority,
+        "controllers_on_sched_fifo": on_fifo,
+        "plant_late_steps_total": sum(late.values()),
         "fault_detection": {
             "fleet": names[0],
             "robot": FAULTY_ROBOT,
@@ -341,9 +362,12 @@ def main() -> None:
     parser.add_argument("--fleets", type=int, default=8)
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--rate", type=float, default=100.0)
+    parser.add_argument(
+        "--rt-priority", type=int, default=None, help="the controllers' SCHED_FIFO priority"
+    )
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        result = measure(args.fleets, args.seconds, args.rate, Path(tmp))
+        result = measure(args.fleets, args.seconds, args.rate, Path(tmp), args.rt_priority)
     result["goal"] = GOAL
     print(json.dumps(result, indent=2))
 

@@ -49,10 +49,20 @@ def _plant(robots: int) -> Callable[[Any], float]:
     return figure
 
 
-def _fleets_goal(result: Any) -> float:
-    if result["fleets"] != fleets.GOAL["fleets"] or result["rate_hz"] != fleets.GOAL["rate_hz"]:
-        raise ValueError("not the goal's fleets and rate")  # a --quick run: no verdict
-    return float(result["overruns_total"])
+def _fleets(fifo: bool) -> Callable[[Any], float]:
+    # Of the goal's fleets and rate (not a --quick run), and with every controller on the
+    # scheduler the row names: SCHED_FIFO asked and granted to all, or not asked.
+    def figure(result: Any) -> float:
+        if (result["fleets"], result["rate_hz"]) != (fleets.GOAL["fleets"], fleets.GOAL["rate_hz"]):
+            raise ValueError("not the goal's fleets and rate")
+        granted = result.get("controllers_on_sched_fifo", 0)
+        if fifo != (result.get("controller_rt_priority") is not None) or (
+            fifo and granted != result["fleets"]
+        ):
+            raise ValueError("not the scheduler this row is about")
+        return float(result["overruns_total"])
+
+    return figure
 
 
 _KHZ = loop_jitter.GOALS["1000_hz"]
@@ -78,7 +88,9 @@ GOALS: tuple[Goal, ...] = (
          _KHZ["overrun_fraction"], "of ticks"),
     Goal("plant in lockstep, 5 robots", "plant_rtf", _plant(5), False, 150, "× real time"),
     Goal("plant in lockstep, 50 robots", "plant_rtf", _plant(50), False, 30, "× real time"),
-    Goal("8 fleets at 100 Hz: overruns", "fleets", _fleets_goal, True,
+    Goal("8 fleets at 100 Hz: overruns", "fleets", _fleets(fifo=False), True,
+         fleets.GOAL["overruns_total"], "ticks"),
+    Goal("8 fleets, controllers SCHED_FIFO", "fleets_rt", _fleets(fifo=True), True,
          fleets.GOAL["overruns_total"], "ticks"),
 )  # fmt: skip
 

@@ -106,3 +106,31 @@ def test_no_figure_is_no_verdict() -> None:
     assert len(text.splitlines()) == len(goals.GOALS)
     assert "no figure" in text and "NOT met" in text and "  met" in text
     assert goals._figure(28400.4) == "28400" and goals._figure(0.00043333) == "0.0004333"
+
+
+def test_the_fifo_fleets_row_reads_only_a_run_whose_every_controller_got_sched_fifo() -> None:
+    """`fleets_rt` gives a verdict only when SCHED_FIFO was asked and every controller got it
+    (else it ran on the normal scheduler: no figure); the default row never reads such a run."""
+
+    def fleets_run(priority: int | None, granted: int, overruns: int) -> dict[str, Any]:
+        return {
+            "result": {
+                "fleets": 8,
+                "rate_hz": 100.0,
+                "overruns_total": overruns,
+                "controller_rt_priority": priority,
+                "controllers_on_sched_fifo": granted,
+            }
+        }
+
+    fifo, normal = "8 fleets, controllers SCHED_FIFO", "8 fleets at 100 Hz: overruns"
+    rows = _by_what({"fleets": fleets_run(None, 0, 285), "fleets_rt": fleets_run(50, 8, 0)})
+    assert (rows[normal].measured, rows[normal].met) == (285.0, False)
+    assert (rows[fifo].measured, rows[fifo].met) == (0.0, True)
+    rows = _by_what({"fleets": fleets_run(50, 8, 0), "fleets_rt": fleets_run(50, 7, 0)})
+    assert rows[normal].met is None  # a run on SCHED_FIFO says nothing of the normal scheduler
+    assert rows[fifo].met is None  # one controller ran without it
+    rows = _by_what({"fleets_rt": fleets_run(None, 0, 0)})
+    assert rows[fifo].met is None  # not asked
+    rows = _by_what({"fleets_rt": fleets_run(50, 8, 3)})
+    assert rows[fifo].met is False
