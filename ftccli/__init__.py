@@ -4,7 +4,7 @@ mapping from error to exit code, the request/reply helper of the client commands
 import (`ftccli.native`), and how late a loop's sleeps may end (`ftccli.timerslack`).
 
 Imported by `plant.cli` and `controller.cli`, `ftccli.native` by `plant` and `controller`
-themselves and `ftccli.timerslack` by the controller's service (neither imports typer).
+themselves and `ftccli.timerslack` by both programs' real-time loops (neither imports typer).
 `protocol`, the package a robot driver needs, does not import it. This package knows nothing
 of what the commands do.
 """

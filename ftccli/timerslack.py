@@ -10,7 +10,10 @@ alternating pairs of 30 s runs). `precise_sleeps()` sets the calling thread's sl
 (`prctl(PR_SET_TIMERSLACK)`): it costs a wake-up the kernel could otherwise have merged with
 another, nothing else. It is the thread's own: threads it starts afterwards inherit it, the
 others keep theirs, so a loop calls it on the thread that sleeps to the deadlines, once that
-thread's helpers are started. SCHED_FIFO threads have no slack anyway.
+thread's helpers are started. SCHED_FIFO threads have no slack anyway. Both programs' real-time
+loops call it: the controller's pacer (which then spins the last 150 µs) and the plant's steps,
+which started 161–191 µs after their deadlines (median, five alternating pairs of 20 s at
+100 Hz) against 203–236 µs.
 
 Where `prctl` is not there (not Linux) it does nothing and says so. This module knows nothing
 of the loops that call it.

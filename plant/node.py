@@ -45,6 +45,7 @@ from typing import Any, Protocol
 
 import zenoh
 
+from ftccli.timerslack import precise_sleeps
 from plant.fault_service import answer
 from plant.pacing import SLICE_S, Deadlines
 from plant.sim import Simulator
@@ -306,6 +307,10 @@ class PlantNode:
             self._publish_status(force=True)
 
     def _run_real_time(self, stop: Callable[[], bool]) -> None:
+        # Steps start within the machine's wake-up of their deadline, not up to Linux's default
+        # timer slack (50 µs) later: median lateness 161-191 against 203-236 µs.
+        if not precise_sleeps():
+            log.info("timer slack not settable here: steps may start up to 50 µs later")
         period = self.sim.control_period_s
         tolerance = self.options.late_tolerance_s
         deadlines = Deadlines(period, 0.1 * period if tolerance is None else tolerance)

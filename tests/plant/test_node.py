@@ -96,6 +96,8 @@ def test_states_truths_status_and_liveliness(tmp_path: Path) -> None:
             assert s.cmd_seq == -1 and s.flags == 1  # no controller: braking, flagged
         truth = wait_for(lambda: next(iter(_drain(truths, RobotTruth)), None), 10.0, "a truth")
         assert truth.session == status.session
+        # The stepping thread (the main one) sleeps with 1 ns of timer slack (ftccli.timerslack).
+        assert Path(f"/proc/{plant.proc.pid}/timerslack_ns").read_text().strip() == "1"
         # Truths are put only while someone subscribes (matching listeners): a subscriber
         # declared after the last one went gets them again.
         truths.undeclare()
