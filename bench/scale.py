@@ -13,7 +13,10 @@ The steps above run back to back, with the core's code and data hot in the cache
 100 Hz idles 10 ms between its ticks, and on a shared machine the caches are others' by then:
 `paced_100hz` times the 5-robot step with a 10 ms sleep before each (untimed), the step as
 `ftc-controller run` at its default rate meets it, and `paced_vs_back_to_back` the ratio of the
-medians.
+medians. `spun`: the same with the idle time spent spinning on the clock instead (10 ms, and the
+1 ms of a 1 kHz loop): the thread keeps its CPU throughout, so what the step then finds cold is
+neither the sleep's nor the wake-up's doing, but whatever else ran on the same cores and caches
+meanwhile (on these virtual machines, the host's other work).
 
 How much of the 5-robot p99 is the step's own work, and how much the machine's: `own_work`
 replays the ticks of that run into fresh controllers `REPLAYS` times and keeps each tick's
@@ -48,6 +51,7 @@ from protocol.messages import Mode
 
 SIZES = (5, 50, 500)
 PAUSE_S = 0.01  # the idle time of a 100 Hz loop between ticks, near enough
+SPUN_S = (PAUSE_S, 0.001)  # `spun`: idle times spent spinning (a 100 Hz and a 1 kHz loop's)
 FAULTY = ("R2", "R4")  # two followers of tree(5)
 FAULTY_GAMMA = 0.3
 FAULT_MODES = frozenset({Mode.DETECTED, Mode.COMPENSATED, Mode.SATURATED})
@@ -113,6 +117,12 @@ def main() -> None:
         "median_us": float(np.median(paced)),
         "p99_us": float(np.percentile(paced, 99)),
     }
+    spun = {
+        f"{round(idle_s * 1e3)}ms": _percentiles(
+            step_samples(tree(SIZES[0]), max(150, args.ticks // 2), pause_s=idle_s, spin=True)
+        )
+        for idle_s in SPUN_S
+    }
     own_row = {"replays": REPLAYS, "by_cpu": own_work(recorded)}
     outputs: list[TickOutput] = []
     faulty_us = step_samples(
@@ -139,6 +149,7 @@ def main() -> None:
                 "sizes": rows,
                 "paced_100hz": {"robots": SIZES[0], **paced_row},
                 "paced_vs_back_to_back": paced_row["median_us"] / rows[SIZES[0]]["median_us"],
+                "spun": {"robots": SIZES[0], **spun},
                 "own_work": {"robots": SIZES[0], **own_row},
                 "faulty": faulty_row,
                 "faulty_vs_nominal": faulty_row["median_us"] / rows[SIZES[0]]["median_us"],

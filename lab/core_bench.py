@@ -45,10 +45,14 @@ def step_samples(
     losses: Mapping[str, float] | None = None,
     outputs: list[TickOutput] | None = None,
     inputs: list[TickInput] | None = None,
+    spin: bool = False,
 ) -> list[float]:
     """Closed loop with a minimal kinematic plant (noisy poses); the time of each
-    Controller.step in µs (only the step is timed), after 100 warm-up ticks. `pause_s`: sleep
-    that long before each step, untimed, as a fixed-rate loop idles between its ticks.
+    Controller.step in µs (only the step is timed), after 100 warm-up ticks. `pause_s`: idle
+    that long before each step, untimed, as a fixed-rate loop idles between its ticks: asleep,
+    or with `spin` reading the clock the whole time, so that no sleep, wake-up or other
+    process of this machine comes between two steps (what a step then finds gone from the
+    caches, something outside this machine took).
     `losses`: robots whose plant delivers only 1 − γ of every command, from the first tick
     (a loss of effectiveness, which the controller detects and compensates). `outputs`, when
     given, receives the TickOutput of every timed step; `inputs` the TickInput of every step,
@@ -95,7 +99,7 @@ def step_samples(
             if inputs is not None:
                 inputs.append(inp)
             if pause_s > 0.0:
-                time.sleep(pause_s)
+                idle(pause_s, spin)
             t0 = time.perf_counter_ns()
             out = ctl.step(inp)
             samples.append((time.perf_counter_ns() - t0) / 1e3)
@@ -112,6 +116,16 @@ def step_samples(
     finally:
         gc_policy.restore()
     return samples[WARMUP_TICKS:]
+
+
+def idle(seconds: float, spin: bool) -> None:
+    """Let `seconds` pass: asleep, or (`spin`) reading the clock the whole time."""
+    if not spin:
+        time.sleep(seconds)
+        return
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        pass
 
 
 def replayed_best(formation: Formation, inputs: list[TickInput], repeats: int) -> list[float]:

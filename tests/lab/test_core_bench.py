@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import gc
+import time
 
 import pytest
 
@@ -86,3 +87,21 @@ def test_a_replay_keeps_each_ticks_fastest_under_the_same_policy(
     fastest = [min(ns) / 1e3 for ns in zip(*per_replay, strict=True)]
     assert all(abs(b - f) <= 1e-3 for b, f in zip(best, fastest, strict=True))
     assert gc.isenabled()
+
+
+def test_an_idle_spun_holds_the_cpu_and_changes_nothing_of_the_loop() -> None:
+    """`bench.scale`'s `spun` rows: the idle time between steps spent on this CPU (its thread
+    runs the whole time), not asleep; the loop's steps and outputs are the same either way."""
+    wall_s = 0.05
+    for spin in (True, False):
+        before = time.thread_time()
+        core_bench.idle(wall_s, spin)
+        cpu_s = time.thread_time() - before
+        # A spinning thread runs unless preempted (a loaded CPU still gives it a share); a
+        # sleeping one hardly runs at all.
+        assert (cpu_s >= 0.2 * wall_s) if spin else (cpu_s < 0.2 * wall_s), (spin, cpu_s)
+    ticks = WARMUP_TICKS + 3
+    runs: list[list[TickOutput]] = [[], []]
+    for spin, outputs in zip((False, True), runs, strict=True):
+        step_samples(tree(5), ticks, pause_s=0.0005, spin=spin, outputs=outputs)
+    assert runs[0] == runs[1] and len(runs[0]) == ticks - WARMUP_TICKS
