@@ -10,7 +10,7 @@ from __future__ import annotations
 from protocol.errors import NoPeer
 from protocol.messages import FaultRequest, GoalRequest, TakeoverRequest
 from protocol.query import ReplyT, ask
-from protocol.session import Role, ZenohSettings, open_session
+from protocol.session import Role, ZenohSettings, closing, open_session
 
 
 def ask_peer(
@@ -26,7 +26,7 @@ def ask_peer(
     Raises NoPeer when nobody answers within `timeout_s`, ConfigError for a bad configuration,
     protocol.query.BadReply for an answer that is not a valid reply.
     """
-    with open_session(link, Role.CONNECTOR) as session:
+    with closing(open_session(link, Role.CONNECTOR)) as session:
         reply = ask(session, key, request, reply_type, timeout_s)
     if reply is None:
         raise NoPeer(

@@ -17,14 +17,17 @@ commands do.
 from __future__ import annotations
 
 import functools
+import logging
 import os
+import sys
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any, NoReturn, TypeVar
 
 import typer
 from typer.exceptions import TyperException
 
 from protocol.errors import ConfigError, FtcError, NoPeer, PeerRefused
+from protocol.session import close_abandoned
 
 __all__ = ["NoPeer", "PeerRefused", "describe", "exit_code", "fail", "guard"]
 R = TypeVar("R")
@@ -87,6 +90,7 @@ def main(app: typer.Typer) -> None:
     `error: <what is wrong> (<program> <command> --help)`, exit 2. Never returns."""
     try:
         code = app(standalone_mode=False)
+        end(code if isinstance(code, int) else EXIT_OK)
     except TyperException as exc:  # a usage error: unknown option, value out of range, ...
         formatter = getattr(exc, "format_message", None)
         message = formatter() if callable(formatter) else str(exc)
@@ -94,13 +98,24 @@ def main(app: typer.Typer) -> None:
         hint = f" (see {ctx.command_path} --help)" if ctx is not None else ""
         if message:  # empty: no arguments at all, and the help was shown instead
             typer.echo(f"error: {message}{hint}", err=True)
-        raise SystemExit(getattr(exc, "exit_code", EXIT_USAGE)) from None
+        end(getattr(exc, "exit_code", EXIT_USAGE))
     except typer.Abort:
         typer.echo("error: aborted", err=True)
-        raise SystemExit(EXIT_INTERNAL) from None
+        end(EXIT_INTERNAL)
     except Exception as exc:  # escaped every guard: still one line
         if os.environ.get(TRACEBACK_ENV):
             raise
         typer.echo(f"error: {describe(exc)}", err=True)
-        raise SystemExit(exit_code(exc)) from None
-    raise SystemExit(code if isinstance(code, int) else EXIT_OK)
+        end(exit_code(exc))
+
+
+def end(code: int) -> NoReturn:
+    """Exit with `code`. When a Zenoh session's close was given up (protocol.session.closing:
+    it still runs on its thread), without the interpreter's own shutdown, which could wait on
+    Zenoh: the output flushed, then `os._exit`."""
+    if close_abandoned():
+        logging.shutdown()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    raise SystemExit(code) from None

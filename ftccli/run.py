@@ -7,8 +7,8 @@ session, serve until a signal, stop in order, close the session, exit 0.
   (the liveliness token first), then the session closes, and the program exits 0.
 - Logging: one format on stderr for both programs, `TIME NAME: message` (`configure_logging`).
 - Errors: everything checked before the session opens raises ConfigError (exit 2, see
-  `ftccli.exits`); the session's close never turns Zenoh's close timeout into a failure
-  (`protocol.session.closing`).
+  `ftccli.exits`); the session's close never turns Zenoh's close timeout into a failure, nor
+  holds the program up for more than 3 s (`protocol.session.closing`, `ftccli.exits.end`).
 
 This module knows nothing of what the programs do: `serve` runs the body it is given.
 """

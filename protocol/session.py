@@ -27,6 +27,7 @@ import json
 import os
 import re
 import sys
+import threading
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -309,21 +310,54 @@ def open_session(settings: ZenohSettings, role: Role) -> zenoh.Session:
         ) from None
 
 
+CLOSE_BOUND_S = 3.0  # how long a stopping program waits for Zenoh's close (a lease is 1 s)
+_ABANDONED = threading.Event()  # set once a close was given up: see `close_abandoned`
+
+
+def close_abandoned() -> bool:
+    """Whether a session's close was given up in this process (it may still be running on its
+    own thread): the program must then end without waiting for Zenoh at the interpreter's exit
+    (ftccli.exits ends it with `os._exit`)."""
+    return _ABANDONED.is_set()
+
+
 @contextlib.contextmanager
-def closing(session: zenoh.Session, program: str) -> Iterator[zenoh.Session]:
-    """Use an open session and close it at the end without letting Zenoh's close raise.
+def closing(
+    session: zenoh.Session, program: str | None = None, bound_s: float = CLOSE_BOUND_S
+) -> Iterator[zenoh.Session]:
+    """Use an open session and close it at the end, waiting at most `bound_s` for the close,
+    and without letting Zenoh's close raise. `program` names who warns (default: argv[0]).
 
     Closing within a lease of a peer host vanishing stalls for the lease and then raises
-    "close operation timed out" (eclipse-zenoh/zenoh#2675); the program is stopping anyway, so
-    that is a warning on stderr, not a traceback and a failed exit.
+    "close operation timed out" (eclipse-zenoh/zenoh#2675), and has been seen to stall past
+    15 s with a peer host cut off: the program is stopping anyway, its work done and its
+    declarations gone, so that is a warning on stderr, not a traceback, a failed exit or a
+    program that will not stop. The close runs on its own thread (Zenoh releases the GIL while
+    it waits); past `bound_s` it is left there (`close_abandoned`).
     """
     try:
         yield session
     finally:
-        try:
-            session.close()  # type: ignore[no-untyped-call]
-        except zenoh.ZError as exc:
+        name = program or Path(sys.argv[0]).name
+        failed: list[zenoh.ZError] = []
+
+        def close() -> None:
+            try:
+                session.close()  # type: ignore[no-untyped-call]
+            except zenoh.ZError as exc:
+                failed.append(exc)
+
+        closer = threading.Thread(target=close, name="zenoh-close", daemon=True)
+        closer.start()
+        closer.join(bound_s)
+        if closer.is_alive():
+            _ABANDONED.set()
             sys.stderr.write(
-                f"{program}: warning: the Zenoh session did not close cleanly ({clean(exc)}); "
-                "a peer's host probably vanished less than a lease ago\n"
+                f"{name}: warning: the Zenoh session did not close within {bound_s:g} s (a "
+                "peer's host probably vanished); stopping without waiting for it\n"
+            )
+        elif failed:
+            sys.stderr.write(
+                f"{name}: warning: the Zenoh session did not close cleanly "
+                f"({clean(failed[0])}); a peer's host probably vanished less than a lease ago\n"
             )

@@ -18,7 +18,7 @@ from ftccli.zenoh_flags import zenoh_options
 from protocol.codec import decode
 from protocol.errors import ConfigError, DecodeError
 from protocol.messages import Status
-from protocol.session import Role, ZenohSettings, open_session
+from protocol.session import Role, ZenohSettings, closing, open_session
 
 app = typer.Typer()
 WAIT_S = 2.0
@@ -57,7 +57,7 @@ def status(
     if once and watch:
         raise ConfigError("--once and --watch exclude each other")
     key = link.keys.controller_status
-    with open_session(link, Role.CONNECTOR) as session:
+    with closing(open_session(link, Role.CONNECTOR), "ftc-controller status") as session:
         sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
         first = _next_status(sub, WAIT_S)
         if first is None:

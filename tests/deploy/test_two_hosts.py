@@ -184,9 +184,10 @@ def test_two_hosts_control_detect_and_notice_a_cut(
         assert 0.5 < noticed_s < 2.5, f"noticed after {noticed_s:.2f} s (lease 1 s)"
         # Stopping while a program still holds a link to the vanished host (inside that link's
         # lease: 1 s for the programs, but a peer that joined the mesh with Zenoh's default
-        # holds 10 s) stalls Zenoh's close until the lease ends (eclipse-zenoh/zenoh#2675); the
-        # programs then still exit 0 (protocol.session.closing). Let the short leases run out
-        # and allow for the long one.
+        # holds 10 s) stalls Zenoh's close until the lease ends (eclipse-zenoh/zenoh#2675), and
+        # once the plant's close had not returned 15 s after its loop stopped: the programs
+        # wait at most 3 s for it, then exit 0 without it (protocol.session.closing). Let the
+        # short leases run out.
         time.sleep(max(0.0, cut_at + 3.0 - time.monotonic()))
         codes = programs.stop_all(bound_s=12.0)
     assert codes == {"controller": 0, "plant": 0, "alive": 0}, codes
