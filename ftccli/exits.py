@@ -29,7 +29,7 @@ from typer.exceptions import TyperException
 from protocol.errors import ConfigError, FtcError, NoPeer, PeerRefused
 from protocol.session import close_abandoned
 
-__all__ = ["NoPeer", "PeerRefused", "describe", "exit_code", "fail", "guard"]
+__all__ = ["NoPeer", "PeerRefused", "describe", "end", "exit_code", "fail", "guard"]
 R = TypeVar("R")
 
 EXIT_OK = 0

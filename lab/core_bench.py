@@ -50,9 +50,9 @@ def step_samples(
     """Closed loop with a minimal kinematic plant (noisy poses); the time of each
     Controller.step in µs (only the step is timed), after 100 warm-up ticks. `pause_s`: idle
     that long before each step, untimed, as a fixed-rate loop idles between its ticks: asleep,
-    or with `spin` reading the clock the whole time, so that no sleep, wake-up or other
-    process of this machine comes between two steps (what a step then finds gone from the
-    caches, something outside this machine took).
+    or with `spin` reading the clock the whole time, so that between two steps this thread
+    neither sleeps nor wakes up, and keeps its CPU unless preempted (what a step then finds
+    gone from the caches, other work on the same cores took).
     `losses`: robots whose plant delivers only 1 − γ of every command, from the first tick
     (a loss of effectiveness, which the controller detects and compensates). `outputs`, when
     given, receives the TickOutput of every timed step; `inputs` the TickInput of every step,

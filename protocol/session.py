@@ -339,12 +339,12 @@ def closing(
         yield session
     finally:
         name = program or Path(sys.argv[0]).name
-        failed: list[zenoh.ZError] = []
+        failed: list[BaseException] = []
 
         def close() -> None:
             try:
                 session.close()  # type: ignore[no-untyped-call]
-            except zenoh.ZError as exc:
+            except BaseException as exc:  # handed to the caller's thread below
                 failed.append(exc)
 
         closer = threading.Thread(target=close, name="zenoh-close", daemon=True)
@@ -356,8 +356,10 @@ def closing(
                 f"{name}: warning: the Zenoh session did not close within {bound_s:g} s (a "
                 "peer's host probably vanished); stopping without waiting for it\n"
             )
-        elif failed:
+        elif failed and isinstance(failed[0], zenoh.ZError):
             sys.stderr.write(
                 f"{name}: warning: the Zenoh session did not close cleanly "
                 f"({clean(failed[0])}); a peer's host probably vanished less than a lease ago\n"
             )
+        elif failed:
+            raise failed[0]  # anything else is not Zenoh's close timing out: not ours to hide

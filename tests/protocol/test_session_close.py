@@ -135,3 +135,14 @@ def test_a_program_whose_close_never_returns_still_exits_0_with_its_output() -> 
     assert proc.stdout == "work done\n"
     assert "stuck: warning: the Zenoh session did not close within 0.3 s" in proc.stderr
     assert took < 20.0, took
+
+
+def test_a_close_that_fails_otherwise_raises_in_the_callers_thread() -> None:
+    class Broken(FakeSession):
+        def close(self) -> None:
+            raise RuntimeError("not a timeout")
+
+    with pytest.raises(RuntimeError, match="not a timeout"):
+        with closing(Broken(), "prog"):  # type: ignore[arg-type]
+            pass
+    assert not close_abandoned()
