@@ -22,6 +22,7 @@ from typing import Annotated
 import typer
 
 from ftccli.exits import fail
+from ftccli.exits import main as run_app
 from ftccli.zenoh_flags import zenoh_options
 from plant.cli import fault
 from protocol.errors import ConfigError
@@ -291,4 +292,4 @@ def capture(
 
 
 def main() -> None:
-    app()
+    run_app(app)

@@ -124,6 +124,9 @@ CASES: list[tuple[str, list[str], dict[str, str], int, str]] = [
     ("ftc-controller", ["study", "compensation", "--laws", "pid"], {}, 2,
      "--laws: each of paper, tracking"),
     ("ftc-controller", ["route", "--help"], {}, 0, ""),
+    # The ROS 2 adapter ends the same way (ftccli.exits.main): a usage error is one line too.
+    ("ftc-ros2", ["run", "--bogus"], {}, 2, "No such option: --bogus"),
+    ("ftc-ros2", ["run", "--robots", "{tmp}/none.toml"], {}, 2, "none.toml"),
 ]  # fmt: skip
 
 
